@@ -1,0 +1,41 @@
+# The paper's gains exactly (section III-A, joints 1-3).
+# mu_k is not in the paper: the same model-derived values as ehgo_tuned.yaml.
+# The wrist is not in the paper either. It holds a constant reference and does not move
+# the tool point, so it gets the tuned design (triple observer pole at -150 rad/s,
+# alpha = 30), which keeps it out of the comparison.
+/**/ehgo_controller:
+  ros__parameters:
+    mode: ehgo
+    observer_hold: zoh
+    base_joint.alpha1: 1.0
+    base_joint.alpha2: 2.0
+    base_joint.epsilon: 0.075
+    base_joint.gamma1: 40.0
+    base_joint.gamma2: 20.0
+    base_joint.gamma3: 30.0
+    base_joint.mu: 0.3822
+    base_joint.saturation: 15.0
+    shoulder_joint.alpha1: 1.5
+    shoulder_joint.alpha2: 3.0
+    shoulder_joint.epsilon: 0.075
+    shoulder_joint.gamma1: 15.0
+    shoulder_joint.gamma2: 3.0
+    shoulder_joint.gamma3: 15.0
+    shoulder_joint.mu: 0.4858
+    shoulder_joint.saturation: 15.0
+    arm_joint.alpha1: 2.75
+    arm_joint.alpha2: 1.75
+    arm_joint.epsilon: 0.1
+    arm_joint.gamma1: 50.0
+    arm_joint.gamma2: 10.0
+    arm_joint.gamma3: 50.0
+    arm_joint.mu: 0.2167
+    arm_joint.saturation: 7.0
+    wrist_joint.alpha1: 30.0
+    wrist_joint.alpha2: 30.0
+    wrist_joint.epsilon: 0.0066666667
+    wrist_joint.gamma1: 3.0
+    wrist_joint.gamma2: 3.0
+    wrist_joint.gamma3: 1.0
+    wrist_joint.mu: 0.0504
+    wrist_joint.saturation: 4.0

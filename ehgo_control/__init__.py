@@ -1,0 +1,1 @@
+"""The paper's robust output-feedback controller (backstepping + EHGO) and its tooling."""

@@ -1,0 +1,110 @@
+"""Output-feedback controller of the paper for n joints: EHGO (16)-(18) + law (11) + sat (19).
+
+The controller sees only the measured angles y_k, their time stamps and the reference
+(r1, r1_dot, r1_ddot). Each joint is independent (decentralised), as in the paper.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ehgo_control.backstepping import backstepping, saturate
+from ehgo_control.gains import JointGains
+from ehgo_control.observer import Ehgo
+
+Vec = NDArray[np.float64]
+MODES = ("ehgo", "no_sigma")
+MAX_GAP_NS = 500_000_000  # a silence longer than this restarts the observer
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Joint references r_k1 and their analytic derivatives at one instant."""
+
+    position: Vec
+    velocity: Vec
+    acceleration: Vec
+
+    @classmethod
+    def hold(cls, position: Sequence[float]) -> Reference:
+        p = np.asarray(position, dtype=float)
+        return cls(p.copy(), np.zeros_like(p), np.zeros_like(p))
+
+
+@dataclass(frozen=True)
+class ControlStep:
+    """Everything one sample produced, per joint."""
+
+    stamp_ns: int
+    u: Vec  # sent, after eq. (19)
+    u_raw: Vec  # Gamma_k of eq. (11) before saturation
+    e1: Vec
+    e2: Vec
+    eta1: Vec
+    eta2: Vec
+    sigma: Vec
+    restarted: bool  # the observer was (re)initialised at this sample
+
+
+class EhgoController:
+    """The decentralised controller; `mode='no_sigma'` forces sigma_hat to 0 in eq. (11)."""
+
+    def __init__(self, gains: Sequence[JointGains], hold: str = "zoh", mode: str = "ehgo") -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        self.gains = list(gains)
+        self.mode = mode
+        self.observers = [Ehgo(g, hold) for g in self.gains]
+        self.n = len(self.gains)
+        self._last: ControlStep | None = None
+        self._y_prev = np.zeros(self.n)
+        self.restarts = 0
+
+    def set_gains(self, joint: int, gains: JointGains) -> None:
+        """Apply new gains to one joint, between two samples."""
+        self.gains[joint] = gains
+        self.observers[joint].set_gains(gains)
+
+    def reset(self) -> None:
+        self._last = None
+
+    def step(self, stamp_ns: int, y: Sequence[float], ref: Reference) -> ControlStep:
+        """One sample: propagate the observers to `stamp_ns`, then evaluate (11) and (19).
+
+        A repeated stamp returns the previous output unchanged; a stamp that goes back in
+        time (a sim reset) or a gap over MAX_GAP_NS restarts the observers at y.
+        """
+        last = self._last
+        if last is not None and stamp_ns == last.stamp_ns:
+            return last
+        restart = last is None or stamp_ns < last.stamp_ns or stamp_ns - last.stamp_ns > MAX_GAP_NS
+        n = self.n
+        eta1, eta2, sigma = np.empty(n), np.empty(n), np.empty(n)
+        u, u_raw, e1, e2 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        for k in range(n):
+            obs = self.observers[k]
+            if restart:
+                obs.reset(float(y[k]))
+            else:
+                assert last is not None
+                obs.propagate(stamp_ns - last.stamp_ns, float(last.u[k]), float(self._y_prev[k]), float(y[k]))
+            x = obs.x
+            g = self.gains[k]
+            s_hat = float(x[2]) if self.mode == "ehgo" else 0.0
+            law = backstepping(
+                float(x[0]), float(x[1]), s_hat,
+                float(ref.position[k]), float(ref.velocity[k]), float(ref.acceleration[k]),
+                g.alpha1, g.alpha2, g.mu,
+            )
+            eta1[k], eta2[k], sigma[k] = x
+            u_raw[k], e1[k], e2[k] = law.u, law.e1, law.e2
+            u[k] = saturate(law.u, g.saturation)
+        if restart:
+            self.restarts += 1
+        self._y_prev = np.asarray(y, dtype=float).copy()
+        self._last = ControlStep(stamp_ns, u, u_raw, e1, e2, eta1, eta2, sigma, restart)
+        return self._last

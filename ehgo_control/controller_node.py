@@ -1,0 +1,236 @@
+"""ROS 2 node `ehgo_controller`: the paper's output-feedback controller on measured angles only.
+
+Subscribes (relative names, default namespace /qarm):
+  joint_states   sensor_msgs/JointState: only `position` is read, matched by joint name
+  reference      trajectory_msgs/JointTrajectory windows from the trajectory node
+Publishes, one of each per joint state, stamped with that state's stamp:
+  joint_effort_cmd  sensor_msgs/JointState: effort = u_k after eq. (19)
+  observer_state    sensor_msgs/JointState: position = eta1_hat (rad), velocity = eta2_hat
+                    (rad/s), effort = sigma_hat (rad/s^2), eqs. (16)-(18)
+  controller_state  trajectory_msgs/JointTrajectory, one point: positions = e1 (rad),
+                    velocities = e2 (rad/s), accelerations = Gamma_k before saturation,
+                    effort = u_k sent
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from ehgo_control.controller import ControlStep, EhgoController, Reference
+from ehgo_control.gains import GainError
+from ehgo_control.observer import HOLDS
+from ehgo_control.reference_buffer import ReferenceBuffer, Window
+from ehgo_control.ros_params import changed_joints, default_gain_params, gains_from
+from qarm_sim.ros_common import (
+    DEFAULT_NAMESPACE,
+    ThrottledLog,
+    UserError,
+    declare_all,
+    ns_to_stamp,
+    reliable_qos,
+    run_node,
+    stamp_to_ns,
+)
+from qarm_sim.specs import ARM_JOINTS
+
+PARAMS: dict[str, tuple[Any, str]] = {
+    "mode": ("ehgo", "ehgo (eqs. 11, 16-19) or no_sigma (sigma_hat forced to 0 in eq. 11)"),
+    "observer_hold": ("zoh", "how y is held between samples in the exact discretisation: zoh or foh"),
+    "wait_for_reference": (False, "defer a sample until a reference covering its stamp arrives (lockstep)"),
+    "reference_wait_s": (0.5, "wall seconds to wait for the reference before holding"),
+    **default_gain_params(),
+}
+SUMMARY = "The paper's EHGO + backstepping output-feedback controller (positions only)."
+
+
+def set_sim_time_default(node: Node) -> None:
+    """use_sim_time defaults to true for every node but the sim (a -p or file still wins)."""
+    if "use_sim_time" not in getattr(node, "_parameter_overrides", {}):
+        node.set_parameters([Parameter("use_sim_time", value=True)])
+
+
+def window_from_msg(msg: JointTrajectory, order: list[int]) -> Window:
+    pts = msg.points
+    offsets = np.array([stamp_to_ns(p.time_from_start) for p in pts], dtype=np.int64)
+
+    def field(name: str) -> np.ndarray:
+        arr = np.array([list(getattr(p, name)) or [0.0] * len(order) for p in pts], dtype=float)
+        return arr[:, order]
+
+    return Window(stamp_to_ns(msg.header.stamp), offsets, field("positions"), field("velocities"),
+                  field("accelerations"))
+
+
+class EhgoControllerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("ehgo_controller", namespace=DEFAULT_NAMESPACE)
+        declare_all(self, PARAMS)
+        set_sim_time_default(self)
+        self.values = {n: self.get_parameter(n).value for n in PARAMS}
+        if self.values["mode"] not in ("ehgo", "no_sigma"):
+            raise UserError(f"ehgo_controller: mode must be ehgo or no_sigma, got {self.values['mode']!r}")
+        if self.values["observer_hold"] not in HOLDS:
+            raise UserError(f"ehgo_controller: observer_hold must be one of {HOLDS}")
+        try:
+            gains = gains_from(self.values)
+        except GainError as exc:
+            raise UserError(f"ehgo_controller: {exc}") from None
+        self.core = EhgoController(gains, hold=self.values["observer_hold"], mode=self.values["mode"])
+        self.add_on_set_parameters_callback(self._on_set)
+        self.problems = ThrottledLog(self.get_logger())
+        self.refs = ReferenceBuffer()
+        self.hold_ref: Reference | None = None
+        self.pending: tuple[int, np.ndarray, float] | None = None
+        self.wait_disabled = False
+        self.last_out: ControlStep | None = None
+        qos = reliable_qos(100)
+        self.pub_cmd = self.create_publisher(JointState, "joint_effort_cmd", qos)
+        self.pub_obs = self.create_publisher(JointState, "observer_state", qos)
+        self.pub_state = self.create_publisher(JointTrajectory, "controller_state", qos)
+        self.create_subscription(JointState, "joint_states", self._on_joint_states, qos)
+        self.create_subscription(JointTrajectory, "reference", self._on_reference, qos)
+        self.create_timer(0.05, self._check_pending, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"EHGO controller up, mode {self.values['mode']}")
+
+    # -- parameters ------------------------------------------------------------------------
+    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        new = dict(self.values)
+        for prm in params:
+            if prm.name in ("mode", "observer_hold"):
+                return SetParametersResult(successful=False, reason=f"{prm.name} can only be set at start-up")
+            new[prm.name] = prm.value
+        if float(new["reference_wait_s"]) < 0.0:
+            return SetParametersResult(successful=False, reason="reference_wait_s must be >= 0")
+        try:
+            changes = changed_joints(new, [p.name for p in params])
+        except GainError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        for k, g in changes.items():
+            self.core.set_gains(k, g)
+        self.values = new
+        return SetParametersResult(successful=True)
+
+    # -- inputs ----------------------------------------------------------------------------
+    def _on_reference(self, msg: JointTrajectory) -> None:
+        try:
+            order = [list(msg.joint_names).index(j) for j in ARM_JOINTS]
+        except ValueError:
+            self.problems("bad_reference", f"reference lacks a joint of {ARM_JOINTS}: {list(msg.joint_names)}")
+            return
+        if not msg.points or any(len(p.positions) != len(msg.joint_names) for p in msg.points):
+            self.problems("bad_reference", "reference has no points or wrong-length positions")
+            return
+        window = window_from_msg(msg, order)
+        if not (np.isfinite(window.position).all() and np.isfinite(window.velocity).all()
+                and np.isfinite(window.acceleration).all()):
+            self.problems("bad_reference", "reference holds a non-finite value")
+            return
+        self.refs.add(window)
+        if self.pending is not None and self.refs.covers(self.pending[0]):
+            stamp, y, _ = self.pending
+            self.pending = None
+            self._compute(stamp, y)
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        y = self._positions(msg)
+        if y is None:
+            self._hold_output(stamp)
+            return
+        if self.refs.covers(stamp) or not self._should_wait():
+            self._compute(stamp, y)
+        else:
+            self.pending = (stamp, y, time.monotonic())
+
+    def _should_wait(self) -> bool:
+        return bool(self.values["wait_for_reference"]) and not self.wait_disabled
+
+    def _check_pending(self) -> None:
+        if self.pending is None:
+            return
+        stamp, y, since = self.pending
+        if time.monotonic() - since > float(self.values["reference_wait_s"]):
+            self.pending = None
+            if self.refs.empty:
+                self.wait_disabled = True
+                self.get_logger().warning("no reference arrived: holding the present pose until one does")
+            self._compute(stamp, y)
+
+    def _positions(self, msg: JointState) -> np.ndarray | None:
+        if len(msg.position) != len(msg.name):
+            self.problems("bad_length", f"joint_states: {len(msg.name)} names, {len(msg.position)} positions")
+            return None
+        index = {n: i for i, n in enumerate(msg.name)}
+        missing = [j for j in ARM_JOINTS if j not in index]
+        if missing:
+            self.problems("missing_joint", f"joint_states lacks {missing}; holding the last command")
+            return None
+        y = np.array([msg.position[index[j]] for j in ARM_JOINTS], dtype=float)
+        if not np.isfinite(y).all():
+            self.problems("not_finite", f"joint_states position not finite: {y.tolist()}; holding")
+            return None
+        return y
+
+    # -- control ---------------------------------------------------------------------------
+    def _reference_for(self, stamp: int, y: np.ndarray) -> Reference:
+        ref = self.refs.lookup(stamp)
+        if ref is not None:
+            self.wait_disabled = False
+            return ref
+        if not self.refs.empty:
+            self.problems("stale_reference", "no reference covers this sample; holding the last reference point")
+            latest = self.refs.latest()
+            assert latest is not None
+            return latest
+        if self.hold_ref is None:
+            self.hold_ref = Reference.hold(y)
+        return self.hold_ref
+
+    def _compute(self, stamp: int, y: np.ndarray) -> None:
+        ref = self._reference_for(stamp, y)
+        out = self.core.step(stamp, y, ref)
+        if out.restarted and self.last_out is not None and stamp < self.last_out.stamp_ns:
+            self.get_logger().info("time went backwards (sim reset): observer restarted")
+            self.hold_ref = Reference.hold(y)
+        self.last_out = out
+        self._publish(stamp, out)
+
+    def _hold_output(self, stamp: int) -> None:
+        if self.last_out is None:
+            return
+        out = self.last_out
+        self._publish(stamp, out)
+
+    def _publish(self, stamp_ns: int, out: ControlStep) -> None:
+        stamp = ns_to_stamp(stamp_ns)
+        names = list(ARM_JOINTS)
+        cmd = JointState(name=names, effort=out.u.tolist())
+        cmd.header.stamp = stamp
+        self.pub_cmd.publish(cmd)
+        obs = JointState(name=names, position=out.eta1.tolist(), velocity=out.eta2.tolist(),
+                         effort=out.sigma.tolist())
+        obs.header.stamp = stamp
+        self.pub_obs.publish(obs)
+        st = JointTrajectory(joint_names=names)
+        st.header.stamp = stamp
+        st.points = [JointTrajectoryPoint(positions=out.e1.tolist(), velocities=out.e2.tolist(),
+                                          accelerations=out.u_raw.tolist(), effort=out.u.tolist())]
+        self.pub_state.publish(st)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node("ehgo_controller", SUMMARY, PARAMS, EhgoControllerNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

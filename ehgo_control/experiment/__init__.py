@@ -1,0 +1,1 @@
+"""Experiment tooling: recording, metrics, figures, replay and the experiment runner."""

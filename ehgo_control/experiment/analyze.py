@@ -1,0 +1,171 @@
+"""`scripts/analyze_run RUN [RUN ...]`: metrics.json, the paper's figures and a claims table.
+
+With one run it writes `metrics.json` and `figures/` next to the recording and prints
+what the paper claims against what the run measured. With several it also prints them
+side by side and draws overlaid errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ehgo_control.experiment import scenarios
+from ehgo_control.experiment.bag_reader import RunData, RunReadError, load_run
+from ehgo_control.experiment.metrics import check_claims, tracking_metrics, true_sigma
+from ehgo_control.ros_params import default_gain_params
+
+PAPER_NOMINAL = {"joint_error_max_rad": 0.01, "ee_error_max_pct": 3.0}
+PAPER_DISTURBED = {"joint_error_max_rad": 0.01, "ee_error_max_m": 0.01}
+
+
+def _controller_params(run: RunData) -> dict[str, Any]:
+    for fqn, params in run.parameters.items():
+        if fqn.endswith("/ehgo_controller") or "base_joint.mu" in params:
+            return params
+    return {k: v for k, (v, _d) in default_gain_params().items()}
+
+
+def _param(run: RunData, node: str, name: str, default: Any) -> Any:
+    for fqn, params in run.parameters.items():
+        if fqn.endswith(f"/{node}") and name in params:
+            return params[name]
+    return default
+
+
+def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any]:
+    info = run.run_info
+    scenario_name = info.get("scenario", "manual")
+    scen = None
+    with contextlib.suppress(scenarios.ScenarioError):
+        scen = scenarios.load(scenario_name)
+    transient = transient_s if transient_s is not None else float(
+        info.get("transient_s", scen.transient_s if scen else 2.0))
+    ctl = _controller_params(run)
+    mu = np.array([float(ctl.get(f"{j}.mu", 1.0)) for j in run.joints])
+    sat = np.array([float(ctl.get(f"{j}.saturation", math.inf)) for j in run.joints])
+    radius = float(_param(run, "trajectory", "circle_radius", 0.1))
+    sigma = true_sigma(run.qdd_prev, run.u, mu)
+    args = (run.joints, run.t - run.t[0], run.q, run.r, run.qd, run.eta2, sigma, run.sigma_hat, run.u, run.u_raw, sat)
+    after = tracking_metrics(*args, from_t=transient, radius=radius)
+    whole = tracking_metrics(*args, from_t=0.0, radius=radius)
+    disturbed = any(bool(v) for v in _param(run, "qarm_sim", "disturbance_enabled", [False]))
+    claims = (scen.claims if scen and scen.claims else (PAPER_DISTURBED if disturbed else PAPER_NOMINAL))
+    gains_name = info.get("gains", "unknown")
+    metrics: dict[str, Any] = {
+        "scenario": scenario_name,
+        "gains": gains_name,
+        "controller": info.get("controller", "ehgo"),
+        "gain_values": {j: {g: ctl.get(f"{j}.{g}") for g in
+                            ("alpha1", "alpha2", "epsilon", "gamma1", "gamma2", "gamma3", "mu", "saturation")}
+                        for j in run.joints},
+        "transient_s": transient,
+        **after,
+        "whole_run": whole,
+        "late_commands": int(run.diagnostics.get("late_commands", 0)),
+        "missed_commands": int(run.diagnostics.get("missed_commands", 0)),
+        "duty_clipped_steps": int(run.diagnostics.get("duty_clipped_steps", 0)),
+        "messages": run.counts,
+        "duration_s": float(run.t[-1] - run.t[0]),
+        "recovered": run.recovered,
+        "run_info": run.run_info,
+    }
+    metrics["claims"] = check_claims(after, claims)
+    return metrics
+
+
+def claims_table(metrics: dict[str, Any]) -> str:
+    lines = [f"Paper's claims vs this run ({metrics['scenario']}, gains {metrics['gains']}, after "
+             f"{metrics['transient_s']:g} s):",
+             f"  {'claim':<24} {'paper':>10} {'measured':>12}  result"]
+    for row in metrics["claims"]:
+        lines.append(f"  {row['claim']:<24} {'< ' + format(row['bound'], 'g'):>10} "
+                     f"{row['measured']:>12.5f}  {'PASS' if row['pass'] else 'FAIL'}")
+    per = metrics["joint_error_max_rad"]
+    lines.append("  per joint max |q - r| (rad): " + ", ".join(f"{k} {v:.5f}" for k, v in per.items()))
+    lines.append(f"  tool error max {metrics['ee_error_max_m'] * 1000:.3f} mm "
+                 f"({metrics['ee_error_max_pct']:.2f} % of the radius), rms {metrics['ee_error_rms_m'] * 1000:.3f} mm")
+    return "\n".join(lines)
+
+
+def summary_row(m: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "scenario": m["scenario"], "controller": m.get("controller", "ehgo"), "gains": m["gains"],
+        "joint_err_max_rad": max(m["joint_error_max_rad"].values()),
+        "joint_err_rms_rad": max(m["joint_error_rms_rad"].values()),
+        "ee_err_max_mm": m["ee_error_max_m"] * 1000.0, "ee_err_rms_mm": m["ee_error_rms_m"] * 1000.0,
+        "ee_err_max_pct": m["ee_error_max_pct"],
+        "sigma_err_rms": max(v for k, v in m["sigma_estimate_error_rms"].items() if k != "wrist_joint"),
+        "claims_pass": all(r["pass"] for r in m["claims"]) if m["claims"] else None,
+    }
+
+
+def markdown_table(rows: list[dict[str, Any]]) -> str:
+    if not rows:
+        return ""
+    keys = list(rows[0])
+    out = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    for r in rows:
+        cells = []
+        for k in keys:
+            v = r[k]
+            cells.append(f"{v:.4g}" if isinstance(v, float) else ("-" if v is None else str(v)))
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def analyze(path: Path, figures: bool = True, quiet: bool = False) -> dict[str, Any]:
+    run = load_run(path)
+    metrics = run_metrics(run)
+    folder = path if path.is_dir() else path.parent
+    if figures:
+        from ehgo_control.experiment.figures import draw_all
+
+        mu = np.array([metrics["gain_values"][j]["mu"] or 1.0 for j in run.joints], dtype=float)
+        metrics["figures"] = draw_all(run, true_sigma(run.qdd_prev, run.u, mu), folder / "figures",
+                                      f"{metrics['scenario']} / {metrics['gains']}")
+    out = folder / "metrics.json"
+    out.write_text(json.dumps(metrics, indent=2, default=str))
+    metrics["metrics_path"] = str(out)
+    if not quiet:
+        if run.recovered:
+            print(f"note: {path} was not finished (killed?); read the recovered copy in {folder / 'recovered'}")
+        print(claims_table(metrics))
+        print(f"metrics: {out}")
+    return metrics
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="analyze_run", description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+", type=Path, help="run folders or .mcap files")
+    ap.add_argument("--no-figures", action="store_true")
+    ap.add_argument("--out", type=Path, default=None, help="where a comparison of several runs goes")
+    args = ap.parse_args(argv)
+    results, failed = [], 0
+    for p in args.runs:
+        try:
+            results.append((p, analyze(p, figures=not args.no_figures)))
+        except RunReadError as exc:
+            print(f"analyze_run: error: {exc}", file=sys.stderr)
+            failed += 1
+    if len(results) > 1:
+        rows = [summary_row(m) for _p, m in results]
+        print(markdown_table(rows))
+        if not args.no_figures:
+            from ehgo_control.experiment.figures import draw_comparison
+
+            out = args.out or Path(results[0][0]).parent
+            runs = [(f"{m['scenario']}/{m['gains']}", load_run(p)) for p, m in results]
+            print(draw_comparison(runs, out))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,228 @@
+"""Read a recorded run into aligned numpy arrays, with rosbags (independent of the writer).
+
+Messages are aligned on their header stamps (sim time). A bag left without its summary
+by a SIGKILL is first recovered: its complete records are streamed into a new, indexed
+bag under `<run>/recovered/`, which is then read.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+Vec = NDArray[np.float64]
+
+
+class RunReadError(Exception):
+    """A recording that cannot be read; the message says what is wrong, in one line."""
+
+
+@dataclass
+class RunData:
+    path: Path
+    joints: list[str]
+    t: Vec  # s, sim time of each control sample
+    y: Vec  # measured angles
+    q: Vec  # true angles
+    qd: Vec
+    qdd_prev: Vec  # mean true acceleration over the period ending at t
+    r: Vec
+    r_dot: Vec
+    r_ddot: Vec
+    e1: Vec
+    e2: Vec
+    u_raw: Vec
+    u: Vec
+    eta1: Vec
+    eta2: Vec
+    sigma_hat: Vec
+    counts: dict[str, int]
+    run_info: dict[str, str] = field(default_factory=dict)
+    parameters: dict[str, dict[str, Any]] = field(default_factory=dict)
+    diagnostics: dict[str, str] = field(default_factory=dict)
+    recovered: bool = False
+    missing: list[str] = field(default_factory=list)
+
+
+def _mcap_file(path: Path) -> Path:
+    if path.is_dir():
+        files = sorted(path.glob("*.mcap"))
+        if not files:
+            raise RunReadError(f"{path}: no .mcap file in this folder")
+        return files[0]
+    if not path.exists():
+        raise RunReadError(f"{path}: no such file")
+    return path
+
+
+def _check_magic(file: Path) -> None:
+    with open(file, "rb") as f:
+        head = f.read(8)
+    if head != b"\x89MCAP0\r\n":
+        raise RunReadError(f"{file}: not an MCAP file")
+
+
+def has_summary(file: Path) -> bool:
+    from mcap.reader import make_reader
+
+    try:
+        with open(file, "rb") as f:
+            return make_reader(f).get_summary() is not None
+    except Exception:
+        return False
+
+
+def recover(file: Path) -> Path:
+    """Stream the complete records of an unfinished bag into `<dir>/recovered/`; return that dir."""
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    from ehgo_control.experiment.bag_writer import BagWriter
+
+    out = file.parent / "recovered"
+    writer = BagWriter(out)
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    with open(file, "rb") as f:
+        try:
+            for record in StreamReader(f, skip_magic=False).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    ch = channels[record.channel_id]
+                    if ch.topic not in writer.topics:
+                        schema = schemas[ch.schema_id]
+                        writer.add_topic(ch.topic, schema.name, [], schema_text=schema.data.decode(),
+                                         qos_text=ch.metadata.get("offered_qos_profiles", ""))
+                    writer.write(ch.topic, record.data, record.log_time, record.publish_time)
+        except Exception:
+            pass
+    writer.close()
+    return out
+
+
+def read_metadata(file: Path) -> tuple[dict[str, str], dict[str, dict[str, Any]]]:
+    from mcap.reader import make_reader
+
+    run_info: dict[str, str] = {}
+    params: dict[str, dict[str, Any]] = {}
+    try:
+        with open(file, "rb") as f:
+            for meta in make_reader(f).iter_metadata():
+                if meta.name == "run_info":
+                    run_info.update(meta.metadata)
+                elif meta.name.startswith("parameters:"):
+                    params[meta.name.split(":", 1)[1]] = {k: json.loads(v) for k, v in meta.metadata.items()}
+    except Exception:
+        pass
+    return run_info, params
+
+
+def _stamp(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def load_run(path: Path | str) -> RunData:
+    """Read `path` (a run folder or an .mcap file) into arrays aligned on sim time."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    path = Path(path)
+    file = _mcap_file(path)
+    _check_magic(file)
+    recovered = False
+    bag_path = file.parent
+    if not has_summary(file) or not (file.parent / "metadata.yaml").exists():
+        bag_path = recover(file)
+        file = next(bag_path.glob("*.mcap"))
+        recovered = True
+    run_info, params = read_metadata(file)
+    store = get_typestore(Stores.ROS2_JAZZY)
+    series: dict[str, dict[int, Any]] = {}
+    wanted = ("joint_states", "ground_truth", "reference", "controller_state", "observer_state", "diagnostics")
+    counts: dict[str, int] = {}
+    diag: dict[str, str] = {}
+    try:
+        with AnyReader([bag_path], default_typestore=store) as reader:
+            for c in reader.connections:
+                counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
+            cons = [c for c in reader.connections if c.topic.rsplit("/", 1)[-1] in wanted]
+            for con, _t, raw in reader.messages(connections=cons):
+                name = con.topic.rsplit("/", 1)[-1]
+                msg = reader.deserialize(raw, con.msgtype)
+                if name == "diagnostics":
+                    for st in msg.status:
+                        if st.name == "qarm_sim: interface":
+                            diag = {kv.key: kv.value for kv in st.values}
+                    continue
+                series.setdefault(name, {})[_stamp(msg)] = msg
+    except RunReadError:
+        raise
+    except Exception as exc:
+        raise RunReadError(f"{file}: cannot read the bag ({type(exc).__name__}: {exc})".splitlines()[0]) from None
+    missing = [w for w in wanted if w not in series and w != "diagnostics"]
+    needed = {"ground_truth", "reference", "controller_state"}
+    if needed & set(missing):
+        raise RunReadError(f"{file}: missing topic(s) {sorted(needed & set(missing))} needed for analysis")
+    return _align(path, series, counts, run_info, params, diag, recovered, missing)
+
+
+def _align(path: Path, series: dict[str, dict[int, Any]], counts: dict[str, int], run_info: dict[str, str],
+           params: dict[str, dict[str, Any]], diag: dict[str, str], recovered: bool, missing: list[str]) -> RunData:
+    stamps = sorted(set(series["controller_state"]) & set(series["ground_truth"]) & set(series["reference"]))
+    if not stamps:
+        raise RunReadError(f"{path}: no sample has controller state, ground truth and reference together")
+    first = series["controller_state"][stamps[0]]
+    joints = list(first.joint_names)
+
+    def by_name(names: list[str], values: Any) -> list[float]:
+        index = {n: i for i, n in enumerate(names)}
+        return [float(values[index[j]]) for j in joints]
+
+    cols: dict[str, list[list[float]]] = {k: [] for k in (
+        "y", "q", "qd", "qdd_prev", "r", "r_dot", "r_ddot", "e1", "e2", "u_raw", "u", "eta1", "eta2", "sigma_hat")}
+    obs = series.get("observer_state", {})
+    js = series.get("joint_states", {})
+    for s in stamps:
+        gt = series["ground_truth"][s]
+        gp = gt.points[0]
+        gn = list(gt.joint_names)
+        cols["q"].append(by_name(gn, gp.positions))
+        cols["qd"].append(by_name(gn, gp.velocities))
+        cols["qdd_prev"].append(by_name(gn, gp.accelerations))
+        ref = series["reference"][s]
+        rp = ref.points[0]
+        rn = list(ref.joint_names)
+        cols["r"].append(by_name(rn, rp.positions))
+        cols["r_dot"].append(by_name(rn, rp.velocities))
+        cols["r_ddot"].append(by_name(rn, rp.accelerations))
+        cs = series["controller_state"][s]
+        cp = cs.points[0]
+        cn = list(cs.joint_names)
+        cols["e1"].append(by_name(cn, cp.positions))
+        cols["e2"].append(by_name(cn, cp.velocities))
+        cols["u_raw"].append(by_name(cn, cp.accelerations))
+        cols["u"].append(by_name(cn, cp.effort))
+        o = obs.get(s)
+        if o is not None:
+            on = list(o.name)
+            cols["eta1"].append(by_name(on, o.position))
+            cols["eta2"].append(by_name(on, o.velocity))
+            cols["sigma_hat"].append(by_name(on, o.effort))
+        else:
+            cols["eta1"].append([np.nan] * len(joints))
+            cols["eta2"].append([np.nan] * len(joints))
+            cols["sigma_hat"].append([np.nan] * len(joints))
+        m = js.get(s)
+        cols["y"].append(by_name(list(m.name), m.position) if m is not None else [np.nan] * len(joints))
+    arrays = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
+    t = (np.asarray(stamps, dtype=np.int64) - stamps[0]) * 1e-9 + stamps[0] * 1e-9
+    return RunData(path=path, joints=joints, t=t, counts=counts, run_info=run_info, parameters=params,
+                   diagnostics=diag, recovered=recovered, missing=missing, **arrays)

@@ -1,0 +1,148 @@
+"""A rosbag2-compatible MCAP bag: `<dir>/<name>_0.mcap` plus `metadata.yaml`.
+
+Written the way rosbag2_storage_mcap writes it: profile `ros2`, `ros2msg` schemas with
+their dependencies, `cdr` messages as received, channel metadata `offered_qos_profiles`
+and `topic_type_hash`, and at close a `rosbag2` metadata record and `metadata.yaml`
+(bag format version 9). Small chunks plus a periodic flush bound what a SIGKILL loses.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import yaml
+from mcap.writer import CompressionType, Writer
+
+from ehgo_control.experiment.ros2_schema import message_definition, type_hash
+
+BAG_VERSION = 9
+
+
+@dataclass
+class _Topic:
+    channel_id: int
+    type_name: str
+    qos: list[dict[str, Any]]
+    type_hash: str
+    count: int = 0
+
+
+class BagWriter:
+    """Raw CDR messages in, a bag that ros2 bag, Foxglove and rosbags all open."""
+
+    def __init__(self, directory: Path, chunk_size: int = 256 * 1024, flush_period_s: float = 0.5) -> None:
+        self.directory = Path(directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.path = self.directory / f"{self.directory.name}_0.mcap"
+        self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library="qarm_ehgo")
+        self._schemas: dict[str, int] = {}
+        self.topics: dict[str, _Topic] = {}
+        self._flush_period = flush_period_s
+        self._last_flush = time.monotonic()
+        self.first_ns: int | None = None
+        self.last_ns = 0
+        self.closed = False
+
+    def add_topic(
+        self, topic: str, type_name: str, qos: list[dict[str, Any]], schema_text: str | None = None,
+        qos_text: str | None = None,
+    ) -> None:
+        """Register a topic; `schema_text`/`qos_text` copy them from another bag as they were."""
+        if topic in self.topics:
+            return
+        schema_id = self._schemas.get(type_name)
+        if schema_id is None:
+            text = schema_text if schema_text is not None else message_definition(type_name)
+            schema_id = self._writer.register_schema(name=type_name, encoding="ros2msg", data=text.encode())
+            self._schemas[type_name] = schema_id
+        digest = type_hash(type_name)
+        if qos_text is None:
+            qos_text = yaml.safe_dump(qos, sort_keys=False) if qos else ""
+        elif qos_text and not qos:
+            qos = yaml.safe_load(qos_text) or []
+        channel_id = self._writer.register_channel(
+            topic=topic, message_encoding="cdr", schema_id=schema_id,
+            metadata={"offered_qos_profiles": qos_text, "topic_type_hash": digest},
+        )
+        self.topics[topic] = _Topic(channel_id, type_name, qos, digest)
+
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        t = self.topics[topic]
+        self._writer.add_message(channel_id=t.channel_id, log_time=log_time_ns, data=data,
+                                 publish_time=publish_time_ns, sequence=t.count)
+        t.count += 1
+        if self.first_ns is None:
+            self.first_ns = log_time_ns
+        self.first_ns = min(self.first_ns, log_time_ns)
+        self.last_ns = max(self.last_ns, log_time_ns)
+        now = time.monotonic()
+        if now - self._last_flush >= self._flush_period:
+            self._file.flush()
+            self._last_flush = now
+
+    def add_metadata(self, name: str, values: dict[str, str]) -> None:
+        self._writer.add_metadata(name=name, data={k: str(v) for k, v in values.items()})
+
+    def bag_info(self) -> dict[str, Any]:
+        """The rosbag2 BagMetadata (v9) of what has been written."""
+        start = self.first_ns or 0
+        duration = max(0, self.last_ns - start)
+        count = sum(t.count for t in self.topics.values())
+        return {
+            "version": BAG_VERSION,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": count,
+            "topics_with_message_count": [
+                {
+                    "topic_metadata": {
+                        "name": name, "type": t.type_name, "serialization_format": "cdr",
+                        "offered_qos_profiles": t.qos, "type_description_hash": t.type_hash,
+                    },
+                    "message_count": t.count,
+                }
+                for name, t in self.topics.items()
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [self.path.name],
+            "files": [{"path": self.path.name, "starting_time": {"nanoseconds_since_epoch": start},
+                       "duration": {"nanoseconds": duration}, "message_count": count}],
+            "custom_data": {},
+            "ros_distro": "jazzy",
+        }
+
+    def close(self) -> None:
+        """Finish the file (summary, index, rosbag2 record) and write metadata.yaml."""
+        if self.closed:
+            return
+        self.closed = True
+        info = self.bag_info()
+        self._writer.add_metadata(name="rosbag2", data={"serialized_metadata": yaml.safe_dump(info, sort_keys=False)})
+        self._writer.finish()
+        self._file.close()
+        meta = self.directory / "metadata.yaml"
+        tmp = meta.with_suffix(".yaml.tmp")
+        tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))
+        tmp.replace(meta)
+
+    def abort(self) -> None:
+        """Stop without finishing (e.g. the disk is full): close what can be closed."""
+        self.closed = True
+        with contextlib.suppress(OSError):
+            self._file.close()
+
+    def counts(self) -> dict[str, int]:
+        return {name: t.count for name, t in self.topics.items()}
+
+
+def json_value(value: Any) -> str:
+    return json.dumps(value, default=str)

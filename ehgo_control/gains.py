@@ -1,0 +1,89 @@
+"""Per-joint gains of the backstepping law (eq. 11), the EHGO (eqs. 16-18) and eq. 19."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+
+class GainError(ValueError):
+    """A gain that breaks an assumption of the paper; the message names joint and parameter."""
+
+
+@dataclass(frozen=True)
+class JointGains:
+    """Gains of one joint k.
+
+    alpha1, alpha2: backstepping gains alpha_k1, alpha_k2 (eq. 11), > 0.
+    epsilon: the observer's small parameter epsilon_k (eqs. 16-18), > 0.
+    gamma1..3: observer coefficients; s^3 + gamma1 s^2 + gamma2 s + gamma3 must be Hurwitz.
+    mu: the constant mu_k of M_o = diag(mu) (eq. 2), > 0.
+    saturation: S_k of eq. 19, > 0 (inf disables the saturation).
+    """
+
+    alpha1: float
+    alpha2: float
+    epsilon: float
+    gamma1: float
+    gamma2: float
+    gamma3: float
+    mu: float
+    saturation: float
+
+    @property
+    def gamma(self) -> tuple[float, float, float]:
+        return (self.gamma1, self.gamma2, self.gamma3)
+
+    def validated(self, joint: str) -> JointGains:
+        """Return self, or raise GainError naming `joint` and the offending parameter."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not isinstance(value, (int, float)) or math.isnan(value):
+                raise GainError(f"{joint}.{f.name} must be a number, got {value!r}")
+            if f.name != "saturation" and math.isinf(value):
+                raise GainError(f"{joint}.{f.name} must be finite, got {value}")
+        for name in ("alpha1", "alpha2", "epsilon", "mu", "saturation"):
+            if getattr(self, name) <= 0.0:
+                raise GainError(f"{joint}.{name} must be > 0, got {getattr(self, name)}")
+        g1, g2, g3 = self.gamma
+        if g1 <= 0.0:
+            raise GainError(f"{joint}.gamma1 must be > 0 for a Hurwitz observer polynomial, got {g1}")
+        if g3 <= 0.0:
+            raise GainError(f"{joint}.gamma3 must be > 0 for a Hurwitz observer polynomial, got {g3}")
+        if g1 * g2 <= g3:
+            raise GainError(
+                f"{joint}.gamma2: s^3 + {g1} s^2 + {g2} s + {g3} is not Hurwitz (needs gamma1*gamma2 > gamma3)"
+            )
+        return self
+
+    def with_values(self, **changes: float) -> JointGains:
+        return replace(self, **changes)
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+    @classmethod
+    def from_mapping(cls, joint: str, values: dict[str, Any]) -> JointGains:
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - names)
+        if unknown:
+            raise GainError(f"{joint}: unknown gain(s) {unknown}; known: {sorted(names)}")
+        missing = sorted(names - set(values))
+        if missing:
+            raise GainError(f"{joint}: missing gain(s) {missing}")
+        try:
+            converted = {k: float(v) for k, v in values.items()}
+        except (TypeError, ValueError) as exc:
+            raise GainError(f"{joint}: gains must be numbers ({exc})") from None
+        return cls(**converted).validated(joint)
+
+
+GAIN_NAMES: tuple[str, ...] = tuple(f.name for f in fields(JointGains))
+
+
+def observer_poles(gains: JointGains) -> list[complex]:
+    """Continuous poles of the EHGO error dynamics: roots of s^3 + g1 s^2 + g2 s + g3, over epsilon."""
+    import numpy as np
+
+    return [complex(r) / gains.epsilon for r in np.roots([1.0, *gains.gamma])]

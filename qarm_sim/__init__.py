@@ -1,0 +1,1 @@
+"""MuJoCo digital twin of the Quanser QArm and its hardware interface."""

@@ -1,0 +1,185 @@
+"""Small helpers shared by every node of the package: start-up, parameters, logging.
+
+Nodes stay thin: they declare parameters with descriptors, validate them on set,
+and hand values to the pure-Python cores.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import Counter
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+DEFAULT_NAMESPACE = "qarm"
+
+
+class UserError(Exception):
+    """A mistake in how a node was started (bad file, bad parameter): one line, no traceback."""
+
+
+def _params_files(argv: Sequence[str]) -> list[str]:
+    files, ros_args = [], False
+    it = iter(argv)
+    for arg in it:
+        if arg == "--ros-args":
+            ros_args = True
+        elif arg == "--" :
+            ros_args = False
+        elif ros_args and arg == "--params-file":
+            files.append(next(it, ""))
+    return files
+
+
+def check_params_files(argv: Sequence[str], node_name: str) -> None:
+    """Fail early, in one line, on a missing or malformed --params-file."""
+    import yaml
+
+    for name in _params_files(argv):
+        path = Path(name)
+        if not name or not path.is_file():
+            raise UserError(f"parameters file not found: {name!r}")
+        try:
+            data = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as exc:
+            where = getattr(exc, "problem_mark", None)
+            line = f" (line {where.line + 1})" if where is not None else ""
+            raise UserError(f"parameters file {name} is not valid YAML{line}") from None
+        if not isinstance(data, dict) or not all(
+            isinstance(v, dict) and isinstance(v.get("ros__parameters"), dict) for v in data.values()
+        ):
+            raise UserError(f"parameters file {name}: expected '<node name or /**>: ros__parameters: {{...}}'")
+
+
+def check_unknown_parameters(node: Any) -> None:
+    """Refuse overrides (from -p or a params file) for parameters the node does not declare."""
+    overrides = getattr(node, "_parameter_overrides", {})
+    declared = set(node._parameters)
+    unknown = sorted(n for n in overrides if n not in declared and n != "use_sim_time")
+    if unknown:
+        raise UserError(f"{node.get_name()}: unknown parameter(s) {unknown}; see --help for the list")
+
+
+def usage(exe: str, summary: str, params: dict[str, tuple[Any, str]]) -> str:
+    lines = [
+        f"usage: ros2 run qarm_ehgo {exe} [--ros-args [-p NAME:=VALUE] [--params-file FILE] [-r __ns:=/NS]]",
+        "",
+        summary,
+        "",
+        f"Default namespace: /{DEFAULT_NAMESPACE}. Parameters (default):",
+    ]
+    for name, (default, desc) in params.items():
+        lines.append(f"  {name} ({default!r}): {desc}")
+    return "\n".join(lines)
+
+
+def run_node(
+    exe: str, summary: str, params: dict[str, tuple[Any, str]], factory: Callable[[], Any],
+    argv: Sequence[str] | None = None,
+) -> int:
+    """Start a node the ROS way, with --help, one-line user errors and a clean shutdown."""
+    argv = list(sys.argv if argv is None else argv)
+    user_args = argv[1 : argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    if "-h" in user_args or "--help" in user_args:
+        print(usage(exe, summary, params))
+        return 0
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    node = None
+    try:
+        check_params_files(argv, exe)
+        rclpy.init(args=argv)
+        node = factory()
+        check_unknown_parameters(node)
+        executor = make_executor()
+        executor.add_node(node)
+        executor.spin()
+    except UserError as exc:
+        print(f"{exe}: error: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception as exc:  # rclpy reports bad --ros-args as RCLError
+        if type(exc).__name__ in ("RCLError", "ParameterException", "InvalidParameterValueException"):
+            print(f"{exe}: error: {exc}".splitlines()[0], file=sys.stderr)
+            return 2
+        raise
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def make_executor() -> Any:
+    """SingleThreadedExecutor; QARM_EXECUTOR=events picks rclpy's EventsExecutor.
+
+    The EventsExecutor of rclpy 7.1.x has lower latency, but here it never fires timers
+    and ignores SIGINT, so it is opt-in (for benchmarks of timer-free graphs) only.
+    """
+    import os
+
+    if os.environ.get("QARM_EXECUTOR", "") == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
+def finite_list(values: Sequence[float], n: int, name: str) -> str | None:
+    """Reason a list parameter is bad, or None."""
+    if len(values) != n:
+        return f"{name} needs {n} values, got {len(values)}"
+    if not all(math.isfinite(float(v)) for v in values):
+        return f"{name} must be finite, got {list(values)}"
+    return None
+
+
+class ThrottledLog:
+    """Counts problems by kind and logs each kind at most once per `period` seconds."""
+
+    def __init__(self, logger: Any, period: float = 2.0) -> None:
+        self.logger = logger
+        self.period = period
+        self.counts: Counter[str] = Counter()
+        self._last: dict[str, float] = {}
+
+    def __call__(self, kind: str, message: str) -> None:
+        self.counts[kind] += 1
+        now = time.monotonic()
+        if now - self._last.get(kind, -math.inf) >= self.period:
+            self._last[kind] = now
+            self.logger.warning(f"{message} [{kind}: {self.counts[kind]} so far]")
+
+
+def declare_all(node: Any, params: dict[str, tuple[Any, str]]) -> None:
+    """Declare every parameter with a descriptor carrying its description."""
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    for name, (default, desc) in params.items():
+        node.declare_parameter(name, default, ParameterDescriptor(description=desc))
+
+
+def stamp_to_ns(stamp: Any) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns: int) -> Any:
+    from builtin_interfaces.msg import Time
+
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def reliable_qos(depth: int = 100) -> Any:
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)

@@ -1,0 +1,263 @@
+"""The QArm twin without ROS: MuJoCo physics, Dynamixel PWM/position modes, encoders.
+
+One `step()` advances one control period T = 1 / control_rate with the command held
+(zero-order hold, as the real servo bus does) over `physics_rate / control_rate`
+MuJoCo substeps. The motor's back-EMF is a linear speed term, so it is given to MuJoCo
+as joint damping (integrated implicitly, exact per substep); the duty term is the
+actuator control. Commands never write qpos.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections import deque
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from qarm_sim.disturbance import Disturbance
+from qarm_sim.motor import MotorArray
+from qarm_sim.position_mode import PositionServo
+from qarm_sim.sensors import Encoder, dynamixel_velocity
+from qarm_sim.specs import ARM_JOINTS, N_ARM, PAPER_XI
+
+Vec = NDArray[np.float64]
+MODES = ("pwm", "position")
+NS_PER_S = 1_000_000_000
+
+
+def model_path() -> Path:
+    """Path of the packaged MJCF."""
+    return Path(str(resources.files("qarm_sim") / "models" / "qarm.xml"))
+
+
+def model_hash(path: Path | None = None) -> str:
+    """sha256 of the MJCF text, recorded with every run."""
+    return hashlib.sha256((path or model_path()).read_bytes()).hexdigest()
+
+
+@dataclass
+class TwinConfig:
+    """Everything that makes one twin differ from another. Validated on construction."""
+
+    control_rate_hz: float = 500.0
+    physics_rate_hz: float = 2000.0
+    xi: list[float] = field(default_factory=lambda: list(PAPER_XI))
+    modes: list[str] = field(default_factory=lambda: ["pwm"] * N_ARM)
+    mass_scale: float = 1.0
+    payload_mass: float = 0.0
+    encoder_noise_std: float = 0.0
+    seed: int = 0
+    command_delay_steps: int = 0
+    initial_pose: list[float] = field(default_factory=lambda: [0.0] * N_ARM)
+    disturbance: Disturbance = field(default_factory=Disturbance)
+
+    def __post_init__(self) -> None:
+        if self.control_rate_hz <= 0.0:
+            raise ValueError(f"control_rate_hz must be > 0, got {self.control_rate_hz}")
+        ratio = self.physics_rate_hz / self.control_rate_hz
+        if ratio < 1.0 or abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError(
+                f"physics_rate_hz ({self.physics_rate_hz}) must be an integer multiple of "
+                f"control_rate_hz ({self.control_rate_hz})"
+            )
+        period_ns = NS_PER_S / self.control_rate_hz
+        if abs(period_ns - round(period_ns)) > 1e-6:
+            raise ValueError(f"control_rate_hz ({self.control_rate_hz}) must give a whole number of nanoseconds")
+        for name in ("xi", "modes", "initial_pose"):
+            if len(getattr(self, name)) != N_ARM:
+                raise ValueError(f"{name} needs {N_ARM} values, got {len(getattr(self, name))}")
+        if any(x <= 0.0 for x in self.xi):
+            raise ValueError(f"xi must be > 0 for every joint, got {self.xi}")
+        bad = [m for m in self.modes if m not in MODES]
+        if bad:
+            raise ValueError(f"modes must be one of {MODES}, got {bad}")
+        if self.mass_scale <= 0.0 or self.payload_mass < 0.0 or self.encoder_noise_std < 0.0:
+            raise ValueError("mass_scale must be > 0, payload_mass and encoder_noise_std >= 0")
+        if self.command_delay_steps < 0:
+            raise ValueError(f"command_delay_steps must be >= 0, got {self.command_delay_steps}")
+
+    @property
+    def substeps(self) -> int:
+        return round(self.physics_rate_hz / self.control_rate_hz)
+
+    @property
+    def period_ns(self) -> int:
+        return round(NS_PER_S / self.control_rate_hz)
+
+
+@dataclass
+class Reading:
+    """What the QArm reports: encoder angles, Dynamixel speed, motor current (Quanser's effort)."""
+
+    position: Vec
+    velocity: Vec
+    current: Vec
+
+
+@dataclass
+class StepTruth:
+    """Ground truth at the end t of a control period [t - T, t], stamped t.
+
+    Position and velocity are the true state at t; the rest describes the period
+    that ends at t, so everything is known when the state at t is published.
+    """
+
+    stamp_ns: int
+    position: Vec  # q(t)
+    velocity: Vec  # qd(t)
+    acceleration: Vec  # (qd(t) - qd(t - T)) / T, the mean over the period
+    torque: Vec  # mean motor torque applied over the period, N m
+    duty: Vec  # duty actually applied over the period (after clipping)
+    duty_clipped: NDArray[np.bool_]
+    disturbance: Vec  # delta_k(t - T), in units of the control signal u
+    current: Vec  # motor current at the end of the period, A
+
+
+class QArmTwin:
+    """MuJoCo QArm with the QArm's actuator and sensor interfaces."""
+
+    def __init__(self, config: TwinConfig | None = None, xml_path: Path | None = None) -> None:
+        self.config = config or TwinConfig()
+        self.xml_path = xml_path or model_path()
+        self.model = mujoco.MjModel.from_xml_path(str(self.xml_path))
+        self.model.opt.timestep = 1.0 / self.config.physics_rate_hz
+        self.motors = MotorArray.from_specs()
+        self._joint_ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in ARM_JOINTS]
+        self._dofs = np.array([self.model.jnt_dofadr[j] for j in self._joint_ids])
+        self.viscous = self.model.dof_damping[self._dofs].copy()
+        self.model.dof_damping[self._dofs] = self.viscous + self.motors.back_emf
+        self._apply_mass_changes()
+        self.data = mujoco.MjData(self.model)
+        self.encoder = Encoder(self.config.encoder_noise_std, self.config.seed)
+        self.servo = PositionServo(N_ARM)
+        self.xi = np.asarray(self.config.xi, dtype=float)
+        self.position_mask = np.array([m == "position" for m in self.config.modes])
+        self.reset(np.asarray(self.config.initial_pose, dtype=float))
+
+    def _apply_mass_changes(self) -> None:
+        m = self.model
+        for name in ("link1", "link2", "link3", "link4"):
+            b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+            m.body_mass[b] *= self.config.mass_scale
+            m.body_inertia[b] *= self.config.mass_scale
+        if self.config.payload_mass > 0.0:
+            b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "payload")
+            radius = 0.02  # a compact 2 cm sphere held at the tool point
+            m.body_mass[b] = self.config.payload_mass
+            m.body_inertia[b] = 0.4 * self.config.payload_mass * radius**2
+
+    # -- state ---------------------------------------------------------------------------
+    def reset(self, pose: Vec | None = None) -> None:
+        """Put the arm at rest at `pose` (default home), time 0, commands cleared."""
+        mujoco.mj_resetData(self.model, self.data)
+        if pose is not None:
+            self.data.qpos[self._dofs] = pose
+        mujoco.mj_forward(self.model, self.data)
+        self.time_ns = 0
+        self.u = np.zeros(N_ARM)
+        self._pending: deque[Vec] = deque([np.zeros(N_ARM)] * self.config.command_delay_steps)
+        self.servo.reset(self.q)
+        self.torque_enabled = True
+
+    @property
+    def q(self) -> Vec:
+        return self.data.qpos[self._dofs].copy()
+
+    @property
+    def qd(self) -> Vec:
+        return self.data.qvel[self._dofs].copy()
+
+    @property
+    def time(self) -> float:
+        return self.time_ns / NS_PER_S
+
+    def tool_position(self) -> Vec:
+        return self.data.site("tool").xpos.copy()
+
+    def mass_matrix(self) -> Vec:
+        full = np.zeros((self.model.nv, self.model.nv))
+        mujoco.mj_fullM(self.model, self.data, full)
+        return full[np.ix_(self._dofs, self._dofs)]
+
+    def measure(self) -> Reading:
+        qd = self.qd
+        return Reading(self.encoder.read(self.q), dynamixel_velocity(qd), self.motors.current(self._last_duty, qd))
+
+    # -- commands ------------------------------------------------------------------------
+    def set_u(self, u: Vec) -> None:
+        """PWM-mode control signal u_k (the paper's units); the duty is v_k = xi_k u_k."""
+        self.u = np.asarray(u, dtype=float).copy()
+        self.torque_enabled = True
+
+    def set_position_goal(self, goal: Vec) -> None:
+        self.servo.set_goal(np.asarray(goal, dtype=float))
+        self.torque_enabled = True
+
+    def torque_off(self) -> None:
+        """Safe state: zero duty on every joint until the next valid command."""
+        self.u = np.zeros(N_ARM)
+        self.torque_enabled = False
+
+    _last_duty: Vec = np.zeros(N_ARM)
+
+    def step(self) -> StepTruth:
+        """Advance one control period; return the ground truth at its end."""
+        cfg = self.config
+        period = cfg.period_ns / NS_PER_S
+        self._pending.append(self.u.copy())
+        u = self._pending.popleft()
+        q0, qd0 = self.q, self.qd
+        delta = cfg.disturbance(self.time)
+        if self.torque_enabled:
+            duty = self.xi * u
+            if self.position_mask.any():
+                servo = self.servo.duty(q0, qd0, period)
+                duty = np.where(self.position_mask, servo, duty)
+            duty = duty + self.xi * delta
+        else:
+            self.servo.reset(q0)
+            duty = np.zeros(N_ARM)
+        duty, clipped = self.motors.clip_duty(duty)
+        self._last_duty = duty
+        self.data.ctrl[:] = self.motors.torque_per_duty * duty
+        mujoco.mj_step(self.model, self.data, cfg.substeps)
+        q1, qd1 = self.q, self.qd
+        self.time_ns += cfg.period_ns
+        return StepTruth(
+            stamp_ns=self.time_ns,
+            position=q1,
+            velocity=qd1,
+            acceleration=(qd1 - qd0) / period,
+            torque=self.motors.torque_per_duty * duty - self.motors.back_emf * (q1 - q0) / period,
+            duty=duty,
+            duty_clipped=clipped,
+            disturbance=delta,
+            current=self.motors.current(duty, qd1),
+        )
+
+    # -- model facts for controller design -------------------------------------------------
+    def input_gain(self, pose: Vec) -> Vec:
+        """d(qdd_k)/d(u_k) at rest at `pose`: (M^-1)_kk * n tau_stall * xi_k.
+
+        The paper's mu_k (M_o = diag(mu)) is the inverse of this gain.
+        """
+        saved = self.data.qpos.copy(), self.data.qvel.copy()
+        self.data.qpos[self._dofs] = pose
+        self.data.qvel[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+        minv = np.linalg.inv(self.mass_matrix())
+        self.data.qpos[:], self.data.qvel[:] = saved
+        mujoco.mj_forward(self.model, self.data)
+        return np.diag(minv) * self.motors.torque_per_duty * self.xi
+
+    def gravity_torque(self, pose: Vec) -> Vec:
+        """Joint torques that hold `pose` against gravity (MuJoCo's bias force at rest)."""
+        data = mujoco.MjData(self.model)
+        data.qpos[self._dofs] = pose
+        mujoco.mj_forward(self.model, data)
+        return data.qfrc_bias[self._dofs].copy()

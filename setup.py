@@ -1,0 +1,31 @@
+"""ament_python package qarm_ehgo: a QArm digital twin and the EHGO controller."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "qarm_ehgo"
+EXECUTABLES = ["qarm_sim", "ehgo_controller", "trajectory", "recorder"]
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["qarm_sim", "qarm_sim.*", "ehgo_control", "ehgo_control.*"]),
+    package_data={"qarm_sim": ["models/*.xml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+        # ros2 run looks for <prefix>/lib/<package>/<executable>; pip ignores
+        # install_scripts, so the launchers travel as data files.
+        (f"lib/{PACKAGE}", [f"scripts/{exe}" for exe in EXECUTABLES]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="qarm_ehgo developers",
+    maintainer_email="qarm-ehgo@example.org",
+    description="MuJoCo digital twin of the Quanser QArm and a robust EHGO output-feedback controller",
+    license="BSD-3-Clause",
+    tests_require=["pytest"],
+)
