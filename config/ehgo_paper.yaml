@@ -6,7 +6,7 @@
 /**/ehgo_controller:
   ros__parameters:
     mode: ehgo
-    observer_hold: zoh
+    observer_hold: foh
     base_joint.alpha1: 1.0
     base_joint.alpha2: 2.0
     base_joint.epsilon: 0.075

@@ -17,7 +17,7 @@
 /**/ehgo_controller:
   ros__parameters:
     mode: ehgo
-    observer_hold: zoh
+    observer_hold: foh
     base_joint.alpha1: 30.0
     base_joint.alpha2: 30.0
     base_joint.epsilon: 0.0066666667

@@ -45,7 +45,7 @@ from qarm_sim.specs import ARM_JOINTS
 
 PARAMS: dict[str, tuple[Any, str]] = {
     "mode": ("ehgo", "ehgo (eqs. 11, 16-19) or no_sigma (sigma_hat forced to 0 in eq. 11)"),
-    "observer_hold": ("zoh", "how y is held between samples in the exact discretisation: zoh or foh"),
+    "observer_hold": ("foh", "y between samples in the exact discretisation: foh (linear) or zoh (held)"),
     "wait_for_reference": (False, "defer a sample until a reference covering its stamp arrives (lockstep)"),
     "reference_wait_s": (0.5, "wall seconds to wait for the reference before holding"),
     **default_gain_params(),
@@ -72,8 +72,8 @@ def window_from_msg(msg: JointTrajectory, order: list[int]) -> Window:
 
 
 class EhgoControllerNode(Node):
-    def __init__(self) -> None:
-        super().__init__("ehgo_controller", namespace=DEFAULT_NAMESPACE)
+    def __init__(self, overrides: list[Parameter] | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
+        super().__init__("ehgo_controller", namespace=namespace, parameter_overrides=overrides or [])
         declare_all(self, PARAMS)
         set_sim_time_default(self)
         self.values = {n: self.get_parameter(n).value for n in PARAMS}

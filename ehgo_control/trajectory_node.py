@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from builtin_interfaces.msg import Duration
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -65,8 +66,8 @@ SUMMARY = "Reference generator: the paper's tool-point circle through QArm IK, o
 
 
 class TrajectoryNode(Node):
-    def __init__(self) -> None:
-        super().__init__("trajectory", namespace=DEFAULT_NAMESPACE)
+    def __init__(self, overrides: list[Parameter] | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
+        super().__init__("trajectory", namespace=namespace, parameter_overrides=overrides or [])
         declare_all(self, PARAMS)
         set_sim_time_default(self)
         self.p = {n: self.get_parameter(n).value for n in PARAMS}

@@ -91,8 +91,8 @@ SUMMARY = "MuJoCo twin of the Quanser QArm with the hardware's topics (PWM and p
 
 
 class QArmSimNode(Node):
-    def __init__(self) -> None:
-        super().__init__("qarm_sim", namespace=DEFAULT_NAMESPACE)
+    def __init__(self, overrides: list[Parameter] | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
+        super().__init__("qarm_sim", namespace=namespace, parameter_overrides=overrides or [])
         declare_all(self, PARAMS)
         p = {name: self.get_parameter(name).value for name in PARAMS}
         self.problems = ThrottledLog(self.get_logger())
@@ -254,6 +254,9 @@ class QArmSimNode(Node):
         if len(msg.effort) != len(msg.name):
             self.problems("bad_length", f"joint_effort_cmd: {len(msg.name)} names but {len(msg.effort)} efforts")
             return
+        if not all(math.isfinite(v) for v in msg.effort):
+            self.problems("not_finite", f"joint_effort_cmd: non-finite effort {list(msg.effort)}")
+            return
         u = np.full(N_ARM, np.nan)
         for name, value in zip(msg.name, msg.effort, strict=True):
             if name not in ARM_JOINTS:
@@ -264,9 +267,6 @@ class QArmSimNode(Node):
         if np.isnan(u[pwm]).any():
             missing = [j for j, m, v in zip(ARM_JOINTS, pwm, u, strict=True) if m and math.isnan(v)]
             self.problems("missing_joint", f"joint_effort_cmd: no value for {missing}")
-            return
-        if not np.isfinite(u[pwm]).all():
-            self.problems("not_finite", f"joint_effort_cmd: non-finite effort {list(msg.effort)}")
             return
         u = np.where(pwm, u, 0.0)
         stamp = stamp_to_ns(msg.header.stamp)

@@ -25,6 +25,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ehgo_control.experiment.bag_writer import BagWriter
@@ -97,8 +98,8 @@ def default_output_dir(scenario: str) -> Path:
 
 
 class RecorderNode(Node):
-    def __init__(self) -> None:
-        super().__init__("recorder", namespace=DEFAULT_NAMESPACE)
+    def __init__(self, overrides: list[Parameter] | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
+        super().__init__("recorder", namespace=namespace, parameter_overrides=overrides or [])
         declare_all(self, PARAMS)
         p = {n: self.get_parameter(n).value for n in PARAMS}
         out = Path(p["output_dir"]) if p["output_dir"] else default_output_dir(p["scenario"])

@@ -1,0 +1,206 @@
+"""The nodes in one rclpy executor in the test process: closed loop, determinism, safety, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from ros_helpers import overrides, spin_until, wait_matched
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from ehgo_control.controller_node import EhgoControllerNode
+from ehgo_control.trajectory_node import TrajectoryNode
+from qarm_sim.ros_common import stamp_to_ns
+from qarm_sim.sim_node import QArmSimNode
+from qarm_sim.specs import ARM_JOINTS
+
+
+@pytest.fixture
+def ros():
+    rclpy.init()
+    executor = SingleThreadedExecutor()
+    nodes: list[Node] = []
+
+    def add(node: Node) -> Node:
+        nodes.append(node)
+        executor.add_node(node)
+        return node
+
+    yield executor, add
+    for n in nodes:
+        executor.remove_node(n)
+        n.destroy_node()
+    rclpy.try_shutdown()
+
+
+class Probe(Node):
+    def __init__(self, ns: str = "qarm") -> None:
+        super().__init__("probe", namespace=ns)
+        self.truth: dict[int, list[float]] = {}
+        self.ref: dict[int, list[float]] = {}
+        self.states: list[tuple[int, list[float]]] = []
+        self.cmds: list[tuple[int, list[float]]] = []
+        self.sub_truth = self.create_subscription(JointTrajectory, "ground_truth", self._truth, 100)
+        self.create_subscription(JointTrajectory, "reference", self._ref, 100)
+        self.sub_js = self.create_subscription(JointState, "joint_states", self._js, 100)
+        self.sub_cmd = self.create_subscription(JointState, "joint_effort_cmd", self._cmd, 100)
+
+    def _truth(self, m):
+        self.truth[stamp_to_ns(m.header.stamp)] = list(m.points[0].positions)
+
+    def _ref(self, m):
+        self.ref[stamp_to_ns(m.header.stamp)] = list(m.points[0].positions)
+
+    def _js(self, m):
+        self.states.append((stamp_to_ns(m.header.stamp), list(m.position)))
+
+    def _cmd(self, m):
+        self.cmds.append((stamp_to_ns(m.header.stamp), list(m.effort)))
+
+
+def closed_loop(ros, seconds=3.0, **sim_extra):
+    executor, add = ros
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, max_sim_time=seconds, **sim_extra)))
+    add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller", wait_for_reference=True)))
+    add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
+    probe = add(Probe())
+    wait_matched(executor, sim.pub_js, 3)
+    wait_matched(executor, probe.sub_truth, 1)
+    spin_until(executor, lambda: sim.twin.time >= seconds - 1e-9, 120, "the sim to reach the end")
+    return sim, probe
+
+
+def test_closed_loop_tracks_the_circle_in_lockstep(ros):
+    sim, probe = closed_loop(ros, 3.0)
+    stamps = sorted(set(probe.truth) & set(probe.ref))
+    assert len(stamps) >= 1400
+    late = [s for s in stamps if s >= 2_000_000_000]
+    err = np.max([np.abs(np.subtract(probe.truth[s], probe.ref[s])) for s in late], axis=0)
+    assert np.all(err[:3] < 0.003), err  # the tuned gains keep every joint within 3 mrad
+    assert sim.counters["missed_commands"] == 0
+    assert sim.counters["watchdog_trips"] == 0
+
+
+def test_lockstep_is_deterministic(ros):
+    _sim, probe = closed_loop(ros, 1.0)
+    first = [p for _s, p in sorted(set((s, tuple(p)) for s, p in probe.states))]
+    executor, _add = ros
+    # Second run: fresh nodes in the same process, after the first ones are gone.
+    for n in list(executor.get_nodes()):
+        executor.remove_node(n)
+        n.destroy_node()
+    _sim2, probe2 = closed_loop(ros, 1.0)
+    second = [p for _s, p in sorted(set((s, tuple(p)) for s, p in probe2.states))]
+    assert len(first) == len(second) > 400
+    assert first == second
+
+
+def test_watchdog_turns_the_torque_off_once(ros):
+    executor, add = ros
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
+                                    command_timeout_s=0.02)))
+    probe = add(Probe())
+    pub = probe.create_publisher(JointState, "joint_effort_cmd", 10)
+    wait_matched(executor, pub, 1)
+    spin_until(executor, lambda: sim.counters["steps"] > 5, 10, "steps")
+    msg = JointState(name=list(ARM_JOINTS), effort=[0.0, -1.0, -1.0, 0.0])
+    msg.header.stamp = sim.get_clock().now().to_msg()
+    pub.publish(msg)
+    spin_until(executor, lambda: sim.counters["commands"] >= 1, 10, "the command")
+    assert sim.twin.torque_enabled
+    spin_until(executor, lambda: not sim.twin.torque_enabled, 10, "the watchdog")
+    spin_until(executor, lambda: sim.counters["steps"] > 100, 10, "more steps")
+    assert sim.counters["watchdog_trips"] == 1  # said once, not on every tick
+    assert sim.twin.u.tolist() == [0.0] * 4
+
+
+@pytest.mark.parametrize(
+    ("names", "effort", "kind"),
+    [(list(ARM_JOINTS), [0.0, math.nan, 0.0, 0.0], "not_finite"),
+     (list(ARM_JOINTS), [0.0, 1.0], "bad_length"),
+     (["base_joint", "shoulder_joint", "elbow", "wrist_joint"], [0.0, 1.0, 1.0, 0.0], "unknown_joint"),
+     (["base_joint", "shoulder_joint", "arm_joint"], [0.0, 1.0, 1.0], "missing_joint")],
+)
+def test_sim_rejects_bad_commands_and_keeps_running(ros, names, effort, kind):
+    executor, add = ros
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall")))
+    probe = add(Probe())
+    pub = probe.create_publisher(JointState, "joint_effort_cmd", 10)
+    wait_matched(executor, pub, 1)
+    good = JointState(name=list(ARM_JOINTS), effort=[0.5, 0.5, 0.5, 0.0])
+    pub.publish(good)
+    spin_until(executor, lambda: sim.counters["commands"] >= 1, 10, "the good command")
+    before = sim.twin.u.copy()
+    pub.publish(JointState(name=names, effort=effort))
+    spin_until(executor, lambda: sim.problems.counts[kind] >= 1, 10, f"the {kind} count")
+    assert np.array_equal(sim.twin.u, before)
+    steps = sim.counters["steps"]
+    spin_until(executor, lambda: sim.counters["steps"] > steps + 10, 10, "the sim to keep stepping")
+
+
+def controller_outputs(ros, messages):
+    executor, add = ros
+    ctl = add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller")))
+    probe = add(Probe())
+    pub = probe.create_publisher(JointState, "joint_states", 10)
+    wait_matched(executor, pub, 1)
+    wait_matched(executor, probe.sub_cmd, 1)
+    for i, msg in enumerate(messages):
+        pub.publish(msg)
+        spin_until(executor, lambda i=i: len(probe.cmds) >= i + 1 or ctl.problems.counts.total() > 0, 10, "a cmd")
+    return ctl, probe
+
+
+def js(stamp_ns, names, pos, vel=None, eff=None):
+    m = JointState(name=names, position=pos, velocity=vel or [], effort=eff or [])
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    return m
+
+
+def test_controller_ignores_velocity_and_effort_and_matches_by_name(ros):
+    pos = [[0.01 * k, -0.02 * k, 0.03 * k, 0.0] for k in range(6)]
+    plain = [js(k * 2_000_000, list(ARM_JOINTS), p) for k, p in enumerate(pos)]
+    _c, probe = controller_outputs(ros, plain)
+    base = [c for _s, c in probe.cmds]
+    executor, _add = ros
+    for n in list(executor.get_nodes()):
+        executor.remove_node(n)
+        n.destroy_node()
+    order = [3, 1, 0, 2]
+    noisy = [js(k * 2_000_000, [ARM_JOINTS[i] for i in order] + ["gripper_joint"],
+                [p[i] for i in order] + [0.3], [99.0] * 5, [-7.0] * 5) for k, p in enumerate(pos)]
+    _c2, probe2 = controller_outputs(ros, noisy)
+    assert [c for _s, c in probe2.cmds] == base
+
+
+def test_controller_holds_on_nan_and_missing_joint(ros):
+    msgs = [js(0, list(ARM_JOINTS), [0.0] * 4), js(2_000_000, list(ARM_JOINTS), [0.0, math.nan, 0.0, 0.0]),
+            js(4_000_000, list(ARM_JOINTS)[:3], [0.0] * 3), js(6_000_000, list(ARM_JOINTS), [0.0] * 4)]
+    ctl, probe = controller_outputs(ros, msgs)
+    executor, _ = ros
+    spin_until(executor, lambda: len(probe.cmds) >= 4, 10, "four commands")
+    assert ctl.problems.counts["not_finite"] == 1
+    assert ctl.problems.counts["missing_joint"] == 1
+    stamps = [s for s, _c in probe.cmds]
+    assert stamps == [0, 2_000_000, 4_000_000, 6_000_000]  # held commands answer each state
+    assert probe.cmds[1][1] == probe.cmds[0][1] == probe.cmds[2][1]
+
+
+def test_runtime_gain_change_is_validated(ros):
+    _executor, add = ros
+    ctl = add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller")))
+    from rclpy.parameter import Parameter
+
+    bad = ctl.set_parameters([Parameter("arm_joint.gamma2", value=0.1)])[0]
+    assert not bad.successful
+    assert "arm_joint.gamma2" in bad.reason and "Hurwitz" in bad.reason
+    assert ctl.core.gains[2].gamma2 == 3.0
+    good = ctl.set_parameters([Parameter("arm_joint.epsilon", value=0.01)])[0]
+    assert good.successful
+    assert ctl.core.gains[2].epsilon == 0.01
+    assert ctl.core.gains[1].epsilon == pytest.approx(1 / 150)

@@ -1,0 +1,102 @@
+"""The EHGO (eqs. 16-18): exact discretisation, stability, and convergence."""
+
+import numpy as np
+import pytest
+
+from ehgo_control.gains import JointGains, observer_poles
+from ehgo_control.observer import Ehgo, discretise
+
+PAPER_J1 = JointGains(1.0, 2.0, 0.075, 40.0, 20.0, 30.0, 0.38, 15.0)
+TUNED = JointGains(30.0, 30.0, 1 / 150, 3.0, 3.0, 1.0, 0.38, 15.0)
+
+
+@pytest.mark.parametrize("gains", [PAPER_J1, TUNED])
+@pytest.mark.parametrize("h", [0.002, 0.004, 0.0005])
+def test_discrete_eigenvalues_are_exp_of_continuous_poles(gains, h):
+    d = discretise(gains, h)
+    got = np.sort_complex(np.linalg.eigvals(d.ad))
+    want = np.sort_complex(np.exp(h * np.array(observer_poles(gains))))
+    assert np.allclose(got, want, atol=1e-9)
+
+
+def test_paper_joint1_poles_match_the_facts():
+    poles = sorted(observer_poles(PAPER_J1), key=lambda p: p.real)
+    assert poles[0].real == pytest.approx(-527, abs=1)
+    assert abs(poles[1].imag) == pytest.approx(11.2, abs=0.1)
+
+
+@pytest.mark.parametrize("eps", [1e-3, 2e-3, 0.01, 0.5])
+@pytest.mark.parametrize("h", [0.002, 0.05])
+def test_stable_for_any_epsilon_and_sample_period(eps, h):
+    g = TUNED.with_values(epsilon=eps)
+    assert np.max(np.abs(np.linalg.eigvals(discretise(g, h).ad))) < 1.0
+
+
+def test_forward_euler_would_diverge_where_exact_does_not():
+    # gamma1/eps = 533 rad/s at 2 ms (the paper's joint 1): Euler's factor 1 - h*533 is at -0.07,
+    # but the fast pole is at -527 and the slow pair is lightly damped; push eps a little lower.
+    g = PAPER_J1.with_values(epsilon=0.03)
+    h = 0.002
+    f = np.array([[-g.gamma1 / g.epsilon, 1, 0], [-g.gamma2 / g.epsilon**2, 0, 1], [-g.gamma3 / g.epsilon**3, 0, 0]])
+    euler = np.eye(3) + h * f
+    assert np.max(np.abs(np.linalg.eigvals(euler))) > 1.0
+    assert np.max(np.abs(np.linalg.eigvals(discretise(g, h).ad))) < 1.0
+
+
+def simulate_double_integrator(gains, sigma_fn, t_end=1.0, h=0.002, hold="zoh"):
+    """Plant qdd = u/mu + sigma(t), exactly sampled; u a known signal; returns time and errors."""
+    obs = Ehgo(gains, hold)
+    n = round(t_end / h)
+    q, qd = 0.2, 0.0
+    obs.reset(q)
+    errs = []
+    fine = 50
+    for k in range(n):
+        t = k * h
+        u = 0.5 * np.sin(3 * t)
+        y0 = q
+        for j in range(fine):  # integrate the plant finely over the held sample
+            tt = t + j * h / fine
+            acc = u / gains.mu + sigma_fn(tt)
+            q += qd * h / fine + 0.5 * acc * (h / fine) ** 2
+            qd += acc * h / fine
+        obs.propagate(round(h * 1e9), u, y0, q)
+        errs.append((q - obs.x[0], qd - obs.x[1], sigma_fn(t + h) - obs.x[2]))
+    return np.arange(1, n + 1) * h, np.array(errs)
+
+
+def test_estimates_converge_within_the_singular_perturbation_bound():
+    # Eq. (21) at quasi-steady state: Lambda phi = -eps [0 0 1]' sigma_dot gives
+    # sigma - sigma_hat = eps g2/g3 sigma_dot, eta2 error = eps^2 g1/g3 sigma_dot,
+    # eta1 error = eps^3 / g3 sigma_dot. sigma(t) = 2 + 3 sin(2 t) is slow against 1/eps.
+    amp, omega = 3.0, 2.0
+    t, err = simulate_double_integrator(TUNED, lambda t: 2.0 + amp * np.sin(omega * t), t_end=2.0, hold="foh")
+    late = t > 0.5
+    eps, (g1, g2, g3) = TUNED.epsilon, TUNED.gamma
+    sdot = amp * omega
+    assert np.max(np.abs(err[late, 2])) < 1.2 * eps * g2 / g3 * sdot
+    assert np.max(np.abs(err[late, 1])) < 1.2 * eps**2 * g1 / g3 * sdot
+    # plus the error of interpolating y linearly, h^2/8 max|qdd| ~ 3e-6 rad here
+    assert np.max(np.abs(err[late, 0])) < 1.2 * eps**3 / g3 * sdot + 5e-6
+    assert np.max(np.abs(err[late, 2])) < 0.1 * np.max(np.abs(err[:5, 2]))
+
+
+def test_error_shrinks_linearly_with_epsilon_with_foh():
+    sigma = lambda t: 3.0 * np.sin(2.0 * t)
+    worst = []
+    for eps in (0.04, 0.02, 0.01):
+        t, err = simulate_double_integrator(TUNED.with_values(epsilon=eps), sigma, t_end=2.0, hold="foh")
+        worst.append(np.max(np.abs(err[t > 1.0, 2])))
+    assert worst[0] > worst[1] > worst[2]
+    assert 3.0 < worst[0] / worst[2] < 5.0
+
+
+def test_zoh_measurement_hold_biases_a_fast_observer():
+    # Holding y over the sample acts like a half-sample delay; the faster the observer,
+    # the larger the sigma error it turns this into. This is why observer_hold defaults to foh.
+    sigma = lambda t: 3.0 * np.sin(2.0 * t)
+    err = {}
+    for hold in ("zoh", "foh"):
+        t, e = simulate_double_integrator(TUNED, sigma, t_end=2.0, hold=hold)
+        err[hold] = np.max(np.abs(e[t > 1.0, 2]))
+    assert err["zoh"] > 10 * err["foh"]

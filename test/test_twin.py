@@ -1,0 +1,124 @@
+"""The twin's statics, motor model, sensors and configuration checks."""
+
+import math
+
+import numpy as np
+import pytest
+
+from qarm_sim.disturbance import Disturbance
+from qarm_sim.motor import MotorArray
+from qarm_sim.sensors import Encoder
+from qarm_sim.specs import ENCODER_RESOLUTION
+from qarm_sim.twin import QArmTwin, TwinConfig
+
+G = 9.81
+# DP table 1: masses and COM distances; COMs placed by the DH conventions (see the MJCF).
+M2, LC2, M3, LC3, M4, LC4 = 0.4591, 0.1071, 0.269, 0.1561, 0.257, 0.0998
+L2, L3, L4, L5 = 0.35, 0.05, 0.25, 0.15
+
+
+def holding_torques(phi2, phi3):
+    """Shoulder and elbow torques against gravity, from the mass table in the arm's plane."""
+    # Planar positions in (x forward, z up) relative to the shoulder.
+    def rot(v, a):  # pitch by a about +y: +a moves +z towards +x
+        return np.array([v[0] * math.cos(a) + v[1] * math.sin(a), -v[0] * math.sin(a) + v[1] * math.cos(a)])
+
+    elbow = rot(np.array([L3, L2]), phi2)
+    u2 = elbow / np.linalg.norm(elbow)
+    c2 = elbow - LC2 * u2
+    fore = rot(np.array([1.0, 0.0]), phi2 + phi3)
+    c3 = elbow + LC3 * fore
+    c4 = elbow + (L4 + L5 - LC4) * fore
+    # Gravity torque about +y of a mass at (x, z): tau_y = -(z F_x - x F_z) = -x m g with F_z = -m g.
+    shoulder = sum(m * G * c[0] for m, c in ((M2, c2), (M3, c3), (M4, c4)))
+    elbow_t = sum(m * G * (c[0] - elbow[0]) for m, c in ((M3, c3), (M4, c4)))
+    return -shoulder, -elbow_t
+
+
+@pytest.mark.parametrize("pose", [(0.0, 0.0), (0.5, -0.3), (-0.4, 0.8), (0.2, 0.6)])
+def test_gravity_holding_torque_matches_mass_table(pose):
+    twin = QArmTwin()
+    tau = twin.gravity_torque(np.array([0.3, pose[0], pose[1], 0.1]))
+    sh, el = holding_torques(*pose)
+    assert tau[0] == pytest.approx(0.0, abs=1e-9)
+    assert tau[3] == pytest.approx(0.0, abs=1e-9)
+    assert tau[1] == pytest.approx(sh, rel=1e-4)
+    assert tau[2] == pytest.approx(el, rel=1e-4)
+
+
+def test_motor_torque_speed_line_and_two_motor_shoulder():
+    m = MotorArray.from_specs()
+    duty = np.array([1.0, 1.0, 1.0, 1.0])
+    stall = m.torque(duty, np.zeros(4))
+    assert stall == pytest.approx([10.6, 21.2, 10.6, 4.1])
+    no_load = m.no_load_speed
+    assert m.torque(duty, no_load) == pytest.approx([0, 0, 0, 0], abs=1e-12)
+    assert no_load[0] == pytest.approx(30 * 2 * math.pi / 60)
+    half = m.torque(0.5 * duty, 0.25 * no_load)
+    assert half == pytest.approx(stall * 0.25)
+    assert m.current(duty, np.zeros(4)) == pytest.approx([4.4, 8.8, 4.4, 2.3])
+
+
+def test_duty_is_clipped_and_reported():
+    clipped, flags = MotorArray.clip_duty(np.array([1.5, -2.0, 0.3, -1.0]))
+    assert clipped.tolist() == [1.0, -1.0, 0.3, -1.0]
+    assert flags.tolist() == [True, True, False, False]
+
+
+def test_pwm_scaling_and_clipping_in_a_step():
+    twin = QArmTwin(TwinConfig(xi=[0.085, 0.065, 0.075, 0.1]))
+    twin.set_u(np.array([10.0, 20.0, -2.0, 0.0]))
+    truth = twin.step()
+    assert truth.duty == pytest.approx([0.85, 1.0, -0.15, 0.0])
+    assert truth.duty_clipped.tolist() == [False, True, False, False]
+
+
+def test_encoder_quantises_to_4096_counts():
+    enc = Encoder()
+    q = np.array([0.1, -0.2, 1.234567, 0.0])
+    y = enc.read(q)
+    assert np.all(np.abs(y - q) <= ENCODER_RESOLUTION / 2 + 1e-15)
+    assert np.allclose(np.round(y / ENCODER_RESOLUTION), y / ENCODER_RESOLUTION)
+
+
+def test_encoder_noise_is_seeded():
+    a = Encoder(0.01, seed=3).read(np.zeros(4))
+    b = Encoder(0.01, seed=3).read(np.zeros(4))
+    c = Encoder(0.01, seed=4).read(np.zeros(4))
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_physics_rate_must_be_a_multiple():
+    with pytest.raises(ValueError, match="integer multiple"):
+        TwinConfig(control_rate_hz=500.0, physics_rate_hz=1250.0)
+
+
+def test_joint_limits_are_hard_stops():
+    twin = QArmTwin()
+    for _ in range(1500):
+        twin.set_u(np.array([0.0, 0.0, 12.0, 0.0]))  # drive the elbow forward, past +75 deg
+        twin.step()
+    assert twin.q[2] < math.radians(75.0) + 0.02
+
+
+def test_disturbance_enters_as_control_signal():
+    dist = Disturbance(amplitude=[1.0, 0, 0, 0], frequency=[0.0, 0, 0, 0], phase=[math.pi / 2, 0, 0, 0],
+                       enabled=[True, False, False, False])
+    twin = QArmTwin(TwinConfig(disturbance=dist))
+    truth = twin.step()
+    assert truth.duty[0] == pytest.approx(0.085 * 1.0)
+    assert truth.disturbance[0] == pytest.approx(1.0)
+
+
+def test_same_config_gives_bit_identical_motion():
+    def run():
+        twin = QArmTwin(TwinConfig(encoder_noise_std=0.001, seed=7))
+        ys = []
+        for k in range(200):
+            twin.set_u(np.array([math.sin(k * 0.01), 2.0, -1.0, 0.1]))
+            twin.step()
+            ys.append(twin.measure().position)
+        return np.array(ys)
+
+    assert np.array_equal(run(), run())
