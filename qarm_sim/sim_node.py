@@ -239,7 +239,8 @@ class QArmSimNode(Node):
             return
         if self._recorder_ready():
             self._ready = True
-            self._publish_state()
+            if not self.paused:
+                self._publish_state()
 
     def close(self) -> None:
         if self.recorder is not None and self.recorder.poll() is None:

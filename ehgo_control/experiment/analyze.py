@@ -48,6 +48,9 @@ def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any
         scen = scenarios.load(scenario_name)
     transient = transient_s if transient_s is not None else float(
         info.get("transient_s", scen.transient_s if scen else 2.0))
+    span = float(run.t[-1] - run.t[0])
+    if transient >= span:
+        transient = 0.5 * span  # a run shorter than the transient: score its second half
     ctl = _controller_params(run)
     mu = np.array([float(ctl.get(f"{j}.mu", 1.0)) for j in run.joints])
     sat = np.array([float(ctl.get(f"{j}.saturation", math.inf)) for j in run.joints])

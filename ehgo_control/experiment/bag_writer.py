@@ -84,7 +84,7 @@ class BagWriter:
         self.last_ns = max(self.last_ns, log_time_ns)
         now = time.monotonic()
         if now - self._last_flush >= self._flush_period:
-            self._file.flush()
+            self._writer.flush()  # closes the open chunk: a SIGKILL loses at most one period
             self._last_flush = now
 
     def add_metadata(self, name: str, values: dict[str, str]) -> None:

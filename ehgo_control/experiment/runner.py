@@ -341,6 +341,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--real-time-factor", type=float, default=1.0, help="wall clock only")
     ap.add_argument("--out", type=Path, default=None, help="run folder (default runs/<UTC>_<scenario>_...)")
     ap.add_argument("--all", action="store_true", help="every scenario x gains, with a summary table")
+    ap.add_argument("--scenarios", nargs="*", default=None, help="with --all: only these scenarios")
+    ap.add_argument("--update-readme", action="store_true", help="with --all: rewrite the README's results")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     try:

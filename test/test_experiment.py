@@ -1,0 +1,102 @@
+"""scripts/run_experiment end to end: every node its own process, recorded, analysed."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+REPO = Path(__file__).resolve().parents[1]
+RUN = str(REPO / "scripts" / "run_experiment")
+STORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+def run_experiment(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([RUN, "--no-progress", *args], capture_output=True, text=True, timeout=timeout,
+                          env=os.environ.copy())
+
+
+def joint_positions(folder: Path) -> np.ndarray:
+    with AnyReader([folder], default_typestore=STORE) as reader:
+        con = [c for c in reader.connections if c.topic == "/qarm/joint_states"]
+        rows = {}
+        for c, _t, raw in reader.messages(connections=con):
+            m = reader.deserialize(raw, c.msgtype)
+            rows[(m.header.stamp.sec, m.header.stamp.nanosec)] = tuple(m.position)
+    return np.array([rows[k] for k in sorted(rows)])
+
+
+def test_short_run_records_and_meets_the_tuned_bounds(tmp_path):
+    out = tmp_path / "run"
+    res = run_experiment("--duration", "4", "--out", str(out))
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "Paper's claims vs this run" in res.stdout
+    assert (out / "metadata.yaml").is_file()
+    bag = next(out.glob("*.mcap"))
+    assert bag.stat().st_size > 10_000
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["scenario"] == "disturbance" and metrics["gains"] == "tuned"
+    assert max(metrics["joint_error_max_rad"].values()) < 0.003
+    assert metrics["ee_error_max_m"] < 0.002
+    assert all(row["pass"] for row in metrics["claims"])
+    counts = metrics["messages"]
+    assert counts["/qarm/joint_states"] >= 2001
+    assert counts["/qarm/ground_truth"] == counts["/qarm/joint_effort_cmd"] == counts["/qarm/controller_state"]
+    for fig in ("fig3_path", "fig4_joints", "fig5_estimates", "fig6_xy", "fig8_control"):
+        assert (out / "figures" / f"{fig}.png").stat().st_size > 5_000
+    info = metrics["run_info"]
+    assert info["mjcf_sha256"] and info["scenario"] == "disturbance"
+
+
+def test_two_lockstep_runs_are_bit_identical(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    for out in (a, b):
+        res = run_experiment("--duration", "1.5", "--scenario", "nominal", "--out", str(out))
+        assert res.returncode == 0, res.stdout + res.stderr
+    pa, pb = joint_positions(a), joint_positions(b)
+    assert pa.shape == pb.shape and pa.shape[0] >= 750
+    assert np.array_equal(pa, pb)
+
+
+def test_a_node_that_dies_is_named_and_the_recording_is_kept(tmp_path):
+    out = tmp_path / "crash"
+    proc = subprocess.Popen([RUN, "--no-progress", "--duration", "30", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        bag = None
+        end = time.monotonic() + 120
+        while time.monotonic() < end:
+            bags = list(out.glob("*.mcap"))
+            if bags and bags[0].stat().st_size > 50_000:
+                bag = bags[0]
+                break
+            time.sleep(0.2)
+        assert bag is not None, "the run never got going"
+        pids = subprocess.run(["pgrep", "-f", f"controller_node.*{out}"], capture_output=True, text=True)
+        pid = int(pids.stdout.split()[0])
+        os.kill(pid, signal.SIGKILL)
+        _stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode != 0
+    assert "ehgo_controller" in stderr and "died" in stderr
+    assert (out / "metadata.yaml").is_file(), "the partial recording was not finished"
+    pos = joint_positions(out)
+    assert pos.shape[0] > 100
+
+
+@pytest.mark.parametrize("bad", [["--scenario", "no-such-scenario"], ["--gains", "/no/such.yaml"]])
+def test_bad_options_are_one_line_errors(bad):
+    res = run_experiment(*bad, timeout=60)
+    assert res.returncode != 0
+    assert "Traceback" not in res.stderr
+    assert "error:" in res.stderr

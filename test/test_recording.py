@@ -1,0 +1,159 @@
+"""The recorder: round trip through rosbags and mcap, no loss, SIGKILL recovery, a full disk."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from mcap.reader import make_reader
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from ros_helpers import spin_until, wait_matched
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+from sensor_msgs.msg import JointState
+
+from ehgo_control.experiment.bag_reader import has_summary, recover
+from ehgo_control.experiment.recorder_node import RecorderNode
+
+STORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+@pytest.fixture
+def ros():
+    rclpy.init()
+    ex = SingleThreadedExecutor()
+    yield ex
+    for n in list(ex.get_nodes()):
+        ex.remove_node(n)
+        n.destroy_node()
+    rclpy.try_shutdown()
+
+
+def make_msg(k: int) -> JointState:
+    m = JointState(name=["base_joint", "shoulder_joint"], position=[k * 1e-3, -k * 2e-3],
+                   velocity=[float(k), 0.5], effort=[] if k % 3 else [1.0, 2.0])
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 2_000_000, 1_000_000_000)
+    return m
+
+
+def record(ros, folder: Path, count: int) -> tuple[RecorderNode, int]:
+    rec = RecorderNode([rclpy.parameter.Parameter("output_dir", value=str(folder))])
+    ros.add_node(rec)
+    src = Node("source", namespace="qarm")
+    ros.add_node(src)
+    pub = src.create_publisher(JointState, "joint_states", 1000)
+    wait_matched(ros, pub, 1)
+    wait_matched(ros, rec.subs["/qarm/joint_states"], 1)  # both sides, or the first message can be lost
+    t0 = time.monotonic()
+    for k in range(count):  # at the QArm's 500 Hz
+        pub.publish(make_msg(k))
+        while time.monotonic() < t0 + (k + 1) / 500.0:
+            ros.spin_once(timeout_sec=0.0005)
+    spin_until(ros, lambda: rec.writer is None or rec.writer.counts().get("/qarm/joint_states", 0) >= count,
+               30, "the recorder to take every message")
+    return rec, count
+
+
+def test_round_trip_with_rosbags_and_mcap_and_no_loss(ros, tmp_path):
+    folder = tmp_path / "bag"
+    rec, n = record(ros, folder, 1500)
+    rec.close()
+    assert (folder / "metadata.yaml").is_file()
+    with AnyReader([folder], default_typestore=STORE) as reader:
+        con = [c for c in reader.connections if c.topic == "/qarm/joint_states"]
+        assert con[0].msgcount == n
+        got = [reader.deserialize(raw, c.msgtype) for c, _t, raw in reader.messages(connections=con)]
+    for k, m in enumerate(got):
+        want = make_msg(k)
+        assert list(m.position) == list(want.position)
+        assert list(m.effort) == list(want.effort)
+        assert (m.header.stamp.sec, m.header.stamp.nanosec) == (want.header.stamp.sec, want.header.stamp.nanosec)
+    file = next(folder.glob("*.mcap"))
+    with open(file, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and reader.get_header().profile == "ros2"
+        schema = next(s for s in summary.schemas.values() if s.name == "sensor_msgs/msg/JointState")
+        assert schema.encoding == "ros2msg" and b"MSG: std_msgs/Header" in schema.data
+        channel = next(c for c in summary.channels.values() if c.topic == "/qarm/joint_states")
+        assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
+        assert "reliability: reliable" in channel.metadata["offered_qos_profiles"]
+        seq = []
+        for _s, _ch, msg in reader.iter_messages(topics=["/qarm/joint_states"]):
+            m = deserialize_message(msg.data, JointState)
+            seq.append(msg.sequence)
+            assert list(m.position) == list(make_msg(msg.sequence).position)
+            assert msg.log_time >= msg.publish_time > 0
+    assert seq == list(range(n))
+    with open(file, "rb") as f:
+        meta = {m.name for m in make_reader(f).iter_metadata()}
+    assert {"run_info", "rosbag2"} <= meta
+
+
+def test_sigkill_loses_at_most_about_a_second(tmp_path):
+    folder = tmp_path / "killed"
+    rclpy.init()
+    node = Node("source", namespace="qarm")
+    pub = node.create_publisher(JointState, "joint_states", 1000)
+    proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.experiment.recorder_node", "--ros-args",
+                             "-p", f"output_dir:={folder}"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        end = time.monotonic() + 30
+        while pub.get_subscription_count() < 1 and time.monotonic() < end:
+            time.sleep(0.05)
+        assert pub.get_subscription_count() == 1
+        sent = 0
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 3.0:  # 500 Hz for 3 s
+            pub.publish(make_msg(sent))
+            sent += 1
+            time.sleep(max(0.0, t0 + sent / 500.0 - time.monotonic()))
+        time.sleep(0.05)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    file = next(folder.glob("*.mcap"))
+    assert not has_summary(file)
+    out = recover(file)
+    with AnyReader([out], default_typestore=STORE) as reader:
+        con = [c for c in reader.connections if c.topic == "/qarm/joint_states"]
+        got = con[0].msgcount if con else 0
+        last = max(reader.deserialize(raw, c.msgtype).velocity[0] for c, _t, raw in reader.messages(connections=con))
+    assert got >= sent - 600, (got, sent)  # at most ~1 s at 500 Hz (+ margin) lost
+    assert int(last) == got - 1  # what survived is a complete prefix
+
+
+def test_a_full_disk_stops_the_recording_loudly_and_nothing_else(ros, tmp_path):
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full")
+    folder = tmp_path / "full"
+    folder.mkdir()
+    (folder / "full_0.mcap").symlink_to("/dev/full")
+    rec = RecorderNode([rclpy.parameter.Parameter("output_dir", value=str(folder)),
+                        rclpy.parameter.Parameter("flush_period_s", value=0.0)])
+    ros.add_node(rec)
+    src = Node("source", namespace="qarm")
+    ros.add_node(src)
+    pub = src.create_publisher(JointState, "joint_states", 1000)
+    if rec.writer is not None:
+        wait_matched(ros, pub, 1)
+    for k in range(500):
+        pub.publish(make_msg(k))
+        ros.spin_once(timeout_sec=0.0)
+    spin_until(ros, lambda: rec.writer is None, 20, "the recorder to notice the full disk")
+    assert rec.failed is not None and "disk full" in rec.failed
+    before = time.monotonic()
+    ros.spin_once(timeout_sec=0.1)  # the node is still alive and spinning
+    assert time.monotonic() - before < 5
+    np.testing.assert_equal(rec.writer, None)
