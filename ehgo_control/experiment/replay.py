@@ -1,0 +1,200 @@
+"""`scripts/replay_run RUN`: republish a recording with its sim timing, or re-run the observer.
+
+Replay publishes every recorded topic (or a chosen subset) with the recorded CDR bytes,
+paced by the recorded /clock: one sim second takes 1/rate wall seconds. Subscribers with
+use_sim_time follow the republished /clock, so ehgo_controller itself can run against a
+recording: `--exclude joint_effort_cmd observer_state controller_state` leaves those to it.
+
+`--observer-only` runs the EHGO offline on the recorded y (joint_states positions) and u
+(joint_effort_cmd), with the recorded gains or `--gains FILE`, and compares the new
+estimates with the recorded ones and with the ground truth.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ehgo_control.experiment.bag_reader import RunReadError, _check_magic, _mcap_file, has_summary, recover
+
+
+def _bag_file(path: Path) -> Path:
+    file = _mcap_file(path)
+    _check_magic(file)
+    if not has_summary(file):
+        file = next(recover(file).glob("*.mcap"))
+    return file
+
+
+def _msg_class(type_name: str) -> Any:
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def _wait_for_subscribers(node: Any, pubs: dict[str, Any], wait_s: float) -> None:
+    """Wait (up to wait_s) until every subscriber the graph knows of is matched to our publishers."""
+    import rclpy
+
+    end = time.monotonic() + wait_s
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        known = {t: node.count_subscribers(p.topic_name) for t, p in pubs.items()}
+        if any(known.values()) and all(p.get_subscription_count() >= known[t] for t, p in pubs.items()):
+            return
+
+
+def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclude: list[str] | None = None,
+           namespace: str | None = None, quiet: bool = False, wait_s: float = 3.0) -> dict[str, int]:
+    """Republish; return the count published per topic."""
+    import rclpy
+    from mcap.reader import make_reader
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    if rate <= 0:
+        raise ValueError(f"--rate must be > 0, got {rate}")
+    file = _bag_file(path)
+    exclude = exclude or []
+    started = not rclpy.ok()
+    if started:
+        rclpy.init()
+    node = Node("replay")
+    pubs: dict[str, Any] = {}
+    counts: dict[str, int] = {}
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+    def keep(topic: str) -> bool:
+        short = topic.rsplit("/", 1)[-1]
+        if topic == "/clock":
+            return True
+        if topics and short not in topics and topic not in topics:
+            return False
+        return short not in exclude and topic not in exclude
+
+    from rclpy.serialization import deserialize_message
+
+    wall0 = sim0 = None
+    try:
+        with open(file, "rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            assert summary is not None
+            for channel in summary.channels.values():
+                schema = summary.schemas.get(channel.schema_id)
+                if schema is None or not keep(channel.topic):
+                    continue
+                out_topic = channel.topic
+                if namespace and out_topic != "/clock" and out_topic.count("/") >= 2:
+                    out_topic = namespace.rstrip("/") + "/" + out_topic.split("/", 2)[2]
+                pubs[channel.topic] = node.create_publisher(_msg_class(schema.name), out_topic, qos)
+                counts[channel.topic] = 0
+            _wait_for_subscribers(node, pubs, wait_s)
+            for _schema, channel, message in reader.iter_messages(log_time_order=True):
+                topic = channel.topic
+                if topic not in pubs:
+                    continue
+                if topic == "/clock":
+                    stamp = deserialize_message(message.data, Clock).clock
+                    sim = stamp.sec + stamp.nanosec * 1e-9
+                    if wall0 is None:
+                        wall0, sim0 = time.monotonic(), sim
+                    delay = wall0 + (sim - sim0) / rate - time.monotonic()
+                    if delay > 0:
+                        time.sleep(delay)
+                pubs[topic].publish(message.data)
+                counts[topic] += 1
+    finally:
+        node.destroy_node()
+        if started:
+            rclpy.try_shutdown()
+    if not quiet:
+        for topic, n in sorted(counts.items()):
+            print(f"  {topic}: {n}")
+    return counts
+
+
+def observer_only(path: Path, gains_file: Path | None = None) -> dict[str, Any]:
+    """Re-run the EHGO offline on the recorded y and u; compare with recorded and true values."""
+    import yaml
+
+    from ehgo_control.experiment.analyze import _controller_params
+    from ehgo_control.experiment.bag_reader import load_run
+    from ehgo_control.experiment.metrics import true_sigma
+    from ehgo_control.observer import Ehgo
+    from ehgo_control.ros_params import gains_from
+
+    run = load_run(path)
+    params = _controller_params(run)
+    if gains_file is not None:
+        data = yaml.safe_load(gains_file.read_text()) or {}
+        for value in data.values():
+            params = {**params, **value.get("ros__parameters", {})}
+    gains = gains_from(params)
+    hold = str(params.get("observer_hold", "foh"))
+    observers = [Ehgo(g, hold) for g in gains]
+    est = np.zeros((len(run.t), 3, len(run.joints)))
+    stamps = np.round(run.t * 1e9).astype(np.int64)
+    for k in range(len(stamps)):
+        for j, obs in enumerate(observers):
+            if k == 0:
+                obs.reset(float(run.y[0, j]))
+            else:  # the same propagation the controller did, with the u it recorded as sent
+                obs.propagate(int(stamps[k] - stamps[k - 1]), float(run.u[k - 1, j]), float(run.y[k - 1, j]),
+                              float(run.y[k, j]))
+            est[k, :, j] = obs.x
+    mu = np.array([g.mu for g in gains])
+    sigma = true_sigma(run.qdd_prev, run.u, mu)
+
+    def rms(a: np.ndarray) -> list[float]:
+        return [float(v) for v in np.sqrt(np.nanmean(a * a, axis=0))]
+
+    result = {
+        "gains": "recorded" if gains_file is None else str(gains_file),
+        "eta2_vs_recorded_rms": rms(est[:, 1] - run.eta2),
+        "sigma_vs_recorded_rms": rms(est[:, 2] - run.sigma_hat),
+        "eta2_vs_truth_rms": rms(est[:, 1] - run.qd),
+        "sigma_vs_truth_rms": rms(est[:, 2] - sigma),
+        "recorded_sigma_vs_truth_rms": rms(run.sigma_hat - sigma),
+        "joints": run.joints,
+    }
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="replay_run", description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path, help="run folder or .mcap file")
+    ap.add_argument("--rate", type=float, default=1.0, help="sim seconds per wall second (default 1)")
+    ap.add_argument("--topics", nargs="*", default=None, help="only these topics (/clock always)")
+    ap.add_argument("--exclude", nargs="*", default=None, help="leave these topics out")
+    ap.add_argument("--namespace", default=None, help="republish under this namespace instead")
+    ap.add_argument("--wait", type=float, default=3.0, help="seconds to wait for subscribers before starting")
+    ap.add_argument("--observer-only", action="store_true", help="re-run the observer offline and compare")
+    ap.add_argument("--gains", type=Path, default=None, help="with --observer-only: a params YAML")
+    args = ap.parse_args(argv)
+    try:
+        if args.observer_only:
+            res = observer_only(args.run, args.gains)
+            print(f"observer re-run on {args.run} with {res['gains']} gains (rms per joint {res['joints']}):")
+            for key in ("eta2_vs_recorded_rms", "sigma_vs_recorded_rms", "eta2_vs_truth_rms", "sigma_vs_truth_rms",
+                        "recorded_sigma_vs_truth_rms"):
+                print(f"  {key:<28} " + "  ".join(f"{v:9.4g}" for v in res[key]))
+            return 0
+        print(f"replaying {args.run} at x{args.rate:g}")
+        replay(args.run, args.rate, args.topics, args.exclude, args.namespace, wait_s=args.wait)
+        return 0
+    except (RunReadError, ValueError, OSError) as exc:
+        print(f"replay_run: error: {exc}".splitlines()[0], file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

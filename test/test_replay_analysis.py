@@ -1,0 +1,140 @@
+"""Replay and analysis of recordings: delivery in order, offline observer, metrics, bad files."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.node import Node
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from ehgo_control.experiment.bag_reader import RunReadError, load_run
+from ehgo_control.experiment.bag_writer import BagWriter
+from ehgo_control.experiment.metrics import check_claims, tracking_metrics, true_sigma
+from ehgo_control.experiment.replay import replay
+
+JOINTS = ["base_joint", "shoulder_joint", "arm_joint", "wrist_joint"]
+
+
+def synthetic_bag(folder: Path, n: int = 300) -> None:
+    w = BagWriter(folder)
+    w.add_topic("/clock", "rosgraph_msgs/msg/Clock", [])
+    w.add_topic("/qarm/joint_states", "sensor_msgs/msg/JointState", [])
+    for k in range(n):
+        stamp_ns = k * 2_000_000
+        c = Clock()
+        c.clock.sec, c.clock.nanosec = divmod(stamp_ns, 1_000_000_000)
+        w.write("/clock", serialize_message(c), 1000 + 2 * k, 1000 + 2 * k)
+        js = JointState(name=JOINTS, position=[float(k), 0.0, 0.0, 0.0], velocity=[0.0] * 4, effort=[0.0] * 4)
+        js.header.stamp = c.clock
+        w.write("/qarm/joint_states", serialize_message(js), 1001 + 2 * k, 1001 + 2 * k)
+    w.close()
+
+
+def test_replay_delivers_every_message_in_order(tmp_path):
+    folder = tmp_path / "syn"
+    synthetic_bag(folder)
+    rclpy.init()
+    node = Node("listener", namespace="qarm")
+    got: list[float] = []
+    clocks: list[int] = []
+    sub = node.create_subscription(JointState, "joint_states", lambda m: got.append(m.position[0]), 1000)
+    node.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.nanosec), 1000)
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set():
+            rclpy.spin_once(node, timeout_sec=0.01)
+
+    th = threading.Thread(target=spin)
+    th.start()
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.experiment.replay", str(folder), "--rate", "2"],
+                                stdout=subprocess.PIPE, text=True)
+        out, _ = proc.communicate(timeout=60)
+        end = time.monotonic() + 10
+        while len(got) < 300 and time.monotonic() < end:
+            time.sleep(0.05)
+    finally:
+        stop.set()
+        th.join()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    assert proc.returncode == 0
+    assert sub is not None
+    assert got == [float(k) for k in range(300)]
+    assert len(clocks) == 300
+    assert "/qarm/joint_states: 300" in out
+
+
+def test_replay_paces_by_sim_time(tmp_path):
+    folder = tmp_path / "syn"
+    synthetic_bag(folder, n=250)  # 0.5 s of sim time
+    t0 = time.monotonic()
+    counts = replay(folder, rate=1.0, quiet=True, wait_s=0.0)
+    took = time.monotonic() - t0
+    assert counts["/qarm/joint_states"] == 250
+    assert 0.45 < took < 3.0
+
+
+def test_metrics_on_a_synthetic_run_with_known_errors():
+    t = np.arange(0, 4, 0.002)
+    n = len(t)
+    r = np.zeros((n, 4))
+    r[:, 1] = 0.2
+    q = r.copy()
+    q[:, 0] += 0.004 * np.sin(2 * np.pi * t)  # a known 4 mrad error on the base
+    qd = np.zeros((n, 4))
+    eta2 = qd + 0.1
+    sigma = np.ones((n, 4))
+    sigma_hat = sigma + 0.5
+    u = np.zeros((n, 4))
+    u_raw = u.copy()
+    u_raw[:100, 2] = 20.0  # saturated for 100 of 2000 samples, inside the transient
+    m = tracking_metrics(JOINTS, t, q, r, qd, eta2, sigma, sigma_hat, u, u_raw, np.array([15, 15, 7, 4.0]),
+                         from_t=0.0, radius=0.1)
+    assert m["joint_error_max_rad"]["base_joint"] == pytest.approx(0.004, rel=1e-4)
+    assert m["joint_error_rms_rad"]["base_joint"] == pytest.approx(0.004 / np.sqrt(2), rel=1e-3)
+    assert m["joint_error_max_rad"]["shoulder_joint"] == 0.0
+    # Base error 4 mrad at a reach of FK(0, 0.2, 0) radius -> tool error = reach * 0.004.
+    from qarm_sim import kinematics
+
+    reach = np.hypot(*kinematics.forward([0, 0.2, 0, 0])[:2])
+    assert m["ee_error_max_m"] == pytest.approx(reach * 0.004, rel=1e-3)
+    assert m["ee_error_max_pct"] == pytest.approx(100 * reach * 0.004 / 0.1, rel=1e-3)
+    assert m["velocity_estimate_error_rms"]["arm_joint"] == pytest.approx(0.1)
+    assert m["sigma_estimate_error_rms"]["arm_joint"] == pytest.approx(0.5)
+    assert m["saturation_fraction"]["arm_joint"] == pytest.approx(100 / n)
+    rows = check_claims(m, {"joint_error_max_rad": 0.01, "ee_error_max_m": 0.001})
+    assert [r_["pass"] for r_ in rows] == [True, False]
+
+
+def test_true_sigma_uses_the_command_of_the_period():
+    qdd = np.array([[0.0], [2.0], [4.0]])
+    u = np.array([[1.0], [3.0], [0.0]])
+    s = true_sigma(qdd, u, np.array([0.5]))
+    assert np.isnan(s[0, 0])
+    assert s[1, 0] == pytest.approx(2.0 - 1.0 / 0.5)
+    assert s[2, 0] == pytest.approx(4.0 - 3.0 / 0.5)
+
+
+def test_not_mcap_and_missing_topics_are_clear_errors(tmp_path):
+    bad = tmp_path / "x.mcap"
+    bad.write_text("hello")
+    with pytest.raises(RunReadError, match="not an MCAP file"):
+        load_run(bad)
+    folder = tmp_path / "syn"
+    synthetic_bag(folder, n=10)
+    with pytest.raises(RunReadError, match="missing topic"):
+        load_run(folder)
+    out = subprocess.run([sys.executable, "-m", "ehgo_control.experiment.analyze", str(bad)],
+                         capture_output=True, text=True)
+    assert out.returncode == 1 and "Traceback" not in out.stderr and "not an MCAP file" in out.stderr
