@@ -24,13 +24,21 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from ehgo_control.baselines import ComputedTorque, PidController
 from ehgo_control.controller import ControlStep, EhgoController, Reference
 from ehgo_control.gains import GainError
 from ehgo_control.observer import HOLDS
 from ehgo_control.reference_buffer import ReferenceBuffer, Window
-from ehgo_control.ros_params import changed_joints, default_gain_params, gains_from
+from ehgo_control.ros_params import (
+    changed_joints,
+    default_gain_params,
+    default_pid_params,
+    gains_from,
+    pid_gains_from,
+)
 from qarm_sim.ros_common import (
     DEFAULT_NAMESPACE,
     ThrottledLog,
@@ -41,14 +49,25 @@ from qarm_sim.ros_common import (
     run_node,
     stamp_to_ns,
 )
-from qarm_sim.specs import ARM_JOINTS
+from qarm_sim.specs import ARM_JOINTS, N_ARM, PAPER_XI
 
+MODES = ("ehgo", "no_sigma", "pid", "computed_torque", "position")
 PARAMS: dict[str, tuple[Any, str]] = {
-    "mode": ("ehgo", "ehgo (eqs. 11, 16-19) or no_sigma (sigma_hat forced to 0 in eq. 11)"),
+    "mode": ("ehgo", "ehgo (eqs. 11, 16-19); baselines: no_sigma (sigma_hat = 0 in eq. 11), pid, "
+                     "computed_torque (oracle: exact model and true state from ground_truth), position "
+                     "(Dynamixel position mode: publishes joint_position_cmd)"),
     "observer_hold": ("foh", "y between samples in the exact discretisation: foh (linear) or zoh (held)"),
     "wait_for_reference": (False, "defer a sample until a reference covering its stamp arrives (lockstep)"),
     "reference_wait_s": (0.5, "wall seconds to wait for the reference before holding"),
     **default_gain_params(),
+    **default_pid_params(),
+    "oracle_mass_scale": (1.0, "computed_torque: the twin's mass_scale (the oracle knows it)"),
+    "oracle_payload_mass": (0.0, "computed_torque: the twin's payload_mass"),
+    "oracle_xi": (list(PAPER_XI), "computed_torque: the twin's xi"),
+    "oracle_disturbance_amplitude": ([0.0] * N_ARM, "computed_torque: the known disturbance"),
+    "oracle_disturbance_frequency": ([0.75] * N_ARM, "computed_torque: the known disturbance"),
+    "oracle_disturbance_phase": ([0.0] * N_ARM, "computed_torque: the known disturbance"),
+    "oracle_disturbance_enabled": ([False] * N_ARM, "computed_torque: the known disturbance"),
 }
 SUMMARY = "The paper's EHGO + backstepping output-feedback controller (positions only)."
 
@@ -77,15 +96,15 @@ class EhgoControllerNode(Node):
         declare_all(self, PARAMS)
         set_sim_time_default(self)
         self.values = {n: self.get_parameter(n).value for n in PARAMS}
-        if self.values["mode"] not in ("ehgo", "no_sigma"):
-            raise UserError(f"ehgo_controller: mode must be ehgo or no_sigma, got {self.values['mode']!r}")
+        self.mode = self.values["mode"]
+        if self.mode not in MODES:
+            raise UserError(f"ehgo_controller: mode must be one of {MODES}, got {self.mode!r}")
         if self.values["observer_hold"] not in HOLDS:
             raise UserError(f"ehgo_controller: observer_hold must be one of {HOLDS}")
         try:
-            gains = gains_from(self.values)
-        except GainError as exc:
+            self.core = self._make_core()
+        except (GainError, ValueError) as exc:
             raise UserError(f"ehgo_controller: {exc}") from None
-        self.core = EhgoController(gains, hold=self.values["observer_hold"], mode=self.values["mode"])
         self.add_on_set_parameters_callback(self._on_set)
         self.problems = ThrottledLog(self.get_logger())
         self.refs = ReferenceBuffer()
@@ -94,13 +113,39 @@ class EhgoControllerNode(Node):
         self.wait_disabled = False
         self.last_out: ControlStep | None = None
         qos = reliable_qos(100)
-        self.pub_cmd = self.create_publisher(JointState, "joint_effort_cmd", qos)
+        if self.mode == "position":
+            self.pub_pos = self.create_publisher(Float64MultiArray, "joint_position_cmd", qos)
+        else:
+            self.pub_cmd = self.create_publisher(JointState, "joint_effort_cmd", qos)
         self.pub_obs = self.create_publisher(JointState, "observer_state", qos)
         self.pub_state = self.create_publisher(JointTrajectory, "controller_state", qos)
-        self.create_subscription(JointState, "joint_states", self._on_joint_states, qos)
+        if self.mode == "computed_torque":
+            self.create_subscription(JointTrajectory, "ground_truth", self._on_ground_truth, qos)
+        else:
+            self.create_subscription(JointState, "joint_states", self._on_joint_states, qos)
         self.create_subscription(JointTrajectory, "reference", self._on_reference, qos)
         self.create_timer(0.05, self._check_pending, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f"EHGO controller up, mode {self.values['mode']}")
+        self.get_logger().info(f"controller up, mode {self.mode}")
+
+    def _make_core(self) -> Any:
+        v = self.values
+        if self.mode in ("ehgo", "no_sigma"):
+            return EhgoController(gains_from(v), hold=v["observer_hold"], mode=self.mode)
+        if self.mode == "pid":
+            return PidController(pid_gains_from(v))
+        if self.mode == "computed_torque":
+            from qarm_sim.disturbance import Disturbance
+            from qarm_sim.twin import QArmTwin, TwinConfig
+
+            dist = Disturbance([float(x) for x in v["oracle_disturbance_amplitude"]],
+                               [float(x) for x in v["oracle_disturbance_frequency"]],
+                               [float(x) for x in v["oracle_disturbance_phase"]],
+                               [bool(x) for x in v["oracle_disturbance_enabled"]])
+            xi = [float(x) for x in v["oracle_xi"]]
+            self.oracle_twin = QArmTwin(TwinConfig(xi=xi, mass_scale=float(v["oracle_mass_scale"]),
+                                                   payload_mass=float(v["oracle_payload_mass"])))
+            return ComputedTorque(self.oracle_twin, gains_from(v), xi, dist)
+        return None  # position mode: the servo's own controller does the work
 
     # -- parameters ------------------------------------------------------------------------
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
@@ -111,12 +156,19 @@ class EhgoControllerNode(Node):
             new[prm.name] = prm.value
         if float(new["reference_wait_s"]) < 0.0:
             return SetParametersResult(successful=False, reason="reference_wait_s must be >= 0")
+        names = [p.name for p in params]
         try:
-            changes = changed_joints(new, [p.name for p in params])
+            changes = changed_joints(new, names)
+            pid = pid_gains_from(new) if self.mode == "pid" else None
         except GainError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
-        for k, g in changes.items():
-            self.core.set_gains(k, g)
+        if isinstance(self.core, EhgoController):
+            for k, g in changes.items():
+                self.core.set_gains(k, g)
+        elif isinstance(self.core, PidController) and pid is not None:
+            for k, joint in enumerate(ARM_JOINTS):
+                if any(n.startswith(f"{joint}.") for n in names):
+                    self.core.gains[k] = pid[k]
         self.values = new
         return SetParametersResult(successful=True)
 
@@ -140,6 +192,23 @@ class EhgoControllerNode(Node):
             stamp, y, _ = self.pending
             self.pending = None
             self._compute(stamp, y)
+
+    def _on_ground_truth(self, msg: JointTrajectory) -> None:
+        """computed_torque: the oracle acts on the true state, sample by sample."""
+        try:
+            order = [list(msg.joint_names).index(j) for j in ARM_JOINTS]
+            pt = msg.points[0]
+            q = np.array([pt.positions[i] for i in order])
+            qd = np.array([pt.velocities[i] for i in order])
+        except (ValueError, IndexError):
+            self.problems("bad_ground_truth", "ground_truth lacks an arm joint")
+            return
+        self.oracle_twin.set_state(q, qd)
+        stamp = stamp_to_ns(msg.header.stamp)
+        if self.refs.covers(stamp) or not self._should_wait():
+            self._compute(stamp, q)
+        else:
+            self.pending = (stamp, q, time.monotonic())
 
     def _on_joint_states(self, msg: JointState) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
@@ -198,7 +267,13 @@ class EhgoControllerNode(Node):
 
     def _compute(self, stamp: int, y: np.ndarray) -> None:
         ref = self._reference_for(stamp, y)
-        out = self.core.step(stamp, y, ref)
+        if self.core is None:
+            zeros = np.zeros(N_ARM)
+            nan = np.full(N_ARM, np.nan)
+            out = ControlStep(stamp, zeros, zeros, y - ref.position, nan, y.copy(), nan, nan, False)
+            self._goal = ref.position
+        else:
+            out = self.core.step(stamp, y, ref)
         if out.restarted and self.last_out is not None and stamp < self.last_out.stamp_ns:
             self.get_logger().info("time went backwards (sim reset): observer restarted")
             self.hold_ref = Reference.hold(y)
@@ -214,9 +289,12 @@ class EhgoControllerNode(Node):
     def _publish(self, stamp_ns: int, out: ControlStep) -> None:
         stamp = ns_to_stamp(stamp_ns)
         names = list(ARM_JOINTS)
-        cmd = JointState(name=names, effort=out.u.tolist())
-        cmd.header.stamp = stamp
-        self.pub_cmd.publish(cmd)
+        if self.mode == "position":
+            self.pub_pos.publish(Float64MultiArray(data=[float(x) for x in self._goal]))
+        else:
+            cmd = JointState(name=names, effort=out.u.tolist())
+            cmd.header.stamp = stamp
+            self.pub_cmd.publish(cmd)
         obs = JointState(name=names, position=out.eta1.tolist(), velocity=out.eta2.tolist(),
                          effort=out.sigma.tolist())
         obs.header.stamp = stamp

@@ -21,6 +21,36 @@ def default_gain_params() -> dict[str, tuple[Any, str]]:
     return out
 
 
+PID_NAMES = ("pid_kp", "pid_ki", "pid_kd", "pid_filter_rad_s")
+
+
+def default_pid_params() -> dict[str, tuple[Any, str]]:
+    """PID baseline tuned to the EHGO's bandwidth (see config/ehgo_tuned.yaml and baselines.py)."""
+    from ehgo_control.baselines import PidGains
+
+    ref = PidGains.for_bandwidth(30.0, 150.0, 1.0, 1.0)
+    out: dict[str, tuple[Any, str]] = {}
+    for joint in ARM_JOINTS:
+        for name in PID_NAMES:
+            out[f"{joint}.{name}"] = (float(getattr(ref, name[4:])), f"PID baseline {name[4:]} of {joint}")
+    return out
+
+
+def pid_gains_from(values: dict[str, Any]) -> list[Any]:
+    """PID gains per joint; mu and saturation are shared with the EHGO's."""
+    from ehgo_control.baselines import PidGains
+
+    out = []
+    for joint in ARM_JOINTS:
+        try:
+            g = PidGains(*(float(values[f"{joint}.{n}"]) for n in PID_NAMES), mu=float(values[f"{joint}.mu"]),
+                         saturation=float(values[f"{joint}.saturation"]))
+        except (TypeError, ValueError) as exc:
+            raise GainError(f"{joint}: PID gains must be numbers ({exc})") from None
+        out.append(g.validated(joint))
+    return out
+
+
 def gains_from(values: dict[str, Any]) -> list[JointGains]:
     """Build and validate every joint's gains from flat `<joint>.<gain>` values."""
     result = []
@@ -38,4 +68,4 @@ def changed_joints(values: dict[str, Any], names: list[str]) -> dict[int, JointG
     return out
 
 
-__all__ = ["GainError", "changed_joints", "default_gain_params", "gains_from"]
+__all__ = ["GainError", "changed_joints", "default_gain_params", "default_pid_params", "gains_from", "pid_gains_from"]

@@ -164,6 +164,12 @@ class QArmTwin:
         self.servo.reset(self.q)
         self.torque_enabled = True
 
+    def set_state(self, q: Vec, qd: Vec) -> None:
+        """Put the model in a given state (for model-based oracles; the sim never does this)."""
+        self.data.qpos[self._dofs] = q
+        self.data.qvel[self._dofs] = qd
+        mujoco.mj_forward(self.model, self.data)
+
     @property
     def q(self) -> Vec:
         return self.data.qpos[self._dofs].copy()

@@ -28,7 +28,21 @@ from ehgo_control.experiment.scenarios import Scenario, ScenarioError, config_di
 
 PACKAGE = "qarm_ehgo"
 GAINS = {"paper": "ehgo_paper.yaml", "tuned": "ehgo_tuned.yaml"}
-CONTROLLERS = ("ehgo",)
+CONTROLLERS = ("ehgo", "no_sigma", "pid", "computed_torque", "position")
+ORACLE_KEYS = {"mass_scale": "oracle_mass_scale", "payload_mass": "oracle_payload_mass", "xi": "oracle_xi",
+               "disturbance_amplitude": "oracle_disturbance_amplitude",
+               "disturbance_frequency": "oracle_disturbance_frequency",
+               "disturbance_phase": "oracle_disturbance_phase", "disturbance_enabled": "oracle_disturbance_enabled"}
+
+
+def controller_overrides(controller: str, sim: dict[str, Any]) -> dict[str, Any]:
+    """Parameters that select a controller; the oracle is told what the twin is."""
+    if controller not in CONTROLLERS:
+        raise ExperimentError(f"--controller must be one of {CONTROLLERS}, got {controller!r}")
+    out: dict[str, Any] = {"mode": controller}
+    if controller == "computed_torque":
+        out.update({ORACLE_KEYS[k]: v for k, v in sim.items() if k in ORACLE_KEYS})
+    return out
 
 
 class ExperimentError(Exception):
@@ -153,15 +167,18 @@ class GraphWatcher:
                 break
             self.rclpy.spin_once(self.node, timeout_sec=min(left, 0.05))
 
-    def matched(self) -> list[str]:
+    def matched(self, controller: str = "ehgo") -> list[str]:
         """What is still unmatched in the graph (empty when ready)."""
-        want = {
-            "joint_states": ({"ehgo_controller", "trajectory", "recorder"}, "sub"),
-            "joint_effort_cmd": ({"ehgo_controller"}, "pub"),
-            "reference": ({"trajectory"}, "pub"),
-        }
+        feed = "ground_truth" if controller == "computed_torque" else "joint_states"
+        want = [
+            ("joint_states", {"trajectory", "recorder"}, "sub"),
+            (feed, {"ehgo_controller"}, "sub"),
+            ("reference", {"ehgo_controller"}, "sub"),
+            ("controller_state", {"ehgo_controller"}, "pub"),
+            ("reference", {"trajectory"}, "pub"),
+        ]
         missing = []
-        for topic, (nodes, kind) in want.items():
+        for topic, nodes, kind in want:
             full = f"{self.ns}/{topic}"
             infos = (self.node.get_subscriptions_info_by_topic(full) if kind == "sub"
                      else self.node.get_publishers_info_by_topic(full))
@@ -214,10 +231,13 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
     sim_over = {**scen.sim, **spec.extra_sim, "clock_mode": spec.clock, "real_time_factor": spec.real_time_factor,
                 "max_sim_time": spec.duration, "start_paused": True, "record": True, "record_dir": str(folder),
                 "scenario": scen.name}
+    if spec.controller == "position":
+        sim_over["joint_modes"] = ["position"] * 4
     files = {
         "qarm_sim": node_params(cfg / "qarm_sim.yaml", "qarm_sim", sim_over),
         "ehgo_controller": node_params(gains_file(spec.gains), "ehgo_controller",
-                                       {**scen.controller, **spec.extra_controller, "wait_for_reference": True}),
+                                       {**scen.controller, **controller_overrides(spec.controller, sim_over),
+                                        **spec.extra_controller, "wait_for_reference": True}),
         "trajectory": node_params(cfg / "trajectory.yaml", "trajectory", dict(scen.trajectory)),
     }
     env = _isolate_env(os.environ.copy())
@@ -234,7 +254,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             handle = open(log, "wb")  # noqa: SIM115 - owned by the child
             procs.append(NodeProc(exe, subprocess.Popen(cmd, stdout=handle, stderr=subprocess.STDOUT, env=env), log))
         watcher = GraphWatcher("/qarm")
-        _wait_graph(watcher, procs)
+        _wait_graph(watcher, procs, spec.controller)
         watcher.unpause()
         _wait_end(watcher, procs, spec)
         _wait_recorder(watcher, procs)
@@ -259,13 +279,13 @@ def _check_alive(procs: list[NodeProc]) -> None:
             raise ExperimentError(f"node {p.name} died (exit code {code}); last log lines ({p.log}):\n{p.tail()}")
 
 
-def _wait_graph(watcher: GraphWatcher, procs: list[NodeProc], timeout: float = 60.0) -> None:
+def _wait_graph(watcher: GraphWatcher, procs: list[NodeProc], controller: str, timeout: float = 60.0) -> None:
     end = time.monotonic() + timeout
     missing = ["graph"]
     while time.monotonic() < end:
         _check_alive(procs)
         watcher.spin(0.1)
-        missing = watcher.matched()
+        missing = watcher.matched(controller)
         if not missing:
             return
     raise ExperimentError(f"the graph did not come up within {timeout:g} s; missing: {', '.join(missing)}")
@@ -336,6 +356,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="scenario name or YAML file (default disturbance; available: "
                     f"{', '.join(scenarios.available())})")
     ap.add_argument("--gains", default="tuned", help="paper, tuned or a params YAML file (default tuned)")
+    ap.add_argument("--controller", default="ehgo", choices=CONTROLLERS,
+                    help="ehgo (default) or a baseline: no_sigma, pid, computed_torque (oracle), position")
     ap.add_argument("--duration", type=float, default=None, help="sim seconds (default: the scenario's, 16)")
     ap.add_argument("--clock", choices=("lockstep", "wall"), default="lockstep")
     ap.add_argument("--real-time-factor", type=float, default=1.0, help="wall clock only")
@@ -352,9 +374,9 @@ def main(argv: list[str] | None = None) -> int:
             return run_matrix(args)
         scen = scenarios.load(args.scenario)
         spec = RunSpec(scen, args.gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,
-                       args.out, progress=not args.no_progress)
-        print(f"run_experiment: {scen.name} ({scen.description}), gains {args.gains}, {spec.duration:g} s, "
-              f"{args.clock} clock")
+                       args.out, controller=args.controller, progress=not args.no_progress)
+        print(f"run_experiment: {scen.name} ({scen.description}), {args.controller} with {args.gains} gains, "
+              f"{spec.duration:g} s, {args.clock} clock")
         folder, metrics = run_one(spec)
         _print_result(folder, metrics)
         return 0

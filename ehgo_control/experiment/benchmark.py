@@ -1,0 +1,167 @@
+"""`scripts/benchmark`: speed figures of the loop and the tools; prints a table, writes JSON.
+
+Not a test: the machine is shared and noisy, so each figure comes with a baseline
+measured in the same run, and ratios are what to compare.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _timeit(fn: Any, n: int) -> float:
+    t0 = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return (time.perf_counter() - t0) / n
+
+
+def bench_cores() -> dict[str, float]:
+    from ehgo_control.controller import EhgoController, Reference
+    from ehgo_control.experiment.batch import run_batch
+    from ehgo_control.reference import CartesianReference, CirclePath, SmoothStart
+    from ehgo_control.ros_params import default_gain_params, gains_from
+    from qarm_sim.twin import QArmTwin
+
+    gains = gains_from({k: v for k, (v, _d) in default_gain_params().items()})
+    ctl = EhgoController(gains, hold="foh")
+    ref = Reference.hold([0.1, 0.2, 0.3, 0.0])
+    k = [0]
+
+    def step() -> None:
+        k[0] += 1
+        ctl.step(k[0] * 2_000_000, [0.1, 0.2, 0.3, 0.0], ref)
+
+    twin = QArmTwin()
+
+    def sim_step() -> None:
+        twin.step()
+        twin.measure()
+
+    out = {"controller_step_us": 1e6 * _timeit(step, 20000), "sim_step_us": 1e6 * _timeit(sim_step, 5000)}
+    twin = QArmTwin()
+    ctl = EhgoController(gains, hold="foh")
+    path = SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0])
+    t0 = time.perf_counter()
+    run_batch(twin, ctl, path, 4.0)
+    out["batch_real_time_factor"] = 4.0 / (time.perf_counter() - t0)
+    return out
+
+
+def _latencies(folder: Path) -> dict[str, float]:
+    """Command latency: joint_states send time to the receive time of the command answering it."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    sent: dict[int, int] = {}
+    got: dict[int, int] = {}
+    with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        cons = [c for c in reader.connections if c.topic in ("/qarm/joint_states", "/qarm/joint_effort_cmd")]
+        for con, log_time, raw in reader.messages(connections=cons):
+            m = reader.deserialize(raw, con.msgtype)
+            stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            if con.topic.endswith("joint_states"):
+                sent.setdefault(stamp, log_time)
+            else:
+                got.setdefault(stamp, log_time)
+    lat = np.array([got[s] - sent[s] for s in got if s in sent], dtype=float) * 1e-6
+    if lat.size == 0:
+        return {}
+    return {"latency_ms_median": float(np.median(lat)), "latency_ms_p99": float(np.percentile(lat, 99)),
+            "latency_ms_max": float(lat.max())}
+
+
+def bench_processes(tmp: Path) -> dict[str, Any]:
+    from ehgo_control.experiment import scenarios
+    from ehgo_control.experiment.runner import RunSpec, run_one
+
+    scen = scenarios.load("nominal")
+    out: dict[str, Any] = {}
+    t0 = time.monotonic()
+    folder, m = run_one(RunSpec(scen, "tuned", 4.0, "lockstep", out=tmp / "lockstep", progress=False))
+    wall = time.monotonic() - t0
+    span = _span_s(folder)
+    out["lockstep"] = {"steps_per_s": 2000 / span, "real_time_factor": 4.0 / span, "wall_incl_startup_s": wall,
+                       **_latencies(folder)}
+    for rate in (500.0, 1000.0):
+        extra = {"control_rate_hz": rate, "physics_rate_hz": 4 * rate}
+        spec = RunSpec(scen, "tuned", 3.0, "wall", out=tmp / f"wall_{int(rate)}", progress=False, extra_sim=extra)
+        spec.scenario = scenarios.Scenario(**{**scen.__dict__, "trajectory": {"control_rate_hz": rate}})
+        folder, m = run_one(spec)
+        steps = round(3.0 * rate)
+        out[f"wall_{int(rate)}hz"] = {"late_fraction": m["late_commands"] / steps, "late_commands": m["late_commands"],
+                                      **_latencies(folder)}
+    return out
+
+
+def _span_s(folder: Path) -> float:
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        con = [c for c in reader.connections if c.topic == "/qarm/joint_effort_cmd"]
+        times = [t for _c, t, _raw in reader.messages(connections=con)]
+    return (max(times) - min(times)) * 1e-9
+
+
+def bench_reading(folder: Path) -> dict[str, float]:
+    """JointState/s into numpy: rosbags deserialisation against a fixed-offset raw view."""
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    t0 = time.perf_counter()
+    rows = []
+    with AnyReader([folder], default_typestore=store) as reader:
+        con = [c for c in reader.connections if c.topic == "/qarm/joint_states"]
+        for c, _t, raw in reader.messages(connections=con):
+            rows.append(reader.deserialize(raw, c.msgtype).position)
+    deser = len(rows) / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    payloads = []
+    with open(next(folder.glob("*.mcap")), "rb") as f:
+        for _s, _c, msg in make_reader(f).iter_messages(topics=["/qarm/joint_states"]):
+            payloads.append(msg.data)
+    # Fixed layout: the names are the same in every message, so the float64 block sits at one offset.
+    first = payloads[0]
+    count = 5
+    off = len(first) - 3 * (4 + 8 * count)
+    pos = np.frombuffer(b"".join(p[off + 4: off + 4 + 8 * count] for p in payloads), dtype="<f8").reshape(-1, count)
+    raw = len(payloads) / (time.perf_counter() - t0)
+    assert np.allclose(pos[:, :4], np.array([list(r)[:4] for r in rows]))
+    return {"rosbags_msgs_per_s": deser, "raw_view_msgs_per_s": raw}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="benchmark", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("runs/benchmark"))
+    ap.add_argument("--quick", action="store_true", help="cores only, no process runs")
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    res: dict[str, Any] = {"cores": bench_cores()}
+    if not args.quick:
+        res["processes"] = bench_processes(args.out)
+        res["reading"] = bench_reading(args.out / "lockstep")
+    (args.out / "benchmark.json").write_text(json.dumps(res, indent=2))
+    print("| figure | value |\n|---|---|")
+    for group, values in res.items():
+        for key, val in values.items():
+            if isinstance(val, dict):
+                for k2, v2 in val.items():
+                    print(f"| {group}.{key}.{k2} | {v2:.4g} |")
+            else:
+                print(f"| {group}.{key} | {val:.4g} |")
+    print(f"written: {args.out / 'benchmark.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

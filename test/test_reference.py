@@ -1,0 +1,64 @@
+"""References: analytic derivatives against finite differences, the smooth start, refusals."""
+
+import numpy as np
+import pytest
+
+from ehgo_control.reference import (
+    CartesianReference,
+    CirclePath,
+    JointSinusoid,
+    SmoothStart,
+)
+from qarm_sim import kinematics
+from qarm_sim.kinematics import WorkspaceError
+
+
+def check_derivatives(ref, times, h=1e-5, tol=1e-6):
+    for t in times:
+        r, rp, rm = ref(t), ref(t + h), ref(t - h)
+        assert np.allclose((rp.position - rm.position) / (2 * h), r.velocity, atol=tol)
+        assert np.allclose((rp.velocity - rm.velocity) / (2 * h), r.acceleration, atol=tol * 10)
+
+
+def test_circle_reference_derivatives_are_analytic():
+    ref = CartesianReference(CirclePath(), seed=[0, 0, 0])
+    check_derivatives(ref, np.linspace(0.1, 7.9, 9))
+
+
+def test_circle_is_the_papers_path_through_ik():
+    path = CirclePath()
+    ref = CartesianReference(path, seed=[0, 0, 0])
+    for t in np.linspace(0, 8, 17):
+        p = kinematics.forward(ref(t).position)
+        assert p == pytest.approx([0.4 + 0.1 * np.sin(2 * np.pi * 0.125 * t),
+                                   0.2 + 0.1 * np.cos(2 * np.pi * 0.125 * t), 0.20], abs=1e-9)
+
+
+def test_smooth_start_has_no_step_and_respects_its_bounds():
+    target = CartesianReference(CirclePath(), seed=[0, 0, 0])
+    start = SmoothStart(target, q0=[0, 0, 0, 0], v_max=1.0, a_max=1.5)
+    r0 = start(0.0)
+    assert np.allclose(r0.position, 0.0) and np.allclose(r0.velocity, 0.0) and np.allclose(r0.acceleration, 0.0)
+    check_derivatives(start, np.linspace(0.05, start.duration + 0.5, 15))
+    ts = np.linspace(0, start.duration, 400)
+    blend_v = [np.max(np.abs(start(t).velocity - start.target(t).velocity * 1.0)) for t in ts]
+    path_v = max(np.max(np.abs(target(t).velocity)) for t in ts)
+    assert max(blend_v) <= 1.0 + path_v + 1e-6
+    assert start.duration < 2.0  # over before the analysis' 2 s transient
+    assert np.allclose(start(start.duration + 0.1).position, target(start.duration + 0.1).position)
+
+
+def test_joint_sinusoid_derivatives():
+    ref = JointSinusoid([0.0, 0.1, 0.2, 0.0], [0.1, 0.2, 0.05, 0.0], [0.5, 1.0, 2.0, 0.0], [0.0, 1.0, 0.5, 0.0])
+    check_derivatives(ref, np.linspace(0, 2, 7))
+
+
+def test_a_point_outside_the_workspace_is_refused_with_the_point():
+    with pytest.raises(WorkspaceError, match=r"circle at t = .* tool point \(0\.9000, 0\.3000"):
+        CartesianReference(CirclePath(center_x=0.9), seed=[0, 0, 0])
+
+
+def test_a_point_past_a_joint_limit_is_refused_with_the_limit():
+    # Very low and close: reachable only with the elbow past +75 deg.
+    with pytest.raises(WorkspaceError, match="past"):
+        CartesianReference(CirclePath(center_x=0.15, center_y=0.0, radius=0.02, height=0.05), seed=[0, 0, 0])
