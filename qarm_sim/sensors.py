@@ -27,6 +27,8 @@ class Encoder:
     def read(self, angle: Vec) -> Vec:
         if self.noise_std > 0.0:
             angle = angle + self._rng.normal(0.0, self.noise_std, size=angle.shape)
+        if self.resolution <= 0.0:
+            return np.asarray(angle, dtype=float).copy()
         return np.round(angle / self.resolution) * self.resolution
 
 

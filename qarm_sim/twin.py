@@ -23,7 +23,7 @@ from qarm_sim.disturbance import Disturbance
 from qarm_sim.motor import MotorArray
 from qarm_sim.position_mode import PositionServo
 from qarm_sim.sensors import Encoder, dynamixel_velocity
-from qarm_sim.specs import ARM_JOINTS, N_ARM, PAPER_XI
+from qarm_sim.specs import ARM_JOINTS, ENCODER_RESOLUTION, N_ARM, PAPER_XI
 
 Vec = NDArray[np.float64]
 MODES = ("pwm", "position")
@@ -51,6 +51,7 @@ class TwinConfig:
     mass_scale: float = 1.0
     payload_mass: float = 0.0
     encoder_noise_std: float = 0.0
+    encoder_resolution: float = ENCODER_RESOLUTION  # rad per count; 0 reads the exact angle
     seed: int = 0
     command_delay_steps: int = 0
     initial_pose: list[float] = field(default_factory=lambda: [0.0] * N_ARM)
@@ -133,7 +134,7 @@ class QArmTwin:
         self.model.dof_damping[self._dofs] = self.viscous + self.motors.back_emf
         self._apply_mass_changes()
         self.data = mujoco.MjData(self.model)
-        self.encoder = Encoder(self.config.encoder_noise_std, self.config.seed)
+        self.encoder = Encoder(self.config.encoder_noise_std, self.config.seed, self.config.encoder_resolution)
         self.servo = PositionServo(N_ARM)
         self.xi = np.asarray(self.config.xi, dtype=float)
         self.position_mask = np.array([m == "position" for m in self.config.modes])

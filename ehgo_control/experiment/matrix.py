@@ -20,7 +20,9 @@ from ehgo_control.experiment.runner import ExperimentError, RunSpec, run_one
 
 REPO = Path(__file__).resolve().parents[2]
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
-GAINS = ("tuned", "paper")
+# (controller, gains): the EHGO with both gain sets, then the baselines on the tuned mu and S.
+RUNS = (("ehgo", "tuned"), ("ehgo", "paper"), ("no_sigma", "tuned"), ("pid", "tuned"),
+        ("computed_torque", "tuned"), ("position", "tuned"))
 
 
 def run_matrix(args: argparse.Namespace) -> int:
@@ -30,13 +32,14 @@ def run_matrix(args: argparse.Namespace) -> int:
     rows: list[dict[str, Any]] = []
     runs: dict[str, str] = {}
     failures = 0
+    combos = [c for c in RUNS if not getattr(args, "controllers", None) or c[0] in args.controllers]
     for name in names:
         scen = scenarios.load(name)
-        for gains in GAINS:
-            label = f"{name}_{gains}"
-            print(f"[{len(rows) + failures + 1}/{len(names) * len(GAINS)}] {label}", flush=True)
+        for controller, gains in combos:
+            label = f"{name}_{controller}_{gains}"
+            print(f"[{len(rows) + failures + 1}/{len(names) * len(combos)}] {label}", flush=True)
             spec = RunSpec(scen, gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,
-                           root / label, progress=not args.no_progress)
+                           root / label, controller=controller, progress=not args.no_progress)
             try:
                 folder, metrics = run_one(spec)
             except ExperimentError as exc:
@@ -45,7 +48,10 @@ def run_matrix(args: argparse.Namespace) -> int:
                 continue
             rows.append(summary_row(metrics))
             runs[label] = str(folder)
-    table = markdown_table(rows)
+    add_ratios(rows)
+    loop = loop_table()
+    table = markdown_table(rows) + "\n\nBandwidth and noise sensitivity of each feedback design (shoulder joint's " \
+        "nominal model; see ehgo_control/experiment/loop_figures.py):\n\n" + markdown_table(loop)
     (root / "summary.md").write_text(table + "\n")
     (root / "summary.json").write_text(json.dumps({"rows": rows, "runs": runs}, indent=2))
     print(table)
@@ -53,6 +59,33 @@ def run_matrix(args: argparse.Namespace) -> int:
     if getattr(args, "update_readme", False):
         update_readme(root, table, runs)
     return 1 if failures else 0
+
+
+def add_ratios(rows: list[dict[str, Any]]) -> None:
+    """Each row's max tool error over the EHGO's (tuned) in the same scenario."""
+    base = {r["scenario"]: r["ee_err_max_mm"] for r in rows if r["controller"] == "ehgo" and r["gains"] == "tuned"}
+    for r in rows:
+        b = base.get(r["scenario"])
+        r["ee_ratio_vs_ehgo"] = r["ee_err_max_mm"] / b if b else None
+
+
+def loop_table() -> list[dict[str, Any]]:
+    from ehgo_control.baselines import PidController, PidGains
+    from ehgo_control.controller import EhgoController
+    from ehgo_control.experiment.loop_figures import figures
+    from ehgo_control.gains import JointGains
+    from ehgo_control.ros_params import DEFAULT_MU, default_pid_params
+
+    mu = DEFAULT_MU[1]
+    pid = {k.split(".")[1]: v for k, (v, _d) in default_pid_params().items() if k.startswith("shoulder_joint.")}
+    designs = {
+        "ehgo tuned (alpha 30, eps 1/150)": lambda: EhgoController(
+            [JointGains(30, 30, 1 / 150, 3, 3, 1, mu, 1e9)], hold="foh"),
+        "ehgo paper (joint 2)": lambda: EhgoController([JointGains(1.5, 3, 0.075, 15, 3, 15, mu, 1e9)], hold="foh"),
+        "pid tuned": lambda: PidController([PidGains(pid["pid_kp"], pid["pid_ki"], pid["pid_kd"],
+                                                     pid["pid_filter_rad_s"], mu, 1e9)]),
+    }
+    return [{"design": name, **figures(make, mu)} for name, make in designs.items()]
 
 
 def update_readme(root: Path, table: str, runs: dict[str, str]) -> None:

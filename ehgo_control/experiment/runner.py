@@ -364,10 +364,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="run folder (default runs/<UTC>_<scenario>_...)")
     ap.add_argument("--all", action="store_true", help="every scenario x gains, with a summary table")
     ap.add_argument("--scenarios", nargs="*", default=None, help="with --all: only these scenarios")
+    ap.add_argument("--controllers", nargs="*", default=None, help="with --all: only these controllers")
     ap.add_argument("--update-readme", action="store_true", help="with --all: rewrite the README's results")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--recovery", action="store_true",
+                    help="Theorem 1 (iii): sweep epsilon against the state-feedback reference (batch mode)")
+    ap.add_argument("--alpha", type=float, default=10.0, help="with --recovery: alpha1 = alpha2")
     args = ap.parse_args(argv)
     try:
+        if args.recovery:
+            from ehgo_control.experiment import recovery
+
+            rec_args = ["--alpha", str(args.alpha), "--duration", str(args.duration or 4.0)]
+            return recovery.main(rec_args + (["--out", str(args.out)] if args.out else []))
         if args.all:
             from ehgo_control.experiment.matrix import run_matrix
 
