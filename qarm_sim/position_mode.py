@@ -52,13 +52,13 @@ class PositionServo:
 
     def _advance(self, dt: float) -> None:
         err = self.goal - self.pos
-        stop_dist = self.vel**2 / (2.0 * self.amax)
-        moving_toward = np.sign(self.vel) == np.sign(err)
-        brake = moving_toward & (np.abs(err) <= stop_dist)
-        target_v = np.where(brake, 0.0, np.sign(err) * self.vmax)
+        # The fastest speed from which the goal can still be reached braking at amax, in steps of dt.
+        ad = self.amax * dt
+        reach = ad * (np.sqrt(0.25 + 2.0 * np.abs(err) / (ad * dt)) - 0.5)
+        target_v = np.sign(err) * np.minimum(self.vmax, reach)
         dv = np.clip(target_v - self.vel, -self.amax * dt, self.amax * dt)
         new_vel = self.vel + dv
-        step = 0.5 * (self.vel + new_vel) * dt
+        step = new_vel * dt  # the same discrete kinematics the braking distance assumes
         overshoot = np.abs(step) >= np.abs(err)
         self.pos = np.where(overshoot, self.goal, self.pos + step)
         self.vel = np.where(overshoot, 0.0, new_vel)

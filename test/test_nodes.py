@@ -204,3 +204,51 @@ def test_runtime_gain_change_is_validated(ros):
     assert good.successful
     assert ctl.core.gains[2].epsilon == 0.01
     assert ctl.core.gains[1].epsilon == pytest.approx(1 / 150)
+
+
+def call(executor, node, srv_type, name, request):
+    cli = node.create_client(srv_type, name)
+    assert cli.wait_for_service(timeout_sec=10.0)
+    fut = cli.call_async(request)
+    spin_until(executor, fut.done, 10, f"the {name} service")
+    return fut.result()
+
+
+def test_pause_step_and_reset_services(ros):
+    from std_msgs.msg import Float64
+    from std_srvs.srv import SetBool, Trigger
+
+    executor, add = ros
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
+                                    start_paused=True, step_count=5, reset_pose=[0.1, 0.2, -0.1, 0.0])))
+    probe = add(Probe())
+    assert sim.twin.time_ns == 0
+    res = call(executor, probe, Trigger, "step", Trigger.Request())
+    assert res.success and sim.twin.time_ns == 5 * 2_000_000
+    res = call(executor, probe, Trigger, "reset", Trigger.Request())
+    assert res.success and sim.twin.time_ns == 0
+    assert np.allclose(sim.twin.q, [0.1, 0.2, -0.1, 0.0])
+    res = call(executor, probe, SetBool, "pause", SetBool.Request(data=False))
+    assert res.success and not sim.paused
+    res = call(executor, probe, Trigger, "step", Trigger.Request())
+    assert not res.success  # only while paused
+    pub = probe.create_publisher(Float64, "gripper_cmd", 10)
+    wait_matched(executor, pub, 1)
+    pub.publish(Float64(data=1.0))
+    spin_until(executor, lambda: bool(probe.states) and probe.states[-1][1][4] > 3.0, 10, "the gripper to close")
+
+
+def test_position_mode_follows_the_reference_like_quanser_s_driver(ros):
+    executor, add = ros
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, max_sim_time=3.0,
+                                    joint_modes=["position"] * 4)))
+    add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller", mode="position",
+                                     wait_for_reference=True)))
+    add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
+    probe = add(Probe())
+    wait_matched(executor, sim.pub_js, 3)
+    spin_until(executor, lambda: sim.twin.time >= 3.0 - 1e-9, 120, "the end")
+    late = [s for s in probe.truth if s >= 2_000_000_000 and s in probe.ref]
+    err = np.max([np.abs(np.subtract(probe.truth[s], probe.ref[s])) for s in late], axis=0)
+    assert np.all(err[:3] < 0.15)  # the servo's own profile and P loop lag the moving target
+    assert sim.counters["commands"] >= 1400

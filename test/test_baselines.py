@@ -1,0 +1,109 @@
+"""Baselines in batch mode, the fairness figures, the recovery sweep, the position servo."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ehgo_control.baselines import ComputedTorque, PidController, PidGains
+from ehgo_control.controller import EhgoController
+from ehgo_control.experiment.batch import run_batch
+from ehgo_control.experiment.loop_figures import figures
+from ehgo_control.experiment.recovery import _slopes, sweep
+from ehgo_control.gains import GainError, JointGains
+from ehgo_control.reference import CartesianReference, CirclePath, SmoothStart
+from ehgo_control.ros_params import DEFAULT_MU, default_pid_params
+from qarm_sim.disturbance import Disturbance
+from qarm_sim.position_mode import PositionServo
+from qarm_sim.twin import QArmTwin, TwinConfig
+
+SAT = (15.0, 15.0, 7.0, 4.0)
+DIST = Disturbance(amplitude=[1.0, 1.0, 1.0, 0.0], enabled=[True, True, True, False])
+
+
+def ehgo_gains():
+    return [JointGains(30, 30, 1 / 150, 3, 3, 1, m, s) for m, s in zip(DEFAULT_MU, SAT, strict=True)]
+
+
+def circle_error(make, seconds=4.0):
+    twin = QArmTwin(TwinConfig(disturbance=DIST))
+    ctl = make(twin)
+    res = run_batch(twin, ctl, SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0]), seconds)
+    return np.max(np.abs(res.q - res.r)[res.t >= 2.0][:, :3], axis=0)
+
+
+def test_ehgo_beats_its_own_law_without_sigma_hat():
+    ehgo = circle_error(lambda tw: EhgoController(ehgo_gains(), hold="foh"))
+    nosig = circle_error(lambda tw: EhgoController(ehgo_gains(), hold="foh", mode="no_sigma"))
+    assert np.all(ehgo < 0.003)
+    assert np.all(nosig > 2 * ehgo)
+
+
+def test_pid_with_feed_forward_tracks_the_circle():
+    pid = circle_error(lambda tw: PidController(
+        [PidGains.for_bandwidth(30, 150, m, s) for m, s in zip(DEFAULT_MU, SAT, strict=True)]))
+    assert np.all(pid < 0.01)
+
+
+def test_computed_torque_oracle_is_an_upper_bound():
+    ct = circle_error(lambda tw: ComputedTorque(tw, ehgo_gains(), tw.config.xi, DIST))
+    ehgo = circle_error(lambda tw: EhgoController(ehgo_gains(), hold="foh"))
+    assert np.all(ct < 0.002)
+    assert np.all(ct <= ehgo)
+
+
+def test_pid_validation_names_the_gain():
+    with pytest.raises(GainError, match="shoulder_joint.pid.ki"):
+        PidGains(kp=1.0, ki=100.0, kd=1.0, filter_rad_s=100.0, mu=0.5, saturation=10).validated("shoulder_joint")
+
+
+def test_pid_and_ehgo_are_tuned_to_the_same_bandwidth_and_noise_sensitivity():
+    mu = DEFAULT_MU[1]
+    pid = {k.split(".")[1]: v for k, (v, _d) in default_pid_params().items() if k.startswith("shoulder_joint.")}
+    e = figures(lambda: EhgoController([JointGains(30, 30, 1 / 150, 3, 3, 1, mu, 1e9)], hold="foh"), mu)
+    p = figures(lambda: PidController([PidGains(pid["pid_kp"], pid["pid_ki"], pid["pid_kd"],
+                                                pid["pid_filter_rad_s"], mu, 1e9)]), mu)
+    assert p["bandwidth_rad_s"] == pytest.approx(e["bandwidth_rad_s"], rel=0.1)
+    assert p["noise_u_per_rad"] == pytest.approx(e["noise_u_per_rad"], rel=0.15)
+    paper = figures(lambda: EhgoController([JointGains(1.5, 3, 0.075, 15, 3, 15, mu, 1e9)], hold="foh"), mu)
+    assert paper["bandwidth_rad_s"] < 0.3 * e["bandwidth_rad_s"]
+
+
+def test_recovery_error_falls_like_epsilon():
+    res = sweep(alpha=10.0, seconds=2.0, epsilons=(0.04, 0.02, 0.01))
+    dev = np.array(res["curves"]["exact_encoder"]["max_dev_rad"])
+    assert np.all(np.diff(dev[:, :2], axis=0) < 0)  # base and shoulder improve at every step
+    for s in res["slopes"]["exact_encoder"][:2]:
+        assert 0.6 < s["slope"] < 1.6
+    assert res["peaking"]["without_saturation"]["max_abs_u"] >= res["peaking"]["with_saturation"]["max_abs_u"]
+
+
+def test_slope_fit_stops_where_the_error_turns():
+    eps = np.array([0.1, 0.05, 0.02, 0.01])
+    dev = np.array([[1e-1], [5e-2], [2e-2], [5e-2]])
+    s = _slopes(eps, dev)[0]
+    assert s["stops_at_epsilon"] == 0.02
+    assert s["slope"] == pytest.approx(1.0, abs=0.05)
+
+
+def test_position_servo_respects_its_profile():
+    servo = PositionServo(1, profile_velocity=1.5708, profile_acceleration=1.0472)
+    servo.reset(np.zeros(1))
+    servo.set_goal(np.array([1.0]))
+    vel, pos = [], []
+    for _ in range(2000):
+        servo.duty(np.zeros(1), np.zeros(1), 0.002)
+        vel.append(servo.vel[0])
+        pos.append(servo.pos[0])
+    assert max(vel) <= 1.5708 + 1e-9
+    assert np.max(np.abs(np.diff(vel))) <= 2 * 1.0472 * 0.002  # at most the final settling step
+    assert pos[-1] == pytest.approx(1.0)
+
+
+def test_position_mode_follows_a_step_on_the_twin():
+    twin = QArmTwin(TwinConfig(modes=["position"] * 4))
+    twin.set_position_goal(np.array([0.3, 0.2, -0.2, 0.5]))
+    for _ in range(2500):
+        twin.step()
+    assert np.allclose(twin.q, [0.3, 0.2, -0.2, 0.5], atol=0.03)
+    assert math.isfinite(float(twin.q.sum()))
