@@ -61,7 +61,7 @@ class EhgoController:
         self.observers = [Ehgo(g, hold) for g in self.gains]
         self.n = len(self.gains)
         self._last: ControlStep | None = None
-        self._y_prev = np.zeros(self.n)
+        self._y_prev: list[float] = [0.0] * self.n
         self.restarts = 0
 
     def set_gains(self, joint: int, gains: JointGains) -> None:
@@ -82,29 +82,23 @@ class EhgoController:
         if last is not None and stamp_ns == last.stamp_ns:
             return last
         restart = last is None or stamp_ns < last.stamp_ns or stamp_ns - last.stamp_ns > MAX_GAP_NS
-        n = self.n
-        eta1, eta2, sigma = np.empty(n), np.empty(n), np.empty(n)
-        u, u_raw, e1, e2 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-        for k in range(n):
+        cols: list[tuple[float, ...]] = []
+        for k in range(self.n):
             obs = self.observers[k]
+            yk = float(y[k])
             if restart:
-                obs.reset(float(y[k]))
+                x = obs.reset(yk)
             else:
                 assert last is not None
-                obs.propagate(stamp_ns - last.stamp_ns, float(last.u[k]), float(self._y_prev[k]), float(y[k]))
-            x = obs.x
+                x = obs.propagate(stamp_ns - last.stamp_ns, float(last.u[k]), self._y_prev[k], yk)
             g = self.gains[k]
-            s_hat = float(x[2]) if self.mode == "ehgo" else 0.0
-            law = backstepping(
-                float(x[0]), float(x[1]), s_hat,
-                float(ref.position[k]), float(ref.velocity[k]), float(ref.acceleration[k]),
-                g.alpha1, g.alpha2, g.mu,
-            )
-            eta1[k], eta2[k], sigma[k] = x
-            u_raw[k], e1[k], e2[k] = law.u, law.e1, law.e2
-            u[k] = saturate(law.u, g.saturation)
+            s_hat = x[2] if self.mode == "ehgo" else 0.0
+            law = backstepping(x[0], x[1], s_hat, float(ref.position[k]), float(ref.velocity[k]),
+                               float(ref.acceleration[k]), g.alpha1, g.alpha2, g.mu)
+            cols.append((saturate(law.u, g.saturation), law.u, law.e1, law.e2, x[0], x[1], x[2]))
         if restart:
             self.restarts += 1
-        self._y_prev = np.asarray(y, dtype=float).copy()
+        self._y_prev = [float(v) for v in y]
+        u, u_raw, e1, e2, eta1, eta2, sigma = (np.array(c) for c in zip(*cols, strict=True))
         self._last = ControlStep(stamp_ns, u, u_raw, e1, e2, eta1, eta2, sigma, restart)
         return self._last

@@ -67,34 +67,54 @@ def discretise(gains: JointGains, h: float, hold: str = "zoh") -> Discretisation
 
 
 class Ehgo:
-    """The EHGO of one joint: state (eta1_hat, eta2_hat, sigma_hat)."""
+    """The EHGO of one joint: state (eta1_hat, eta2_hat, sigma_hat).
+
+    The per-sample update runs on plain floats (a 3x3 product is cheaper than numpy's call
+    overhead); `x` gives the state as an array.
+    """
 
     def __init__(self, gains: JointGains, hold: str = "zoh") -> None:
         self.gains = gains
         self.hold = hold
-        self._cache: dict[int, Discretisation] = {}
-        self.x = np.zeros(3)
+        self._cache: dict[int, tuple[tuple[float, ...], ...]] = {}
+        self._x = (0.0, 0.0, 0.0)
+
+    @property
+    def x(self) -> Vec:
+        return np.array(self._x)
+
+    @x.setter
+    def x(self, value: Vec) -> None:
+        self._x = (float(value[0]), float(value[1]), float(value[2]))
 
     def set_gains(self, gains: JointGains) -> None:
         """Swap the gains; the state is kept, the discretisations are recomputed."""
         self.gains = gains
         self._cache.clear()
 
-    def reset(self, y: float) -> None:
+    def reset(self, y: float) -> tuple[float, float, float]:
         """Start at the measured angle, at rest, with no unknown dynamics."""
-        self.x = np.array([y, 0.0, 0.0])
+        self._x = (float(y), 0.0, 0.0)
+        return self._x
 
-    def _disc(self, h_ns: int) -> Discretisation:
+    def _disc(self, h_ns: int) -> tuple[tuple[float, ...], ...]:
         d = self._cache.get(h_ns)
         if d is None:
             if len(self._cache) > 64:
                 self._cache.clear()
-            d = discretise(self.gains, h_ns * 1e-9, self.hold)
+            m = discretise(self.gains, h_ns * 1e-9, self.hold)
+            d = tuple(tuple(float(v) for v in row) for row in (*m.ad, m.gu, m.gy, m.g1))
             self._cache[h_ns] = d
         return d
 
-    def propagate(self, h_ns: int, u: float, y0: float, y1: float) -> Vec:
+    def propagate(self, h_ns: int, u: float, y0: float, y1: float) -> tuple[float, float, float]:
         """Advance the estimate over a gap of h_ns nanoseconds; u held, y from y0 to y1."""
-        d = self._disc(h_ns)
-        self.x = d.ad @ self.x + d.gu * u + d.gy * y0 + d.g1 * (y1 - y0)
-        return self.x
+        a0, a1, a2, gu, gy, g1 = self._disc(h_ns)
+        x0, x1, x2 = self._x
+        dy = y1 - y0
+        self._x = (
+            a0[0] * x0 + a0[1] * x1 + a0[2] * x2 + gu[0] * u + gy[0] * y0 + g1[0] * dy,
+            a1[0] * x0 + a1[1] * x1 + a1[2] * x2 + gu[1] * u + gy[1] * y0 + g1[1] * dy,
+            a2[0] * x0 + a2[1] * x1 + a2[2] * x2 + gu[2] * u + gy[2] * y0 + g1[2] * dy,
+        )
+        return self._x

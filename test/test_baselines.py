@@ -53,7 +53,7 @@ def test_computed_torque_oracle_is_an_upper_bound():
 
 
 def test_pid_validation_names_the_gain():
-    with pytest.raises(GainError, match="shoulder_joint.pid.ki"):
+    with pytest.raises(GainError, match=r"shoulder_joint\.pid\.ki"):
         PidGains(kp=1.0, ki=100.0, kd=1.0, filter_rad_s=100.0, mu=0.5, saturation=10).validated("shoulder_joint")
 
 

@@ -150,3 +150,20 @@ def test_a_mu_wrong_by_a_factor_of_two():
     assert sat1 == 0.0
     assert sat_half == 0.0
     assert sat_two > sat1
+
+
+def test_time_going_backwards_restarts_the_observer_and_a_gap_is_propagated():
+    g = JointGains(30, 30, 0.01, 3, 3, 1, 0.4, 15)
+    ctl = EhgoController([g], hold="foh")
+    ctl.step(0, [0.0], Reference.hold([0.0]))
+    ctl.step(2_000_000, [0.001], Reference.hold([0.0]))
+    out = ctl.step(10_000_000, [0.005], Reference.hold([0.0]))  # three samples dropped: one 8 ms gap
+    assert not out.restarted
+    from ehgo_control.observer import discretise
+
+    assert 8_000_000 in ctl.observers[0]._cache
+    assert discretise(g, 0.008).ad.shape == (3, 3)
+    back = ctl.step(4_000_000, [0.2], Reference.hold([0.0]))  # a sim reset
+    assert back.restarted
+    assert back.eta1[0] == pytest.approx(0.2) and back.eta2[0] == 0.0 and back.sigma[0] == 0.0
+    assert ctl.step(4_000_000, [0.3], Reference.hold([0.0])) is back  # a repeated stamp changes nothing

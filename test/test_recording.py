@@ -157,3 +157,27 @@ def test_a_full_disk_stops_the_recording_loudly_and_nothing_else(ros, tmp_path):
     ros.spin_once(timeout_sec=0.1)  # the node is still alive and spinning
     assert time.monotonic() - before < 5
     np.testing.assert_equal(rec.writer, None)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_sigint_and_sigterm_finish_the_bag(tmp_path, sig):
+    folder = tmp_path / "bag"
+    proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.experiment.recorder_node", "--ros-args",
+                             "-p", f"output_dir:={folder}"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    rclpy.init()
+    node = Node("status_probe", namespace="qarm")
+    got: list[DiagnosticArray] = []
+    node.create_subscription(DiagnosticArray, "recorder_status", got.append, 10)
+    end = time.monotonic() + 30
+    while not got and time.monotonic() < end:  # the recorder is spinning once it reports
+        rclpy.spin_once(node, timeout_sec=0.05)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    assert got, "the recorder never reported"
+    proc.send_signal(sig)
+    _out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    assert (folder / "metadata.yaml").is_file()
+    assert has_summary(next(folder.glob("*.mcap")))

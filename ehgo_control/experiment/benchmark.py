@@ -88,17 +88,116 @@ def bench_processes(tmp: Path) -> dict[str, Any]:
     folder, m = run_one(RunSpec(scen, "tuned", 4.0, "lockstep", out=tmp / "lockstep", progress=False))
     wall = time.monotonic() - t0
     span = _span_s(folder)
+    cpu = json.loads((folder / "cpu.json").read_text())["cpu_share"]
     out["lockstep"] = {"steps_per_s": 2000 / span, "real_time_factor": 4.0 / span, "wall_incl_startup_s": wall,
-                       **_latencies(folder)}
+                       **_latencies(folder), **{f"cpu_{k}": v for k, v in cpu.items()}}
     for rate in (500.0, 1000.0):
         extra = {"control_rate_hz": rate, "physics_rate_hz": 4 * rate}
         spec = RunSpec(scen, "tuned", 3.0, "wall", out=tmp / f"wall_{int(rate)}", progress=False, extra_sim=extra)
         spec.scenario = scenarios.Scenario(**{**scen.__dict__, "trajectory": {"control_rate_hz": rate}})
         folder, m = run_one(spec)
         steps = round(3.0 * rate)
+        cpu = json.loads((folder / "cpu.json").read_text())["cpu_share"]
         out[f"wall_{int(rate)}hz"] = {"late_fraction": m["late_commands"] / steps, "late_commands": m["late_commands"],
-                                      **_latencies(folder)}
+                                      **_latencies(folder), **{f"cpu_{k}": v for k, v in cpu.items()}}
     return out
+
+
+def bench_composition(seconds: float = 4.0) -> dict[str, float]:
+    """Every node in one process and one executor (a composition users can choose), lockstep."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from ehgo_control.controller_node import EhgoControllerNode
+    from ehgo_control.experiment.scenarios import config_dir
+    from ehgo_control.trajectory_node import TrajectoryNode
+    from qarm_sim.sim_node import QArmSimNode
+
+    def params(file: str, node: str, **extra: Any) -> list[Parameter]:
+        import yaml
+
+        data = yaml.safe_load((config_dir() / file).read_text())[f"/**/{node}"]["ros__parameters"]
+        return [Parameter(k, value=v) for k, v in {**data, **extra}.items()]
+
+    rclpy.init()
+    ex = SingleThreadedExecutor()
+    sim = QArmSimNode(params("qarm_sim.yaml", "qarm_sim", record=False, max_sim_time=seconds, start_paused=True))
+    nodes = [sim, EhgoControllerNode(params("ehgo_tuned.yaml", "ehgo_controller", wait_for_reference=True)),
+             TrajectoryNode(params("trajectory.yaml", "trajectory"))]
+    for n in nodes:
+        ex.add_node(n)
+    end = time.monotonic() + 30
+    while sim.pub_js.get_subscription_count() < 2 and time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.01)
+    sim.paused = False
+    t0, c0 = time.monotonic(), time.process_time()
+    sim._publish_state()
+    while sim.twin.time < seconds - 1e-9 and time.monotonic() - t0 < 120:
+        ex.spin_once(timeout_sec=0.1)
+    wall, cpu = time.monotonic() - t0, time.process_time() - c0
+    for n in nodes:
+        ex.remove_node(n)
+        n.destroy_node()
+    rclpy.try_shutdown()
+    return {"steps_per_s": seconds * 500 / wall, "real_time_factor": seconds / wall, "cpu_share": cpu / wall}
+
+
+def bench_recorder(count: int = 5000) -> dict[str, float]:
+    """Messages per second the recorder takes without loss, from a publisher in another process."""
+    import subprocess
+    import tempfile
+
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    out: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / "rec"
+        proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.experiment.recorder_node", "--ros-args",
+                                 "-p", f"output_dir:={folder}"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        rclpy.init()
+        node = Node("bench_source", namespace="qarm")
+        pub = node.create_publisher(JointState, "joint_states", 1000)
+        end = time.monotonic() + 30
+        while pub.get_subscription_count() < 1 and time.monotonic() < end:
+            time.sleep(0.05)
+        time.sleep(1.0)
+        for rate in (500.0, 2000.0, 5000.0):
+            msg = JointState(name=["a", "b", "c", "d", "e"], position=[0.1] * 5, velocity=[0.0] * 5,
+                             effort=[0.0] * 5)
+            n = int(min(count, rate * 2))
+            t0 = time.monotonic()
+            for k in range(n):
+                msg.header.stamp.nanosec = k
+                pub.publish(msg)
+                delay = t0 + (k + 1) / rate - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+            out[f"offered_{int(rate)}_per_s_achieved"] = n / (time.monotonic() - t0)
+        time.sleep(1.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        cpu = _proc_cpu(proc.pid)
+        proc.send_signal(2)
+        proc.wait(timeout=30)
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+
+        with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+            got = sum(c.msgcount for c in reader.connections if c.topic == "/qarm/joint_states")
+        sent = sum(int(min(count, r * 2)) for r in (500.0, 2000.0, 5000.0))
+        out["messages_sent"] = float(sent)
+        out["messages_recorded"] = float(got)
+        out["recorder_cpu_s_total"] = cpu
+    return out
+
+
+def _proc_cpu(pid: int) -> float:
+    from ehgo_control.experiment.runner import _cpu_seconds
+
+    return _cpu_seconds(pid) or float("nan")
 
 
 def _span_s(folder: Path) -> float:
@@ -149,6 +248,8 @@ def main(argv: list[str] | None = None) -> int:
     res: dict[str, Any] = {"cores": bench_cores()}
     if not args.quick:
         res["processes"] = bench_processes(args.out)
+        res["composition"] = bench_composition()
+        res["recorder"] = bench_recorder()
         res["reading"] = bench_reading(args.out / "lockstep")
     (args.out / "benchmark.json").write_text(json.dumps(res, indent=2))
     print("| figure | value |\n|---|---|")

@@ -93,7 +93,13 @@ def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclu
                 out_topic = channel.topic
                 if namespace and out_topic != "/clock" and out_topic.count("/") >= 2:
                     out_topic = namespace.rstrip("/") + "/" + out_topic.split("/", 2)[2]
-                pubs[channel.topic] = node.create_publisher(_msg_class(schema.name), out_topic, qos)
+                try:
+                    cls = _msg_class(schema.name)
+                except (ImportError, AttributeError, ValueError):
+                    print(f"replay_run: skipping {channel.topic}: unknown message type {schema.name}",
+                          file=sys.stderr)
+                    continue
+                pubs[channel.topic] = node.create_publisher(cls, out_topic, qos)
                 counts[channel.topic] = 0
             _wait_for_subscribers(node, pubs, wait_s)
             for _schema, channel, message in reader.iter_messages(log_time_order=True):

@@ -145,14 +145,23 @@ class GraphWatcher:
         self.ns = namespace
         self.sim: dict[str, str] = {}
         self.recorder: dict[str, str] = {}
+        from trajectory_msgs.msg import JointTrajectory
+
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(DiagnosticArray, "diagnostics", self._on_diag, qos)
         self.node.create_subscription(DiagnosticArray, "recorder_status", self._on_rec, qos)
+        lossy = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.node.create_subscription(JointTrajectory, "controller_state", self._on_state, lossy)
+        self.error = 0.0  # max |e1| over the arm joints, from the latest controller state
 
     def _on_diag(self, msg: Any) -> None:
         for st in msg.status:
             if st.name == "qarm_sim: interface":
                 self.sim = {kv.key: kv.value for kv in st.values}
+
+    def _on_state(self, msg: Any) -> None:
+        if msg.points:
+            self.error = max((abs(v) for v in list(msg.points[0].positions)[:3]), default=0.0)
 
     def _on_rec(self, msg: Any) -> None:
         for st in msg.status:
@@ -256,7 +265,12 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
         watcher = GraphWatcher("/qarm")
         _wait_graph(watcher, procs, spec.controller)
         watcher.unpause()
+        started, cpu0 = time.monotonic(), cpu_by_node(procs)
         _wait_end(watcher, procs, spec)
+        stepping = time.monotonic() - started
+        cpu1 = cpu_by_node(procs)
+        share = {k: (cpu1[k] - cpu0.get(k, 0.0)) / stepping for k in cpu1} if stepping > 0 else {}
+        (folder / "cpu.json").write_text(json.dumps({"stepping_wall_s": stepping, "cpu_share": share}, indent=2))
         _wait_recorder(watcher, procs)
     finally:
         _stop(procs)
@@ -303,7 +317,8 @@ def _wait_end(watcher: GraphWatcher, procs: list[NodeProc], spec: RunSpec) -> No
             last_print = time.monotonic()
             rtf = t / wall if wall > 0 else 0.0
             late = watcher.sim.get("late_commands", "0")
-            sys.stderr.write(f"\r  sim {t:6.2f}/{spec.duration:g} s  real-time x{rtf:5.2f}  late {late}   ")
+            sys.stderr.write(f"\r  sim {t:6.2f}/{spec.duration:g} s  real-time x{rtf:5.2f}  "
+                             f"|e1| {watcher.error * 1000:7.3f} mrad  late {late}   ")
             sys.stderr.flush()
         if t >= spec.duration - 1e-9:
             if spec.progress:
@@ -325,6 +340,32 @@ def _wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float 
         if rec and all(v is not None and rec.get(k) == v for k, v in want.items()):
             return
     sys.stderr.write("warning: the recorder's counts did not reach the sim's before the timeout\n")
+
+
+def _cpu_seconds(pid: int) -> float | None:
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def cpu_by_node(procs: list[NodeProc]) -> dict[str, float]:
+    """CPU seconds used so far by each node process, and by the recorder the sim started."""
+    out: dict[str, float] = {}
+    for p in procs:
+        cpu = _cpu_seconds(p.proc.pid)
+        if cpu is not None:
+            out[p.name] = cpu
+        try:
+            children = Path(f"/proc/{p.proc.pid}/task/{p.proc.pid}/children").read_text().split()
+        except OSError:
+            children = []
+        for child in children:
+            cpu = _cpu_seconds(int(child))
+            if cpu is not None:
+                out[f"{p.name}/recorder"] = cpu
+    return out
 
 
 def _stop(procs: list[NodeProc], timeout: float = 20.0) -> None:
