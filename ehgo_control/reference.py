@@ -94,8 +94,9 @@ class CartesianReference:
         q = kinematics.inverse(p, self._seed)
         self._seed = q
         jac = kinematics.jacobian(q)
-        qd = np.linalg.solve(jac, pd)
-        qdd = np.linalg.solve(jac, pdd - kinematics.jacobian_dot_qdot(q, qd))
+        qd: Vec = np.asarray(np.linalg.solve(jac, pd), dtype=np.float64)
+        rhs: Vec = pdd - kinematics.jacobian_dot_qdot(q, qd)
+        qdd: Vec = np.asarray(np.linalg.solve(jac, rhs), dtype=np.float64)
         return Reference(
             np.append(q, self.wrist_angle), np.append(qd, 0.0), np.append(qdd, 0.0)
         )

@@ -15,17 +15,18 @@ from numpy.typing import NDArray
 from qarm_sim.specs import DH_OFFSET, JOINT_LOWER, JOINT_UPPER, LAMBDA1, LAMBDA2, LAMBDA3
 
 Vec = NDArray[np.float64]
+Angles = Sequence[float] | NDArray[np.float64]
 
 
 class WorkspaceError(ValueError):
     """A tool point that no joint configuration within the limits reaches."""
 
 
-def _dh(phi: Sequence[float]) -> tuple[float, float, float]:
+def _dh(phi: Angles) -> tuple[float, float, float]:
     return phi[0] + DH_OFFSET[0], phi[1] + DH_OFFSET[1], phi[2] + DH_OFFSET[2]
 
 
-def forward(phi: Sequence[float]) -> Vec:
+def forward(phi: Angles) -> Vec:
     """Tool position (x, y, z) in m from joint angles (Quanser's FK formula)."""
     t1, t2, t3 = _dh(phi)
     rho = LAMBDA2 * math.cos(t2) - LAMBDA3 * math.sin(t2 + t3)
@@ -38,7 +39,7 @@ def forward(phi: Sequence[float]) -> Vec:
     )
 
 
-def _partials(phi: Sequence[float]) -> tuple[float, ...]:
+def _partials(phi: Angles) -> tuple[float, ...]:
     t1, t2, t3 = _dh(phi)
     s1, c1 = math.sin(t1), math.cos(t1)
     s2, c2 = math.sin(t2), math.cos(t2)
@@ -49,7 +50,7 @@ def _partials(phi: Sequence[float]) -> tuple[float, ...]:
     return s1, c1, s2, c2, s23, c23, rho, rho2, rho3
 
 
-def jacobian(phi: Sequence[float]) -> Vec:
+def jacobian(phi: Angles) -> Vec:
     """3x3 Jacobian d(x, y, z)/d(phi1, phi2, phi3) (DK notes)."""
     s1, c1, _s2, c2, s23, _c23, rho, rho2, rho3 = _partials(phi)
     z2 = -LAMBDA2 * c2 + LAMBDA3 * s23
@@ -63,7 +64,7 @@ def jacobian(phi: Sequence[float]) -> Vec:
     )
 
 
-def jacobian_dot_qdot(phi: Sequence[float], phid: Sequence[float]) -> Vec:
+def jacobian_dot_qdot(phi: Angles, phid: Angles) -> Vec:
     """The term J_dot(phi, phid) phid of x_ddot = J phi_ddot + J_dot phid, analytically."""
     s1, c1, s2, c2, s23, c23, rho, rho2, rho3 = _partials(phi)
     rho22 = -LAMBDA2 * c2 + LAMBDA3 * s23
@@ -87,11 +88,11 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def within_limits(phi: Sequence[float], margin: float = 0.0) -> bool:
+def within_limits(phi: Angles, margin: float = 0.0) -> bool:
     return all(lo + margin <= p <= hi - margin for p, lo, hi in zip(phi[:3], JOINT_LOWER, JOINT_UPPER, strict=False))
 
 
-def inverse_all(p: Sequence[float]) -> list[Vec]:
+def inverse_all(p: Angles) -> list[Vec]:
     """Every closed-form IK solution (phi1, phi2, phi3) for tool point p, up to four.
 
     Two base angles (facing the point, or reaching over the top backwards) times two
@@ -117,7 +118,7 @@ def inverse_all(p: Sequence[float]) -> list[Vec]:
     return solutions
 
 
-def inverse(p: Sequence[float], seed: Sequence[float] | None = None, margin: float = 0.0) -> Vec:
+def inverse(p: Angles, seed: Angles | None = None, margin: float = 0.0) -> Vec:
     """The IK solution within the joint limits closest to `seed` (default: home).
 
     Raises WorkspaceError naming the point when no solution is within the limits.

@@ -34,7 +34,7 @@ def _params_files(argv: Sequence[str]) -> list[str]:
     return files
 
 
-def check_params_files(argv: Sequence[str], node_name: str) -> None:
+def check_params_files(argv: Sequence[str]) -> None:
     """Fail early, in one line, on a missing or malformed --params-file."""
     import yaml
 
@@ -91,7 +91,7 @@ def run_node(
 
     node = None
     try:
-        check_params_files(argv, exe)
+        check_params_files(argv)
         rclpy.init(args=argv)
         node = factory()
         check_unknown_parameters(node)

@@ -45,6 +45,7 @@ from qarm_sim.disturbance import Disturbance
 from qarm_sim.ros_common import (
     DEFAULT_NAMESPACE,
     ThrottledLog,
+    UserError,
     declare_all,
     finite_list,
     ns_to_stamp,
@@ -52,7 +53,7 @@ from qarm_sim.ros_common import (
     run_node,
     stamp_to_ns,
 )
-from qarm_sim.specs import ARM_JOINTS, GRIPPER_JOINT, N_ARM, PAPER_XI
+from qarm_sim.specs import ARM_JOINTS, GRIPPER_JOINT, JOINT_LOWER, JOINT_UPPER, N_ARM, PAPER_XI
 from qarm_sim.twin import QArmTwin, StepTruth, TwinConfig
 
 PARAMS: dict[str, tuple[Any, str]] = {
@@ -99,12 +100,8 @@ class QArmSimNode(Node):
         try:
             self.twin = QArmTwin(self._twin_config(p))
         except ValueError as exc:
-            from qarm_sim.ros_common import UserError
-
             raise UserError(f"qarm_sim: {exc}") from None
         if p["clock_mode"] not in ("lockstep", "wall"):
-            from qarm_sim.ros_common import UserError
-
             raise UserError(f"qarm_sim: clock_mode must be lockstep or wall, got {p['clock_mode']!r}")
         self.p = p
         self.lockstep = p["clock_mode"] == "lockstep"
@@ -284,8 +281,6 @@ class QArmSimNode(Node):
         if reason:
             self.problems("bad_position_cmd", reason)
             return
-        from qarm_sim.specs import JOINT_LOWER, JOINT_UPPER
-
         goal = np.clip(np.asarray(msg.data, dtype=float), JOINT_LOWER, JOINT_UPPER)
         if not np.array_equal(goal, np.asarray(msg.data)):
             self.problems("position_clipped", "joint_position_cmd: goal clipped to the joint limits")

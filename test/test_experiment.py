@@ -100,3 +100,13 @@ def test_bad_options_are_one_line_errors(bad):
     assert res.returncode != 0
     assert "Traceback" not in res.stderr
     assert "error:" in res.stderr
+
+
+def test_wall_clock_run_counts_late_commands(tmp_path):
+    out = tmp_path / "wall"
+    res = run_experiment("--duration", "1.5", "--scenario", "nominal", "--clock", "wall", "--out", str(out))
+    assert res.returncode == 0, res.stdout + res.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["late_commands"] >= 0
+    assert metrics["messages"]["/qarm/joint_states"] >= 700
+    assert max(metrics["joint_error_max_rad"].values()) < 0.02

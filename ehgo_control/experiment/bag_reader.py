@@ -190,38 +190,24 @@ def _align(path: Path, series: dict[str, dict[int, Any]], counts: dict[str, int]
         "y", "q", "qd", "qdd_prev", "r", "r_dot", "r_ddot", "e1", "e2", "u_raw", "u", "eta1", "eta2", "sigma_hat")}
     obs = series.get("observer_state", {})
     js = series.get("joint_states", {})
+    # (topic, column, field of its one trajectory point): the stamped JointTrajectory topics.
+    point_cols = (
+        ("ground_truth", "q", "positions"), ("ground_truth", "qd", "velocities"),
+        ("ground_truth", "qdd_prev", "accelerations"), ("reference", "r", "positions"),
+        ("reference", "r_dot", "velocities"), ("reference", "r_ddot", "accelerations"),
+        ("controller_state", "e1", "positions"), ("controller_state", "e2", "velocities"),
+        ("controller_state", "u_raw", "accelerations"), ("controller_state", "u", "effort"),
+    )
+    nan = [np.nan] * len(joints)
     for s in stamps:
-        gt = series["ground_truth"][s]
-        gp = gt.points[0]
-        gn = list(gt.joint_names)
-        cols["q"].append(by_name(gn, gp.positions))
-        cols["qd"].append(by_name(gn, gp.velocities))
-        cols["qdd_prev"].append(by_name(gn, gp.accelerations))
-        ref = series["reference"][s]
-        rp = ref.points[0]
-        rn = list(ref.joint_names)
-        cols["r"].append(by_name(rn, rp.positions))
-        cols["r_dot"].append(by_name(rn, rp.velocities))
-        cols["r_ddot"].append(by_name(rn, rp.accelerations))
-        cs = series["controller_state"][s]
-        cp = cs.points[0]
-        cn = list(cs.joint_names)
-        cols["e1"].append(by_name(cn, cp.positions))
-        cols["e2"].append(by_name(cn, cp.velocities))
-        cols["u_raw"].append(by_name(cn, cp.accelerations))
-        cols["u"].append(by_name(cn, cp.effort))
+        for topic, col, attr in point_cols:
+            msg = series[topic][s]
+            cols[col].append(by_name(list(msg.joint_names), getattr(msg.points[0], attr)))
         o = obs.get(s)
-        if o is not None:
-            on = list(o.name)
-            cols["eta1"].append(by_name(on, o.position))
-            cols["eta2"].append(by_name(on, o.velocity))
-            cols["sigma_hat"].append(by_name(on, o.effort))
-        else:
-            cols["eta1"].append([np.nan] * len(joints))
-            cols["eta2"].append([np.nan] * len(joints))
-            cols["sigma_hat"].append([np.nan] * len(joints))
+        for col, attr in (("eta1", "position"), ("eta2", "velocity"), ("sigma_hat", "effort")):
+            cols[col].append(by_name(list(o.name), getattr(o, attr)) if o is not None else nan)
         m = js.get(s)
-        cols["y"].append(by_name(list(m.name), m.position) if m is not None else [np.nan] * len(joints))
+        cols["y"].append(by_name(list(m.name), m.position) if m is not None else nan)
     arrays = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
     t = (np.asarray(stamps, dtype=np.int64) - stamps[0]) * 1e-9 + stamps[0] * 1e-9
     return RunData(path=path, joints=joints, t=t, counts=counts, run_info=run_info, parameters=params,

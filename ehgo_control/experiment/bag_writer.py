@@ -9,7 +9,6 @@ and `topic_type_hash`, and at close a `rosbag2` metadata record and `metadata.ya
 from __future__ import annotations
 
 import contextlib
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -142,7 +141,3 @@ class BagWriter:
 
     def counts(self) -> dict[str, int]:
         return {name: t.count for name, t in self.topics.items()}
-
-
-def json_value(value: Any) -> str:
-    return json.dumps(value, default=str)

@@ -37,7 +37,12 @@ def _per_joint(joints: list[str], values: Vec) -> dict[str, float]:
 
 
 def _rms(x: Vec, axis: int = 0) -> Vec:
-    return np.sqrt(np.nanmean(x * x, axis=axis))
+    """RMS ignoring NaN; NaN where a column has no value (e.g. no observer in position mode)."""
+    sq = x * x
+    count = np.sum(np.isfinite(sq), axis=axis)
+    total = np.nansum(sq, axis=axis)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, np.sqrt(total / np.maximum(count, 1)), np.nan)
 
 
 def tracking_metrics(

@@ -34,8 +34,8 @@ EPSILONS = (0.2, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002)
 SATURATION = (15.0, 15.0, 7.0, 4.0)
 
 
-def _errors(res: BatchResult, alpha1: float) -> np.ndarray:
-    """True e1 per sample and joint."""
+def _errors(res: BatchResult) -> np.ndarray:
+    """True e1 = q - r per sample and joint."""
     return res.q - res.r
 
 
@@ -58,13 +58,13 @@ def _run(controller: str, eps: float, alpha: float, seconds: float, quantised: b
 def sweep(alpha: float = 10.0, seconds: float = 4.0, epsilons: tuple[float, ...] = EPSILONS,
           disturbed: bool = True) -> dict[str, Any]:
     ref_run = _run("state_feedback", 0.01, alpha, seconds, True, True, disturbed)
-    e_d = _errors(ref_run, alpha)
+    e_d = _errors(ref_run)
     out: dict[str, Any] = {"alpha": alpha, "seconds": seconds, "epsilons": list(epsilons), "curves": {}}
     for label, quantised in (("quantised", True), ("exact_encoder", False)):
         dev, peak = [], []
         for eps in epsilons:
             res = _run("ehgo", eps, alpha, seconds, quantised, True, disturbed)
-            diff = np.abs(_errors(res, alpha) - e_d)[:, :3]
+            diff = np.abs(_errors(res) - e_d)[:, :3]
             dev.append(np.nanmax(np.where(np.isfinite(diff), diff, np.inf), axis=0).tolist())
             peak.append(float(np.max(np.abs(res.u_raw[:, :3]))))
         out["curves"][label] = {"max_dev_rad": dev, "max_u_raw": peak}
@@ -74,9 +74,9 @@ def sweep(alpha: float = 10.0, seconds: float = 4.0, epsilons: tuple[float, ...]
     out["peaking"] = {
         "epsilon": small,
         "with_saturation": {"max_abs_u": float(np.max(np.abs(sat.u[:, :3]))),
-                            "max_dev_rad": float(np.max(np.abs(_errors(sat, alpha) - e_d)[:, :3]))},
+                            "max_dev_rad": float(np.max(np.abs(_errors(sat) - e_d)[:, :3]))},
         "without_saturation": {"max_abs_u": float(np.max(np.abs(unsat.u[:, :3]))),
-                               "max_dev_rad": float(np.max(np.abs(_errors(unsat, alpha) - e_d)[:, :3]))},
+                               "max_dev_rad": float(np.max(np.abs(_errors(unsat) - e_d)[:, :3]))},
     }
     out["slopes"] = {label: _slopes(np.array(epsilons), np.array(c["max_dev_rad"]))
                      for label, c in out["curves"].items()}
