@@ -24,8 +24,8 @@ from ehgo_control.experiment.replay import replay
 JOINTS = ["base_joint", "shoulder_joint", "arm_joint", "wrist_joint"]
 
 
-def synthetic_bag(folder: Path, n: int = 300) -> None:
-    w = BagWriter(folder)
+def synthetic_bag(folder: Path, n: int = 300, chunk_size: int = 256 * 1024) -> None:
+    w = BagWriter(folder, chunk_size=chunk_size)
     w.add_topic("/clock", "rosgraph_msgs/msg/Clock", [])
     w.add_topic("/qarm/joint_states", "sensor_msgs/msg/JointState", [])
     for k in range(n):
@@ -73,6 +73,17 @@ def test_replay_delivers_every_message_in_order(tmp_path):
     assert got == [float(k) for k in range(300)]
     assert len(clocks) == 300
     assert "/qarm/joint_states: 300" in out
+
+
+def test_fast_joint_state_reader_matches_deserialisation(tmp_path):
+    from ehgo_control.experiment.bag_reader import joint_state_arrays
+
+    folder = tmp_path / "syn"
+    synthetic_bag(folder, n=1200, chunk_size=4096)  # many chunks
+    stamps, pos = joint_state_arrays(next(folder.glob("*.mcap")))
+    assert pos.shape == (1200, 4)
+    assert np.array_equal(pos[:, 0], np.arange(1200, dtype=float))
+    assert np.array_equal(stamps, np.arange(1200) * 2_000_000)
 
 
 def test_replay_paces_by_sim_time(tmp_path):

@@ -212,7 +212,6 @@ def _span_s(folder: Path) -> float:
 
 def bench_reading(folder: Path) -> dict[str, float]:
     """JointState/s into numpy: rosbags deserialisation against a fixed-offset raw view."""
-    from mcap.reader import make_reader
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
@@ -224,18 +223,14 @@ def bench_reading(folder: Path) -> dict[str, float]:
         for c, _t, raw in reader.messages(connections=con):
             rows.append(reader.deserialize(raw, c.msgtype).position)
     deser = len(rows) / (time.perf_counter() - t0)
+    from ehgo_control.experiment.bag_reader import joint_state_arrays
+
+    file = next(folder.glob("*.mcap"))
+    joint_state_arrays(file)  # warm the page cache and imports, as rosbags' run did above
     t0 = time.perf_counter()
-    payloads = []
-    with open(next(folder.glob("*.mcap")), "rb") as f:
-        for _s, _c, msg in make_reader(f).iter_messages(topics=["/qarm/joint_states"]):
-            payloads.append(msg.data)
-    # Fixed layout: the names are the same in every message, so the float64 block sits at one offset.
-    first = payloads[0]
-    count = 5
-    off = len(first) - 3 * (4 + 8 * count)
-    pos = np.frombuffer(b"".join(p[off + 4: off + 4 + 8 * count] for p in payloads), dtype="<f8").reshape(-1, count)
-    raw = len(payloads) / (time.perf_counter() - t0)
-    assert np.allclose(pos[:, :4], np.array([list(r)[:4] for r in rows]))
+    _stamps, pos = joint_state_arrays(file)
+    raw = len(pos) / (time.perf_counter() - t0)
+    assert np.array_equal(pos[:, :4], np.array([list(r)[:4] for r in rows]))
     return {"rosbags_msgs_per_s": deser, "raw_view_msgs_per_s": raw}
 
 
