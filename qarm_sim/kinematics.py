@@ -89,7 +89,9 @@ def _wrap(angle: float) -> float:
 
 
 def within_limits(phi: Angles, margin: float = 0.0) -> bool:
-    return all(lo + margin <= p <= hi - margin for p, lo, hi in zip(phi[:3], JOINT_LOWER, JOINT_UPPER, strict=False))
+    return all(
+        JOINT_LOWER[k] + margin <= float(phi[k]) <= JOINT_UPPER[k] - margin for k in range(3)
+    )
 
 
 def inverse_all(p: Angles) -> list[Vec]:
@@ -113,7 +115,7 @@ def inverse_all(p: Angles) -> list[Vec]:
             t3 = rel - math.pi / 2.0
             t2 = math.atan2(h, r) - math.atan2(LAMBDA3 * math.sin(rel), LAMBDA2 + LAMBDA3 * math.cos(rel))
             phi = np.array([_wrap(t1 - DH_OFFSET[0]), _wrap(t2 - DH_OFFSET[1]), _wrap(t3 - DH_OFFSET[2])])
-            if not any(np.allclose(phi, s, atol=1e-12) for s in solutions):
+            if not any(float(np.max(np.abs(phi - s))) <= 1e-12 for s in solutions):
                 solutions.append(phi)
     return solutions
 
