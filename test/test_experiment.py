@@ -49,6 +49,10 @@ def test_short_run_records_and_meets_the_tuned_bounds(tmp_path):
     assert all(row["pass"] for row in metrics["claims"])
     counts = metrics["messages"]
     assert counts["/qarm/joint_states"] >= 2001
+    published = metrics["sim_published"]  # the sim's own counts, from its last diagnostics
+    for topic in ("joint_states", "ground_truth", "diagnostics"):
+        assert counts[f"/qarm/{topic}"] == published[topic], topic  # no message lost at 500 Hz
+    assert counts["/clock"] == published["/clock"]
     assert counts["/qarm/ground_truth"] == counts["/qarm/joint_effort_cmd"] == counts["/qarm/controller_state"]
     for fig in ("fig3_path", "fig4_joints", "fig5_estimates", "fig6_xy", "fig8_control"):
         assert (out / "figures" / f"{fig}.png").stat().st_size > 5_000

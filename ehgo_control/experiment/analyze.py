@@ -76,6 +76,8 @@ def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any
         "missed_commands": int(run.diagnostics.get("missed_commands", 0)),
         "duty_clipped_steps": int(run.diagnostics.get("duty_clipped_steps", 0)),
         "messages": run.counts,
+        "sim_published": {k[len("published_"):]: int(v) for k, v in run.diagnostics.items()
+                          if k.startswith("published_")},
         "duration_s": float(run.t[-1] - run.t[0]),
         "recovered": run.recovered,
         "run_info": run.run_info,

@@ -336,7 +336,8 @@ def _wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float 
         watcher.spin(0.2)
         sim, rec = watcher.sim, watcher.recorder
         want = {"/qarm/joint_states": sim.get("published_joint_states"), "/clock": sim.get("published_/clock"),
-                "/qarm/ground_truth": sim.get("published_ground_truth")}
+                "/qarm/ground_truth": sim.get("published_ground_truth"),
+                "/qarm/diagnostics": sim.get("published_diagnostics")}
         if rec and all(v is not None and rec.get(k) == v for k, v in want.items()):
             return
     sys.stderr.write("warning: the recorder's counts did not reach the sim's before the timeout\n")
