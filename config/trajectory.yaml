@@ -12,4 +12,5 @@
     start_a_max: 1.5
     start_duration: 0.0     # 0: shortest blend within the bounds
     control_rate_hz: 500.0
-    horizon: 5
+    horizon: 10             # points per window: 20 ms ahead
+    publish_every: 5        # a window every 5 states (10 ms), overlapping the last

@@ -1,9 +1,10 @@
 """ROS 2 node `trajectory`: streams joint references r_k1, r_k1_dot, r_k1_ddot in sim time.
 
 Subscribes joint_states (the first one fixes the start pose and time) and publishes on
-`reference` a trajectory_msgs/JointTrajectory window per state: header.stamp = the
-state's stamp, points[i] at time_from_start = i / control_rate_hz, with positions,
-velocities and accelerations from the analytic reference (see ehgo_control/reference.py).
+`reference` a trajectory_msgs/JointTrajectory window every `publish_every` states:
+header.stamp = that state's stamp, points[i] at time_from_start = i / control_rate_hz
+(`horizon` points, so consecutive windows overlap), with positions, velocities and
+accelerations from the analytic reference (see ehgo_control/reference.py).
 """
 
 from __future__ import annotations
@@ -60,7 +61,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "start_a_max": (1.5, "rad/s^2, bound of the blend"),
     "start_duration": (0.0, "s, blend duration; 0 picks the shortest within the bounds"),
     "control_rate_hz": (500.0, "spacing of the points in a window"),
-    "horizon": (5, "points per window (covers late delivery)"),
+    "horizon": (10, "points per window (covers late delivery)"),
+    "publish_every": (5, "publish a window every this many joint states (< horizon, so windows overlap)"),
 }
 SUMMARY = "Reference generator: the paper's tool-point circle through QArm IK, or joint-space tests."
 
@@ -78,8 +80,10 @@ class TrajectoryNode(Node):
             raise UserError(f"trajectory: {exc}") from None
         self.period_ns = round(1e9 / float(self.p["control_rate_hz"]))
         self.horizon = int(self.p["horizon"])
-        if self.horizon < 1:
-            raise UserError("trajectory: horizon must be >= 1")
+        self.every = int(self.p["publish_every"])
+        if self.horizon < 1 or not 1 <= self.every < self.horizon + 1:
+            raise UserError("trajectory: horizon must be >= 1 and 1 <= publish_every <= horizon")
+        self.since = 0
         self.ref: JointReference | None = None
         self.t0 = 0
         self.last_stamp = -1
@@ -146,8 +150,11 @@ class TrajectoryNode(Node):
                 self.problems("bad_joint_states", "joint_states position not finite; waiting")
                 return
             self._start(stamp, q0)
+            self.since = 0
         self.last_stamp = stamp
-        self._publish(stamp)
+        if self.since % self.every == 0:
+            self._publish(stamp)
+        self.since += 1
 
     def _point(self, t_ns: int) -> Reference:
         ref = self.cache.get(t_ns)

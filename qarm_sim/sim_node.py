@@ -422,7 +422,6 @@ class QArmSimNode(Node):
     # -- publishing ------------------------------------------------------------------------
     def _publish_state(self, republish: bool = False) -> None:
         stamp = ns_to_stamp(self.twin.time_ns)
-        self.pub_clock.publish(ClockMsg(clock=stamp))
         reading = self.twin.measure()
         js = JointState()
         js.header.stamp = stamp
@@ -430,7 +429,8 @@ class QArmSimNode(Node):
         js.position = [*reading.position.tolist(), self.gripper]
         js.velocity = [*reading.velocity.tolist(), 0.0]
         js.effort = [*reading.current.tolist(), 0.0]
-        self.pub_js.publish(js)
+        self.pub_js.publish(js)  # first: it is what the controller waits for
+        self.pub_clock.publish(ClockMsg(clock=stamp))
         self.published["/clock"] += 1
         self.published["joint_states"] += 1
         if republish:

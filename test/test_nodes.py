@@ -53,8 +53,9 @@ class Probe(Node):
     def _truth(self, m):
         self.truth[stamp_to_ns(m.header.stamp)] = list(m.points[0].positions)
 
-    def _ref(self, m):
-        self.ref[stamp_to_ns(m.header.stamp)] = list(m.points[0].positions)
+    def _ref(self, m):  # a window: one reference per point
+        for pt in m.points:
+            self.ref[stamp_to_ns(m.header.stamp) + stamp_to_ns(pt.time_from_start)] = list(pt.positions)
 
     def _js(self, m):
         self.states.append((stamp_to_ns(m.header.stamp), list(m.position)))

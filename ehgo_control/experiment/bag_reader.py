@@ -125,6 +125,18 @@ def read_metadata(file: Path) -> tuple[dict[str, str], dict[str, dict[str, Any]]
     return run_info, params
 
 
+@dataclass
+class _RefPoint:
+    """One point of a reference window, shaped like a one-point JointTrajectory."""
+
+    joint_names: list[str]
+    point: Any
+
+    @property
+    def points(self) -> list[Any]:
+        return [self.point]
+
+
 def _stamp(msg: Any) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
@@ -161,6 +173,12 @@ def load_run(path: Path | str) -> RunData:
                     for st in msg.status:
                         if st.name == "qarm_sim: interface":
                             diag = {kv.key: kv.value for kv in st.values}
+                    continue
+                if name == "reference":  # a window: every point is the reference at its own time
+                    refs = series.setdefault(name, {})
+                    for pt in msg.points:
+                        off = int(pt.time_from_start.sec) * 1_000_000_000 + int(pt.time_from_start.nanosec)
+                        refs[_stamp(msg) + off] = _RefPoint(list(msg.joint_names), pt)
                     continue
                 series.setdefault(name, {})[_stamp(msg)] = msg
     except RunReadError:
