@@ -113,7 +113,7 @@ class QArmSimNode(Node):
         self.pub_truth = self.create_publisher(JointTrajectory, "ground_truth", qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", qos)
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", qos)
-        self.create_subscription(JointState, "joint_effort_cmd", self._on_effort, qos)
+        self.sub_effort = self.create_subscription(JointState, "joint_effort_cmd", self._on_effort, qos)
         self.create_subscription(Float64MultiArray, "joint_position_cmd", self._on_position, qos)
         self.create_subscription(Float64, "gripper_cmd", self._on_gripper, qos)
         self.create_subscription(Float64MultiArray, "led_cmd", self._on_led, qos)
@@ -228,8 +228,12 @@ class QArmSimNode(Node):
             self.get_logger().error(f"recorder exited with code {self.recorder.returncode}; running unrecorded")
             self.recorder = None
             return True
-        infos = self.get_subscriptions_info_by_topic(self.resolve_topic_name("joint_states"))
-        return any(i.node_name == "recorder" for i in infos)
+        # Every topic the sim publishes, or its first messages could go unrecorded.
+        for pub in (self.pub_js, self.pub_truth, self.pub_diag, self.pub_clock):
+            infos = self.get_subscriptions_info_by_topic(pub.topic_name)
+            if not any(i.node_name == "recorder" for i in infos):
+                return False
+        return True
 
     def _wait_ready(self) -> None:
         if self._ready:
@@ -411,9 +415,22 @@ class QArmSimNode(Node):
         elif waited > 0.2:
             self._publish_state(republish=True)
 
+    def _take_waiting_commands(self) -> None:
+        """Handle commands already received but not yet dispatched.
+
+        rclpy's executor runs a ready timer before a ready subscription, so a command that
+        arrived in time would otherwise be applied one period late.
+        """
+        sub = self.sub_effort
+        with sub.handle:
+            while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                self._on_effort(taken[0])
+
     def _wall_tick(self) -> None:
         if self._report_end() or not self._ready or self.paused:
             return
+        if self.last_cmd_stamp != self.twin.time_ns:
+            self._take_waiting_commands()
         if self.counters["steps"] > 0 and self.last_cmd_stamp != self.twin.time_ns:
             self.counters["late_commands"] += 1
         self._step_physics()

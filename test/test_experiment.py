@@ -113,4 +113,8 @@ def test_wall_clock_run_counts_late_commands(tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["late_commands"] >= 0
     assert metrics["messages"]["/qarm/joint_states"] >= 700
+    published = metrics["sim_published"]
+    for topic in ("joint_states", "ground_truth", "diagnostics"):
+        assert metrics["messages"][f"/qarm/{topic}"] == published[topic], topic
+    assert metrics["messages"]["/clock"] == published["/clock"]
     assert max(metrics["joint_error_max_rad"].values()) < 0.02

@@ -181,6 +181,8 @@ class GraphWatcher:
         feed = "ground_truth" if controller == "computed_torque" else "joint_states"
         want = [
             ("joint_states", {"trajectory", "recorder"}, "sub"),
+            ("ground_truth", {"recorder"}, "sub"),
+            ("diagnostics", {"recorder"}, "sub"),
             (feed, {"ehgo_controller"}, "sub"),
             ("reference", {"ehgo_controller"}, "sub"),
             ("controller_state", {"ehgo_controller"}, "pub"),
