@@ -234,10 +234,51 @@ def bench_reading(folder: Path) -> dict[str, float]:
     return {"rosbags_msgs_per_s": deser, "raw_view_msgs_per_s": raw}
 
 
+def readme_table(b: dict[str, Any]) -> str:
+    c, p, comp, rec, rd = b["cores"], b["processes"], b["composition"], b["recorder"], b["reading"]
+    lk, w5, w1 = p["lockstep"], p["wall_500hz"], p["wall_1000hz"]
+    rows = [
+        ("controller compute, 4 joints (EHGO + law)", f"{c['controller_step_us']:.1f} us/step", "", "< 20 us"),
+        ("sim step (4 MuJoCo substeps + sensors)", f"{c['sim_step_us']:.1f} us/step", "", ""),
+        ("batch mode (sim + controller + reference, one loop, no DDS)",
+         f"x{c['batch_real_time_factor']:.1f} real time", "", "x100"),
+        ("lockstep, nodes as 4 processes (+ recorder)",
+         f"{lk['steps_per_s']:.0f} steps/s, x{lk['real_time_factor']:.2f} real time",
+         f"one process, one executor: {comp['steps_per_s']:.0f} steps/s, x{comp['real_time_factor']:.2f}", "x5"),
+        ("lockstep command latency (state sent to command received)",
+         f"median {lk['latency_ms_median']:.2f} ms, p99 {lk['latency_ms_p99']:.1f} ms", "", ""),
+        ("CPU per node in lockstep (share of a core)",
+         ", ".join(f"{k[4:]} {v:.2f}" for k, v in lk.items() if k.startswith("cpu_")), "", ""),
+        ("wall clock 500 Hz, processes: late commands",
+         f"{100 * w5['late_fraction']:.0f} % (latency median {w5['latency_ms_median']:.2f} ms, "
+         f"p99 {w5['latency_ms_p99']:.1f} ms)",
+         f"1 kHz: {100 * w1['late_fraction']:.0f} % late (median {w1['latency_ms_median']:.1f} ms)", "< 1 %"),
+        ("recorder without loss", f"{rec['messages_recorded']:.0f} of {rec['messages_sent']:.0f} recorded "
+         "(offered at 500, 2000 and 5000 msg/s)", "", "every message at 500 Hz"),
+        ("reading JointState from MCAP into numpy", f"{rd['raw_view_msgs_per_s'] / 1000:.0f}k msg/s (raw view)",
+         f"rosbags deserialisation: {rd['rosbags_msgs_per_s'] / 1000:.0f}k msg/s", "200k/s"),
+    ]
+    lines = ["| what | measured | baseline in the same run | target |", "|---|---|---|---|"]
+    lines += [f"| {a} | {m} | {bl} | {t} |" for a, m, bl, t in rows]
+    return "\n".join(lines)
+
+
+def update_readme(b: dict[str, Any]) -> None:
+    readme = Path(__file__).resolve().parents[2] / "README.md"
+    text = readme.read_text()
+    begin, end = "<!-- perf:begin -->", "<!-- perf:end -->"
+    if begin in text and end in text:
+        head, rest = text.split(begin, 1)
+        _old, tail = rest.split(end, 1)
+        readme.write_text(f"{head}{begin}\n{readme_table(b)}\n{end}{tail}")
+        print(f"README performance table updated ({readme})")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="benchmark", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("runs/benchmark"))
     ap.add_argument("--quick", action="store_true", help="cores only, no process runs")
+    ap.add_argument("--update-readme", action="store_true", help="rewrite the README's performance table")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     res: dict[str, Any] = {"cores": bench_cores()}
@@ -256,6 +297,8 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 print(f"| {group}.{key} | {val:.4g} |")
     print(f"written: {args.out / 'benchmark.json'}")
+    if args.update_readme and not args.quick:
+        update_readme(res)
     return 0
 
 
