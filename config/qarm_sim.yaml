@@ -4,7 +4,7 @@
   ros__parameters:
     control_rate_hz: 500.0        # QArm control rate (application guide, table 1)
     physics_rate_hz: 2000.0       # MuJoCo substeps: 4 per control period
-    clock_mode: lockstep          # lockstep | wall
+    clock_mode: wall              # wall (500 Hz like the hardware) | lockstep (run_experiment's default)
     real_time_factor: 1.0         # wall mode only
     lockstep_timeout_s: 1.0
     command_timeout_s: 0.1        # watchdog: torque off after 0.1 s of sim time without a command

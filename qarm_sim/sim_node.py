@@ -59,7 +59,8 @@ from qarm_sim.twin import QArmTwin, StepTruth, TwinConfig
 PARAMS: dict[str, tuple[Any, str]] = {
     "control_rate_hz": (500.0, "joint_states rate; one control period per step"),
     "physics_rate_hz": (2000.0, "MuJoCo rate, an integer multiple of control_rate_hz"),
-    "clock_mode": ("lockstep", "lockstep (step when the command for the last state arrives) or wall"),
+    "clock_mode": ("wall", "wall (paced at real_time_factor, like hardware) or lockstep (step when the "
+                           "command for the last state arrives; deterministic)"),
     "real_time_factor": (1.0, "wall mode: sim seconds per wall second"),
     "lockstep_timeout_s": (1.0, "lockstep: wall seconds to wait for a command before stepping torque-off"),
     "command_timeout_s": (0.1, "sim seconds without a valid command before the torque goes off"),

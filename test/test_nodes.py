@@ -66,7 +66,8 @@ class Probe(Node):
 
 def closed_loop(ros, seconds=3.0, **sim_extra):
     executor, add = ros
-    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, max_sim_time=seconds, **sim_extra)))
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, max_sim_time=seconds,
+                                    clock_mode="lockstep", **sim_extra)))
     add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller", wait_for_reference=True)))
     add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
     probe = add(Probe())
@@ -242,7 +243,7 @@ def test_pause_step_and_reset_services(ros):
 def test_position_mode_follows_the_reference_like_quanser_s_driver(ros):
     executor, add = ros
     sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, max_sim_time=3.0,
-                                    joint_modes=["position"] * 4)))
+                                    clock_mode="lockstep", joint_modes=["position"] * 4)))
     add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller", mode="position",
                                      wait_for_reference=True)))
     add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))

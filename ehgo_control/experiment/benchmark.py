@@ -122,7 +122,8 @@ def bench_composition(seconds: float = 4.0) -> dict[str, float]:
 
     rclpy.init()
     ex = SingleThreadedExecutor()
-    sim = QArmSimNode(params("qarm_sim.yaml", "qarm_sim", record=False, max_sim_time=seconds, start_paused=True))
+    sim = QArmSimNode(params("qarm_sim.yaml", "qarm_sim", record=False, max_sim_time=seconds, start_paused=True,
+                             clock_mode="lockstep"))
     nodes = [sim, EhgoControllerNode(params("ehgo_tuned.yaml", "ehgo_controller", wait_for_reference=True)),
              TrajectoryNode(params("trajectory.yaml", "trajectory"))]
     for n in nodes:
