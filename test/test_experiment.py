@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
@@ -34,9 +35,15 @@ def joint_positions(folder: Path) -> np.ndarray:
     return np.array([rows[k] for k in sorted(rows)])
 
 
-def test_short_run_records_and_meets_the_tuned_bounds(tmp_path):
-    out = tmp_path / "run"
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("short") / "run"
     res = run_experiment("--duration", "4", "--out", str(out))
+    return out, res
+
+
+def test_short_run_records_and_meets_the_tuned_bounds(short_run):
+    out, res = short_run
     assert res.returncode == 0, res.stdout + res.stderr
     assert "Paper's claims vs this run" in res.stdout
     assert (out / "metadata.yaml").is_file()
@@ -58,6 +65,32 @@ def test_short_run_records_and_meets_the_tuned_bounds(tmp_path):
         assert (out / "figures" / f"{fig}.png").stat().st_size > 5_000
     info = metrics["run_info"]
     assert info["mjcf_sha256"] and info["scenario"] == "disturbance"
+
+
+def test_observer_rerun_offline_reproduces_the_recorded_estimates(short_run):
+    out, _res = short_run
+    res = subprocess.run([str(REPO / "scripts" / "replay_run"), str(out), "--observer-only"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    line = next(ln for ln in res.stdout.splitlines() if "sigma_vs_recorded_rms" in ln)
+    assert all(float(v) < 1e-9 for v in line.split()[1:])  # same cores, same inputs, same numbers
+    gains = out / "params" / "other_gains.yaml"
+    gains.write_text(yaml.safe_dump({"/**/ehgo_controller": {"ros__parameters": {
+        f"{j}.epsilon": 0.02 for j in ("base_joint", "shoulder_joint", "arm_joint", "wrist_joint")}}}))
+    res = subprocess.run([str(REPO / "scripts" / "replay_run"), str(out), "--observer-only", "--gains", str(gains)],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    line = next(ln for ln in res.stdout.splitlines() if "sigma_vs_recorded_rms" in ln)
+    assert float(line.split()[1]) > 1e-3  # other gains, other estimates
+
+
+def test_analyze_run_compares_runs(short_run, tmp_path):
+    out, _res = short_run
+    res = subprocess.run([str(REPO / "scripts" / "analyze_run"), str(out), str(out), "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.count("| disturbance | ehgo | tuned |") == 2
+    assert (tmp_path / "comparison.png").stat().st_size > 5_000
 
 
 def test_two_lockstep_runs_are_bit_identical(tmp_path):
