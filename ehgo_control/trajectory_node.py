@@ -37,6 +37,7 @@ from qarm_sim.ros_common import (
     declare_all,
     finite_list,
     ns_to_stamp,
+    refuse_runtime_changes,
     reliable_qos,
     run_node,
     stamp_to_ns,
@@ -73,6 +74,7 @@ class TrajectoryNode(Node):
         declare_all(self, PARAMS)
         set_sim_time_default(self)
         self.p = {n: self.get_parameter(n).value for n in PARAMS}
+        refuse_runtime_changes(self, PARAMS)
         self.problems = ThrottledLog(self.get_logger())
         try:
             self.target = self._build_target(self.p)

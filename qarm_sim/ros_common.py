@@ -169,6 +169,21 @@ def declare_all(node: Any, params: dict[str, tuple[Any, str]]) -> None:
         node.declare_parameter(name, default, ParameterDescriptor(description=desc))
 
 
+def refuse_runtime_changes(node: Any, names: Any) -> None:
+    """Reject `ros2 param set` on parameters that only take effect at start-up, naming them."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    fixed = set(names)
+
+    def check(params: list[Any]) -> Any:
+        for p in params:
+            if p.name in fixed:
+                return SetParametersResult(successful=False, reason=f"{p.name} can only be set at start-up")
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(check)
+
+
 def stamp_to_ns(stamp: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 

@@ -254,3 +254,12 @@ def test_position_mode_follows_the_reference_like_quanser_s_driver(ros):
     err = np.max([np.abs(np.subtract(probe.truth[s], probe.ref[s])) for s in late], axis=0)
     assert np.all(err[:3] < 0.15)  # the servo's own profile and P loop lag the moving target
     assert sim.counters["commands"] >= 1400
+
+
+def test_trajectory_refuses_runtime_changes_by_name(ros):
+    from rclpy.parameter import Parameter
+
+    _executor, add = ros
+    traj = add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
+    res = traj.set_parameters([Parameter("circle_radius", value=0.2)])[0]
+    assert not res.successful and "circle_radius" in res.reason
