@@ -33,11 +33,14 @@ def run_matrix(args: argparse.Namespace) -> int:
     runs: dict[str, str] = {}
     failures = 0
     combos = [c for c in RUNS if not getattr(args, "controllers", None) or c[0] in args.controllers]
+    total = len(names) * len(combos)
+    print(f"run_experiment --all: {total} runs ({len(names)} scenarios x {len(combos)} controllers), "
+          f"about {total * 0.5:.0f} min here; results in {root}", flush=True)
     for name in names:
         scen = scenarios.load(name)
         for controller, gains in combos:
             label = f"{name}_{controller}_{gains}"
-            print(f"[{len(rows) + failures + 1}/{len(names) * len(combos)}] {label}", flush=True)
+            print(f"[{len(rows) + failures + 1}/{total}] {label}", flush=True)
             spec = RunSpec(scen, gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,
                            root / label, controller=controller, progress=not args.no_progress)
             try:
