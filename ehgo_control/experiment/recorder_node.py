@@ -225,6 +225,9 @@ class RecorderNode(Node):
         else:
             st.level, st.message = DiagnosticStatus.OK, str(self.writer.path)
             st.values = [KeyValue(key=k, value=str(v)) for k, v in self.writer.counts().items()]
+            # Publishers matched from this side: a sample sent before that can be lost.
+            st.values += [KeyValue(key=f"matched:{t}", value=str(s.get_publisher_count()))
+                          for t, s in self.subs.items() if s is not None]
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_status.publish(arr)

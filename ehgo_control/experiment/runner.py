@@ -195,6 +195,9 @@ class GraphWatcher:
                      else self.node.get_publishers_info_by_topic(full))
             have = {i.node_name for i in infos}
             missing += [f"{n} on {topic}" for n in sorted(nodes - have)]
+        for topic in (f"{self.ns}/joint_states", f"{self.ns}/ground_truth", f"{self.ns}/diagnostics", "/clock"):
+            if int(self.recorder.get(f"matched:{topic}", "0")) < 1:
+                missing.append(f"recorder matched to {topic}")
         for srv in ("pause",):
             if not any(name == f"{self.ns}/{srv}" for name, _ in self.node.get_service_names_and_types()):
                 missing.append(f"service {srv}")
@@ -278,10 +281,11 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
         _stop(procs)
         if watcher is not None:
             watcher.close()
-    dead = [p for p in procs if p.proc.returncode not in (0, -signal.SIGINT, None)]
-    if dead:
-        p = dead[0]
-        raise ExperimentError(f"node {p.name} exited with code {p.proc.returncode} at shutdown:\n{p.tail()}")
+    for p in procs:
+        if p.proc.returncode not in (0, -signal.SIGINT, None):
+            # The run itself completed and its bag is finished; say so, but keep the results.
+            sys.stderr.write(f"warning: node {p.name} did not stop cleanly on SIGINT "
+                             f"(exit code {p.proc.returncode}); its log: {p.log}\n")
     from ehgo_control.experiment.analyze import analyze
 
     metrics = analyze(folder, figures=True, quiet=True)
