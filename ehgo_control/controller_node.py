@@ -281,10 +281,8 @@ class EhgoControllerNode(Node):
         self._publish(stamp, out)
 
     def _hold_output(self, stamp: int) -> None:
-        if self.last_out is None:
-            return
-        out = self.last_out
-        self._publish(stamp, out)
+        if self.last_out is not None:
+            self._publish(stamp, self.last_out)
 
     def _publish(self, stamp_ns: int, out: ControlStep) -> None:
         stamp = ns_to_stamp(stamp_ns)

@@ -266,7 +266,7 @@ class QArmSimNode(Node):
                 self.problems("unknown_joint", f"joint_effort_cmd: unknown joint {name!r}")
                 return
             u[ARM_JOINTS.index(name)] = value
-        pwm = np.array([m == "pwm" for m in self.twin.config.modes])
+        pwm = ~self.twin.position_mask
         if np.isnan(u[pwm]).any():
             missing = [j for j, m, v in zip(ARM_JOINTS, pwm, u, strict=True) if m and math.isnan(v)]
             self.problems("missing_joint", f"joint_effort_cmd: no value for {missing}")

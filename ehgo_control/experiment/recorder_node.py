@@ -79,12 +79,14 @@ def qos_dict(qos: Any) -> dict[str, Any]:
     }
 
 
-def git_commit() -> str:
-    for cwd in (os.environ.get("QARM_EHGO_REPO", ""), os.getcwd()):
+def git_commit(*dirs: str | Path) -> str:
+    """HEAD of the first of `dirs` (default: $QARM_EHGO_REPO, the working directory) in git."""
+    for cwd in dirs or (os.environ.get("QARM_EHGO_REPO", ""), os.getcwd()):
         if not cwd:
             continue
         try:
-            out = subprocess.run(["git", "-C", cwd, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=2)
+            out = subprocess.run(["git", "-C", str(cwd), "rev-parse", "HEAD"], capture_output=True, text=True,
+                                 timeout=5)
         except (OSError, subprocess.TimeoutExpired):
             continue
         if out.returncode == 0:

@@ -13,7 +13,6 @@ estimates with the recorded ones and with the ground truth.
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 import time
 from pathlib import Path
@@ -22,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ehgo_control.experiment.bag_reader import RunReadError, _check_magic, _mcap_file, has_summary, recover
+from ehgo_control.experiment.recorder_node import msg_class
 
 
 def _bag_file(path: Path) -> Path:
@@ -30,11 +30,6 @@ def _bag_file(path: Path) -> Path:
     if not has_summary(file):
         file = next(recover(file).glob("*.mcap"))
     return file
-
-
-def _msg_class(type_name: str) -> Any:
-    pkg, kind, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 def _wait_for_subscribers(node: Any, pubs: dict[str, Any], wait_s: float) -> None:
@@ -94,7 +89,7 @@ def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclu
                 if namespace and out_topic != "/clock" and out_topic.count("/") >= 2:
                     out_topic = namespace.rstrip("/") + "/" + out_topic.split("/", 2)[2]
                 try:
-                    cls = _msg_class(schema.name)
+                    cls = msg_class(schema.name)
                 except (ImportError, AttributeError, ValueError):
                     print(f"replay_run: skipping {channel.topic}: unknown message type {schema.name}",
                           file=sys.stderr)

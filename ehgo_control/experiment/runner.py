@@ -24,6 +24,7 @@ from typing import Any
 import yaml
 
 from ehgo_control.experiment import scenarios
+from ehgo_control.experiment.recorder_node import git_commit
 from ehgo_control.experiment.scenarios import Scenario, ScenarioError, config_dir
 
 PACKAGE = "qarm_ehgo"
@@ -108,15 +109,6 @@ def gains_file(gains: str) -> Path:
     if not path.is_file():
         raise ExperimentError(f"--gains: {gains!r} is neither paper, tuned nor a file")
     return path
-
-
-def git_commit() -> str:
-    try:
-        out = subprocess.run(["git", "-C", str(Path(__file__).resolve().parents[2]), "rev-parse", "HEAD"],
-                             capture_output=True, text=True, timeout=5)
-        return out.stdout.strip() if out.returncode == 0 else "unknown"
-    except (OSError, subprocess.TimeoutExpired):
-        return "unknown"
 
 
 def run_folder(spec: RunSpec) -> Path:
@@ -240,7 +232,8 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
     run_info = {
         "scenario": scen.name, "gains": spec.gains if spec.gains in GAINS else str(spec.gains),
         "controller": spec.controller, "clock": spec.clock, "duration_s": spec.duration,
-        "transient_s": scen.transient_s, "git_commit": git_commit(), "runner": " ".join(sys.argv),
+        "transient_s": scen.transient_s, "git_commit": git_commit(Path(__file__).resolve().parents[2]),
+        "runner": " ".join(sys.argv),
     }
     sim_over = {**scen.sim, **spec.extra_sim, "clock_mode": spec.clock, "real_time_factor": spec.real_time_factor,
                 "max_sim_time": spec.duration, "start_paused": True, "record": True, "record_dir": str(folder),
