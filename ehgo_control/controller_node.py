@@ -44,9 +44,9 @@ from qarm_sim.ros_common import (
     ThrottledLog,
     UserError,
     declare_all,
-    ns_to_stamp,
     reliable_qos,
     run_node,
+    set_stamp,
     stamp_to_ns,
 )
 from qarm_sim.specs import ARM_JOINTS, N_ARM, PAPER_XI
@@ -119,6 +119,10 @@ class EhgoControllerNode(Node):
             self.pub_cmd = self.create_publisher(JointState, "joint_effort_cmd", qos)
         self.pub_obs = self.create_publisher(JointState, "observer_state", qos)
         self.pub_state = self.create_publisher(JointTrajectory, "controller_state", qos)
+        # Reused for every publish (publish() serializes at once); only values change.
+        self._cmd = JointState(name=list(ARM_JOINTS))
+        self._obs = JointState(name=list(ARM_JOINTS))
+        self._state = JointTrajectory(joint_names=list(ARM_JOINTS), points=[JointTrajectoryPoint()])
         if self.mode == "computed_torque":
             self.create_subscription(JointTrajectory, "ground_truth", self._on_ground_truth, qos)
         else:
@@ -285,22 +289,22 @@ class EhgoControllerNode(Node):
             self._publish(stamp, self.last_out)
 
     def _publish(self, stamp_ns: int, out: ControlStep) -> None:
-        stamp = ns_to_stamp(stamp_ns)
-        names = list(ARM_JOINTS)
         if self.mode == "position":
             self.pub_pos.publish(Float64MultiArray(data=[float(x) for x in self._goal]))
         else:
-            cmd = JointState(name=names, effort=out.u.tolist())
-            cmd.header.stamp = stamp
+            cmd = self._cmd
+            set_stamp(cmd.header.stamp, stamp_ns)
+            cmd.effort = out.u.tolist()
             self.pub_cmd.publish(cmd)
-        obs = JointState(name=names, position=out.eta1.tolist(), velocity=out.eta2.tolist(),
-                         effort=out.sigma.tolist())
-        obs.header.stamp = stamp
+        obs = self._obs
+        set_stamp(obs.header.stamp, stamp_ns)
+        obs.position, obs.velocity, obs.effort = out.eta1.tolist(), out.eta2.tolist(), out.sigma.tolist()
         self.pub_obs.publish(obs)
-        st = JointTrajectory(joint_names=names)
-        st.header.stamp = stamp
-        st.points = [JointTrajectoryPoint(positions=out.e1.tolist(), velocities=out.e2.tolist(),
-                                          accelerations=out.u_raw.tolist(), effort=out.u.tolist())]
+        st = self._state
+        set_stamp(st.header.stamp, stamp_ns)
+        pt = st.points[0]
+        pt.positions, pt.velocities = out.e1.tolist(), out.e2.tolist()
+        pt.accelerations, pt.effort = out.u_raw.tolist(), out.u.tolist()
         self.pub_state.publish(st)
 
 

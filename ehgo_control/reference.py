@@ -93,12 +93,11 @@ class CartesianReference:
         p, pd, pdd = self.path.at(t)
         q = kinematics.inverse(p, self._seed)
         self._seed = q
-        jac = kinematics.jacobian(q)
-        qd: Vec = np.asarray(np.linalg.solve(jac, pd), dtype=np.float64)
-        rhs: Vec = pdd - kinematics.jacobian_dot_qdot(q, qd)
-        qdd: Vec = np.asarray(np.linalg.solve(jac, rhs), dtype=np.float64)
+        qd = kinematics.solve_jacobian(q, pd)
+        qdd = kinematics.solve_jacobian(q, pdd - kinematics.jacobian_dot_qdot(q, qd))
         return Reference(
-            np.append(q, self.wrist_angle), np.append(qd, 0.0), np.append(qdd, 0.0)
+            np.array([q[0], q[1], q[2], self.wrist_angle]), np.array([qd[0], qd[1], qd[2], 0.0]),
+            np.array([qdd[0], qdd[1], qdd[2], 0.0]),
         )
 
 
@@ -181,3 +180,23 @@ class SmoothStart:
             sd * diff + s * ref.velocity,
             sdd * diff + 2.0 * sd * ref.velocity + s * ref.acceleration,
         )
+
+
+class SampledReference:
+    """A reference evaluated once at t_k = k period_ns * 1e-9 s, k < steps, then looked up.
+
+    For sweeps that run many closed loops on one reference (batch mode): the IK is paid
+    once. The grid's times are computed as batch mode computes them, so a lookup returns
+    exactly what a call would. Times off the grid, or past it, go to the wrapped reference.
+    """
+
+    def __init__(self, target: JointReference, period_ns: int, steps: int) -> None:
+        self.target = target
+        self.period_ns = period_ns
+        self.samples = [target((k * period_ns) * 1e-9) for k in range(steps)]
+
+    def __call__(self, t: float) -> Reference:
+        k = round(t * 1e9 / self.period_ns)
+        if 0 <= k < len(self.samples) and (k * self.period_ns) * 1e-9 == t:
+            return self.samples[k]
+        return self.target(t)

@@ -36,10 +36,10 @@ from qarm_sim.ros_common import (
     UserError,
     declare_all,
     finite_list,
-    ns_to_stamp,
     refuse_runtime_changes,
     reliable_qos,
     run_node,
+    set_stamp,
     stamp_to_ns,
 )
 from qarm_sim.specs import ARM_JOINTS, JOINT_LOWER, JOINT_UPPER, N_ARM
@@ -92,6 +92,12 @@ class TrajectoryNode(Node):
         self.cache: dict[int, Reference] = {}
         qos = reliable_qos(100)
         self.pub = self.create_publisher(JointTrajectory, "reference", qos)
+        # One message reused for every window: publish() serializes at once.
+        self._msg = JointTrajectory(joint_names=list(ARM_JOINTS))
+        for i in range(self.horizon):
+            off = i * self.period_ns
+            self._msg.points.append(JointTrajectoryPoint(
+                time_from_start=Duration(sec=off // 1_000_000_000, nanosec=off % 1_000_000_000)))
         self.create_subscription(JointState, "joint_states", self._on_joint_states, qos)
 
     @staticmethod
@@ -170,16 +176,12 @@ class TrajectoryNode(Node):
         return ref
 
     def _publish(self, stamp: int) -> None:
-        msg = JointTrajectory(joint_names=list(ARM_JOINTS))
-        msg.header.stamp = ns_to_stamp(stamp)
-        for i in range(self.horizon):
+        msg = self._msg
+        set_stamp(msg.header.stamp, stamp)
+        for i, pt in enumerate(msg.points):
             ref = self._point(stamp + i * self.period_ns)
-            off = i * self.period_ns
-            msg.points.append(JointTrajectoryPoint(
-                positions=ref.position.tolist(), velocities=ref.velocity.tolist(),
-                accelerations=ref.acceleration.tolist(),
-                time_from_start=Duration(sec=off // 1_000_000_000, nanosec=off % 1_000_000_000),
-            ))
+            pt.positions, pt.velocities = ref.position.tolist(), ref.velocity.tolist()
+            pt.accelerations = ref.acceleration.tolist()
         self.pub.publish(msg)
 
 

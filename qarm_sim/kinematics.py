@@ -94,30 +94,39 @@ def within_limits(phi: Angles, margin: float = 0.0) -> bool:
     )
 
 
-def inverse_all(p: Angles) -> list[Vec]:
-    """Every closed-form IK solution (phi1, phi2, phi3) for tool point p, up to four.
+Triple = tuple[float, float, float]
 
-    Two base angles (facing the point, or reaching over the top backwards) times two
-    elbow branches. Solutions are not filtered by joint limits; see `inverse`.
-    """
-    x, y, z = float(p[0]), float(p[1]), float(p[2])
+
+def _solutions(x: float, y: float, z: float) -> list[Triple]:
+    """Closed-form IK in plain floats (the hot path of the reference generator)."""
     planar = math.hypot(x, y)
     h = LAMBDA1 - z
-    solutions: list[Vec] = []
-    for t1, r in ((math.atan2(y, x), planar), (math.atan2(y, x) + math.pi, -planar)):
+    out: list[Triple] = []
+    base = math.atan2(y, x)
+    for t1, r in ((base, planar), (base + math.pi, -planar)):
         # Planar two-link: r = l2 cos(A) + l3 cos(B'), h = l2 sin(A) + l3 sin(B'),
         # with A = t2 and B' = t2 + t3 + pi/2, so cos(B' - A) = -sin(t3).
         d = (r * r + h * h - LAMBDA2**2 - LAMBDA3**2) / (2.0 * LAMBDA2 * LAMBDA3)
         if abs(d) > 1.0 + 1e-12:
             continue
         d = max(-1.0, min(1.0, d))
-        for rel in (math.acos(d), -math.acos(d)):
+        acos_d = math.acos(d)
+        for rel in (acos_d, -acos_d):
             t3 = rel - math.pi / 2.0
             t2 = math.atan2(h, r) - math.atan2(LAMBDA3 * math.sin(rel), LAMBDA2 + LAMBDA3 * math.cos(rel))
-            phi = np.array([_wrap(t1 - DH_OFFSET[0]), _wrap(t2 - DH_OFFSET[1]), _wrap(t3 - DH_OFFSET[2])])
-            if not any(float(np.max(np.abs(phi - s))) <= 1e-12 for s in solutions):
-                solutions.append(phi)
-    return solutions
+            phi = (_wrap(t1 - DH_OFFSET[0]), _wrap(t2 - DH_OFFSET[1]), _wrap(t3 - DH_OFFSET[2]))
+            if all(max(abs(a - b) for a, b in zip(phi, s, strict=True)) > 1e-12 for s in out):
+                out.append(phi)
+    return out
+
+
+def inverse_all(p: Angles) -> list[Vec]:
+    """Every closed-form IK solution (phi1, phi2, phi3) for tool point p, up to four.
+
+    Two base angles (facing the point, or reaching over the top backwards) times two
+    elbow branches. Solutions are not filtered by joint limits; see `inverse`.
+    """
+    return [np.array(s) for s in _solutions(float(p[0]), float(p[1]), float(p[2]))]
 
 
 def inverse(p: Angles, seed: Angles | None = None, margin: float = 0.0) -> Vec:
@@ -125,9 +134,27 @@ def inverse(p: Angles, seed: Angles | None = None, margin: float = 0.0) -> Vec:
 
     Raises WorkspaceError naming the point when no solution is within the limits.
     """
-    ref = np.zeros(3) if seed is None else np.asarray(seed[:3], dtype=float)
-    candidates = [s for s in inverse_all(p) if within_limits(s, margin)]
+    ref = (0.0, 0.0, 0.0) if seed is None else (float(seed[0]), float(seed[1]), float(seed[2]))
+    sols = _solutions(float(p[0]), float(p[1]), float(p[2]))
+    candidates = [s for s in sols if within_limits(s, margin)]
     if not candidates:
-        reach = "outside the reachable workspace" if not inverse_all(p) else "past the joint limits"
+        reach = "outside the reachable workspace" if not sols else "past the joint limits"
         raise WorkspaceError(f"tool point ({p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}) m is {reach}")
-    return min(candidates, key=lambda s: float(np.sum((s - ref) ** 2)))
+    best = min(candidates, key=lambda s: (s[0] - ref[0]) ** 2 + (s[1] - ref[1]) ** 2 + (s[2] - ref[2]) ** 2)
+    return np.array(best)
+
+
+def solve_jacobian(phi: Angles, v: Angles) -> Vec:
+    """w with J(phi) w = v, using J's structure (base rotation times a planar 2x2).
+
+    With x = c1 rho, y = s1 rho: -s1 vx + c1 vy = rho w1, and
+    c1 vx + s1 vy = rho2 w2 + rho3 w3, vz = z2 w2 + z3 w3. Raises ZeroDivisionError
+    at a singularity (rho = 0, or a stretched or folded elbow).
+    """
+    s1, c1, _s2, c2, s23, _c23, rho, rho2, rho3 = _partials(phi)
+    z2 = -LAMBDA2 * c2 + LAMBDA3 * s23
+    z3 = LAMBDA3 * s23
+    vx, vy, vz = float(v[0]), float(v[1]), float(v[2])
+    radial = c1 * vx + s1 * vy
+    det = rho2 * z3 - rho3 * z2
+    return np.array([(-s1 * vx + c1 * vy) / rho, (radial * z3 - rho3 * vz) / det, (rho2 * vz - z2 * radial) / det])

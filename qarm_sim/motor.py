@@ -42,7 +42,7 @@ class MotorArray:
     @staticmethod
     def clip_duty(duty: Vec) -> tuple[Vec, NDArray[np.bool_]]:
         """Duty limited to [-1, 1] (full supply voltage), and which joints were clipped."""
-        clipped = np.clip(duty, -1.0, 1.0)
+        clipped = np.minimum(np.maximum(duty, -1.0), 1.0)  # np.clip, at a third of the cost
         return clipped, clipped != duty
 
     def torque(self, duty: Vec, omega: Vec) -> Vec:

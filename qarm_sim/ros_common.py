@@ -80,7 +80,10 @@ def run_node(
     exe: str, summary: str, params: dict[str, tuple[Any, str]], factory: Callable[[], Any],
     argv: Sequence[str] | None = None,
 ) -> int:
-    """Start a node the ROS way, with --help, one-line user errors and a clean shutdown."""
+    """Start a node (or, when `factory` returns a list, several in one executor) the ROS way.
+
+    --help, one-line user errors, a clean shutdown on SIGINT or SIGTERM.
+    """
     argv = list(sys.argv if argv is None else argv)
     user_args = argv[1 : argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
     if "-h" in user_args or "--help" in user_args:
@@ -89,15 +92,18 @@ def run_node(
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    node = None
+    nodes: list[Any] = []
     try:
         check_params_files(argv)
         rclpy.init(args=argv)
-        node = factory()
-        check_unknown_parameters(node)
-        executor = make_executor()
-        executor.add_node(node)
-        executor.spin()
+        made = factory()
+        nodes = list(made) if isinstance(made, list | tuple) else [made]
+        for node in nodes:
+            check_unknown_parameters(node)
+        executor = make_executor(raw=any(getattr(n, "raw_subscriptions", False) for n in nodes))
+        for node in nodes:
+            executor.add_node(node)
+        spin(executor)
     except UserError as exc:
         print(f"{exe}: error: {exc}", file=sys.stderr)
         return 2
@@ -109,7 +115,7 @@ def run_node(
             return 2
         raise
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             close = getattr(node, "close", None)
             if close is not None:
                 close()
@@ -118,21 +124,48 @@ def run_node(
     return 0
 
 
-def make_executor() -> Any:
-    """SingleThreadedExecutor; QARM_EXECUTOR=events picks rclpy's EventsExecutor.
+EXECUTORS = ("events", "lean", "single")
 
-    The EventsExecutor of rclpy 7.1.x has lower latency, but here it never fires timers
-    and ignores SIGINT, so it is opt-in (for benchmarks of timer-free graphs) only.
+
+def make_executor(kind: str | None = None, raw: bool = False) -> Any:
+    """The executor a node runs in: `kind`, else $QARM_EXECUTOR, else "events".
+
+    events: rclpy's EventsExecutor (lowest latency and CPU, measured by scripts/benchmark);
+    lean: qarm_sim.lean_executor.LeanExecutor; single: rclpy's SingleThreadedExecutor.
+    A node with raw (serialized) subscriptions, `raw=True`, gets "lean" instead of
+    "events": rclpy 7.1.6's EventsExecutor fails on them ("null argument to internal routine").
     """
     import os
 
-    if os.environ.get("QARM_EXECUTOR", "") == "events":
+    kind = kind or os.environ.get("QARM_EXECUTOR", "") or "events"
+    if kind not in EXECUTORS:
+        raise UserError(f"QARM_EXECUTOR must be one of {EXECUTORS}, got {kind!r}")
+    if kind == "events" and raw:
+        kind = "lean"
+    if kind == "events":
         from rclpy.experimental import EventsExecutor
 
         return EventsExecutor()
+    if kind == "lean":
+        from qarm_sim.lean_executor import LeanExecutor
+
+        return LeanExecutor()
     from rclpy.executors import SingleThreadedExecutor
 
     return SingleThreadedExecutor()
+
+
+def spin(executor: Any, period: float = 0.1) -> None:
+    """Run callbacks until shutdown, waking at least every `period` s.
+
+    A loop of spin_once rather than spin(): the EventsExecutor of rclpy 7.1.6 busy-loops
+    in spin() without firing timers or seeing SIGINT, while its spin_once behaves.
+    """
+    import rclpy
+
+    context = executor.context
+    while rclpy.ok(context=context):
+        executor.spin_once(timeout_sec=period)
 
 
 def finite_list(values: Sequence[float], n: int, name: str) -> str | None:
@@ -186,6 +219,12 @@ def refuse_runtime_changes(node: Any, names: Any) -> None:
 
 def stamp_to_ns(stamp: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def set_stamp(stamp: Any, ns: int) -> None:
+    """Write `ns` into a builtin_interfaces/Time in place (publishers reuse their messages)."""
+    stamp.sec = ns // 1_000_000_000
+    stamp.nanosec = ns % 1_000_000_000
 
 
 def ns_to_stamp(ns: int) -> Any:

@@ -29,7 +29,6 @@ import time
 from typing import Any
 
 import numpy as np
-from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -51,6 +50,7 @@ from qarm_sim.ros_common import (
     ns_to_stamp,
     reliable_qos,
     run_node,
+    set_stamp,
     stamp_to_ns,
 )
 from qarm_sim.specs import ARM_JOINTS, GRIPPER_JOINT, JOINT_LOWER, JOINT_UPPER, N_ARM, PAPER_XI
@@ -123,6 +123,10 @@ class QArmSimNode(Node):
         self.create_service(SetBool, "pause", self._srv_pause)
         self.create_service(Trigger, "step", self._srv_step)
 
+        # Reused for every publish (publish() serializes at once); only values change.
+        self._js = JointState(name=[*ARM_JOINTS, GRIPPER_JOINT])
+        self._clock_msg = ClockMsg()
+        self._truth = JointTrajectory(joint_names=list(ARM_JOINTS), points=[JointTrajectoryPoint()])
         self.published = {"joint_states": 0, "ground_truth": 0, "diagnostics": 0, "/clock": 0}
         self.counters = {"commands": 0, "late_commands": 0, "missed_commands": 0, "watchdog_trips": 0,
                          "duty_clipped_steps": 0, "steps": 0}
@@ -439,37 +443,35 @@ class QArmSimNode(Node):
 
     # -- publishing ------------------------------------------------------------------------
     def _publish_state(self, republish: bool = False) -> None:
-        stamp = ns_to_stamp(self.twin.time_ns)
+        now = self.twin.time_ns
         reading = self.twin.measure()
-        js = JointState()
-        js.header.stamp = stamp
-        js.name = [*ARM_JOINTS, GRIPPER_JOINT]
+        js = self._js
+        set_stamp(js.header.stamp, now)
         js.position = [*reading.position.tolist(), self.gripper]
         js.velocity = [*reading.velocity.tolist(), 0.0]
         js.effort = [*reading.current.tolist(), 0.0]
         self.pub_js.publish(js)  # first: it is what the controller waits for
-        self.pub_clock.publish(ClockMsg(clock=stamp))
+        set_stamp(self._clock_msg.clock, now)
+        self.pub_clock.publish(self._clock_msg)
         self.published["/clock"] += 1
         self.published["joint_states"] += 1
         if republish:
             return
-        self._publish_truth(stamp)
+        self._publish_truth(now)
         if self.counters["steps"] % self.diag_every == 0:
-            self._publish_diagnostics(stamp)
+            self._publish_diagnostics(ns_to_stamp(now))
 
-    def _publish_truth(self, stamp: Any) -> None:
+    def _publish_truth(self, now: int) -> None:
         tr = self.last_truth
-        msg = JointTrajectory()
-        msg.header.stamp = stamp
-        msg.joint_names = list(ARM_JOINTS)
-        pt = JointTrajectoryPoint(time_from_start=Duration())
-        if tr is None or tr.stamp_ns != self.twin.time_ns:
+        msg = self._truth
+        set_stamp(msg.header.stamp, now)
+        pt = msg.points[0]
+        if tr is None or tr.stamp_ns != now:
             pt.positions, pt.velocities = self.twin.q.tolist(), self.twin.qd.tolist()
             pt.accelerations, pt.effort = [0.0] * N_ARM, [0.0] * N_ARM
         else:
             pt.positions, pt.velocities = tr.position.tolist(), tr.velocity.tolist()
             pt.accelerations, pt.effort = tr.acceleration.tolist(), tr.torque.tolist()
-        msg.points = [pt]
         self.pub_truth.publish(msg)
         self.published["ground_truth"] += 1
 

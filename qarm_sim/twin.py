@@ -138,6 +138,8 @@ class QArmTwin:
         self.servo = PositionServo(N_ARM)
         self.xi = np.asarray(self.config.xi, dtype=float)
         self.position_mask = np.array([m == "position" for m in self.config.modes])
+        self._any_position = bool(self.position_mask.any())
+        self._period = self.config.period_ns / NS_PER_S
         self.reset(np.asarray(self.config.initial_pose, dtype=float))
 
     def _apply_mass_changes(self) -> None:
@@ -193,7 +195,11 @@ class QArmTwin:
 
     def measure(self) -> Reading:
         qd = self.qd
-        return Reading(self.encoder.read(self.q), dynamixel_velocity(qd), self.motors.current(self._last_duty, qd))
+        return Reading(self.read_encoders(self.q), dynamixel_velocity(qd), self.motors.current(self._last_duty, qd))
+
+    def read_encoders(self, q: Vec) -> Vec:
+        """What the encoders report for true angles q (quantised, with the configured noise)."""
+        return self.encoder.read(q)
 
     # -- commands ------------------------------------------------------------------------
     def set_u(self, u: Vec) -> None:
@@ -215,36 +221,41 @@ class QArmTwin:
     def step(self) -> StepTruth:
         """Advance one control period; return the ground truth at its end."""
         cfg = self.config
-        period = cfg.period_ns / NS_PER_S
-        self._pending.append(self.u.copy())
-        u = self._pending.popleft()
-        q0, qd0 = self.q, self.qd
-        delta = cfg.disturbance(self.time)
+        period = self._period
+        if cfg.command_delay_steps:
+            self._pending.append(self.u.copy())
+            u = self._pending.popleft()
+        else:
+            u = self.u
+        data, dofs, motors = self.data, self._dofs, self.motors
+        q0, qd0 = data.qpos[dofs], data.qvel[dofs]
+        delta = cfg.disturbance(self.time_ns / NS_PER_S)
         if self.torque_enabled:
             duty = self.xi * u
-            if self.position_mask.any():
+            if self._any_position:
                 servo = self.servo.duty(q0, qd0, period)
                 duty = np.where(self.position_mask, servo, duty)
             duty = duty + self.xi * delta
         else:
             self.servo.reset(q0)
             duty = np.zeros(N_ARM)
-        duty, clipped = self.motors.clip_duty(duty)
+        duty, clipped = motors.clip_duty(duty)
         self._last_duty = duty
-        self.data.ctrl[:] = self.motors.torque_per_duty * duty
-        mujoco.mj_step(self.model, self.data, cfg.substeps)
-        q1, qd1 = self.q, self.qd
+        torque = motors.torque_per_duty * duty
+        data.ctrl[:] = torque
+        mujoco.mj_step(self.model, data, cfg.substeps)
+        q1, qd1 = data.qpos[dofs], data.qvel[dofs]
         self.time_ns += cfg.period_ns
         return StepTruth(
             stamp_ns=self.time_ns,
             position=q1,
             velocity=qd1,
             acceleration=(qd1 - qd0) / period,
-            torque=self.motors.torque_per_duty * duty - self.motors.back_emf * (q1 - q0) / period,
+            torque=torque - motors.back_emf * (q1 - q0) / period,
             duty=duty,
             duty_clipped=clipped,
             disturbance=delta,
-            current=self.motors.current(duty, qd1),
+            current=motors.current(duty, qd1),
         )
 
     # -- model facts for controller design -------------------------------------------------

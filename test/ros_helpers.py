@@ -8,7 +8,15 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from rclpy.node import Node
 from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from ehgo_control.controller_node import EhgoControllerNode
+from ehgo_control.trajectory_node import TrajectoryNode
+from qarm_sim.ros_common import stamp_to_ns
+from qarm_sim.sim_node import QArmSimNode
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
@@ -34,3 +42,42 @@ def spin_until(executor: Any, condition: Callable[[], bool], timeout: float = 30
 def wait_matched(executor: Any, pub_or_sub: Any, count: int = 1, timeout: float = 20.0) -> None:
     get = getattr(pub_or_sub, "get_subscription_count", None) or pub_or_sub.get_publisher_count
     spin_until(executor, lambda: get() >= count, timeout, f"{count} match(es) on {pub_or_sub.topic_name}")
+
+
+class Probe(Node):
+    def __init__(self, ns: str = "qarm") -> None:
+        super().__init__("probe", namespace=ns)
+        self.truth: dict[int, list[float]] = {}
+        self.ref: dict[int, list[float]] = {}
+        self.states: list[tuple[int, list[float]]] = []
+        self.cmds: list[tuple[int, list[float]]] = []
+        self.sub_truth = self.create_subscription(JointTrajectory, "ground_truth", self._truth, 100)
+        self.create_subscription(JointTrajectory, "reference", self._ref, 100)
+        self.sub_js = self.create_subscription(JointState, "joint_states", self._js, 100)
+        self.sub_cmd = self.create_subscription(JointState, "joint_effort_cmd", self._cmd, 100)
+
+    def _truth(self, m):
+        self.truth[stamp_to_ns(m.header.stamp)] = list(m.points[0].positions)
+
+    def _ref(self, m):  # a window: one reference per point
+        for pt in m.points:
+            self.ref[stamp_to_ns(m.header.stamp) + stamp_to_ns(pt.time_from_start)] = list(pt.positions)
+
+    def _js(self, m):
+        self.states.append((stamp_to_ns(m.header.stamp), list(m.position)))
+
+    def _cmd(self, m):
+        self.cmds.append((stamp_to_ns(m.header.stamp), list(m.effort)))
+
+
+def closed_loop(ros, seconds=3.0, **sim_extra):
+    executor, add = ros
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, max_sim_time=seconds,
+                                    clock_mode="lockstep", **sim_extra)))
+    add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller", wait_for_reference=True)))
+    add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
+    probe = add(Probe())
+    wait_matched(executor, sim.pub_js, 3)
+    wait_matched(executor, probe.sub_truth, 1)
+    spin_until(executor, lambda: sim.twin.time >= seconds - 1e-9, 120, "the sim to reach the end")
+    return sim, probe

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-EXES = ["qarm_sim", "ehgo_controller", "trajectory", "recorder"]
+EXES = ["qarm_sim", "ehgo_controller", "trajectory", "recorder", "closed_loop"]
 
 
 def resolve(exe: str) -> Path:

@@ -93,11 +93,13 @@ def test_analyze_run_compares_runs(short_run, tmp_path):
     assert (tmp_path / "comparison.png").stat().st_size > 5_000
 
 
-def test_two_lockstep_runs_are_bit_identical(tmp_path):
+def test_lockstep_runs_are_bit_identical_in_processes_and_composed(tmp_path):
+    """Three processes, or the three nodes composed in closed_loop: the same samples, bit for bit."""
     a, b = tmp_path / "a", tmp_path / "b"
-    for out in (a, b):
-        res = run_experiment("--duration", "1.5", "--scenario", "nominal", "--out", str(out))
+    for out, layout in ((a, []), (b, ["--composed"])):
+        res = run_experiment("--duration", "1.5", "--scenario", "nominal", "--out", str(out), *layout)
         assert res.returncode == 0, res.stdout + res.stderr
+    assert (b / "logs" / "closed_loop.log").is_file() and not (b / "logs" / "qarm_sim.log").exists()
     pa, pb = joint_positions(a), joint_positions(b)
     assert pa.shape == pb.shape and pa.shape[0] >= 750
     assert np.array_equal(pa, pb)

@@ -58,6 +58,16 @@ def test_ik_round_trips_over_the_workspace():
     assert count == 200
 
 
+def test_structured_jacobian_solve_matches_a_dense_solve():
+    rng = np.random.default_rng(5)
+    for phi in random_poses(50, seed=3):
+        jac = kinematics.jacobian(phi)
+        if abs(np.linalg.det(jac)) < 1e-3:
+            continue
+        v = rng.normal(size=3)
+        assert np.allclose(kinematics.solve_jacobian(phi, v), np.linalg.solve(jac, v), atol=1e-9)
+
+
 def test_ik_refuses_unreachable_point():
     with pytest.raises(kinematics.WorkspaceError, match="outside the reachable workspace"):
         kinematics.inverse([2.0, 0.0, 0.3])

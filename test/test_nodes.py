@@ -9,13 +9,11 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from ros_helpers import overrides, spin_until, wait_matched
+from ros_helpers import Probe, closed_loop, overrides, spin_until, wait_matched
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory
 
 from ehgo_control.controller_node import EhgoControllerNode
 from ehgo_control.trajectory_node import TrajectoryNode
-from qarm_sim.ros_common import stamp_to_ns
 from qarm_sim.sim_node import QArmSimNode
 from qarm_sim.specs import ARM_JOINTS
 
@@ -36,45 +34,6 @@ def ros():
         executor.remove_node(n)
         n.destroy_node()
     rclpy.try_shutdown()
-
-
-class Probe(Node):
-    def __init__(self, ns: str = "qarm") -> None:
-        super().__init__("probe", namespace=ns)
-        self.truth: dict[int, list[float]] = {}
-        self.ref: dict[int, list[float]] = {}
-        self.states: list[tuple[int, list[float]]] = []
-        self.cmds: list[tuple[int, list[float]]] = []
-        self.sub_truth = self.create_subscription(JointTrajectory, "ground_truth", self._truth, 100)
-        self.create_subscription(JointTrajectory, "reference", self._ref, 100)
-        self.sub_js = self.create_subscription(JointState, "joint_states", self._js, 100)
-        self.sub_cmd = self.create_subscription(JointState, "joint_effort_cmd", self._cmd, 100)
-
-    def _truth(self, m):
-        self.truth[stamp_to_ns(m.header.stamp)] = list(m.points[0].positions)
-
-    def _ref(self, m):  # a window: one reference per point
-        for pt in m.points:
-            self.ref[stamp_to_ns(m.header.stamp) + stamp_to_ns(pt.time_from_start)] = list(pt.positions)
-
-    def _js(self, m):
-        self.states.append((stamp_to_ns(m.header.stamp), list(m.position)))
-
-    def _cmd(self, m):
-        self.cmds.append((stamp_to_ns(m.header.stamp), list(m.effort)))
-
-
-def closed_loop(ros, seconds=3.0, **sim_extra):
-    executor, add = ros
-    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, max_sim_time=seconds,
-                                    clock_mode="lockstep", **sim_extra)))
-    add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller", wait_for_reference=True)))
-    add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
-    probe = add(Probe())
-    wait_matched(executor, sim.pub_js, 3)
-    wait_matched(executor, probe.sub_truth, 1)
-    spin_until(executor, lambda: sim.twin.time >= seconds - 1e-9, 120, "the sim to reach the end")
-    return sim, probe
 
 
 def test_closed_loop_tracks_the_circle_in_lockstep(ros):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -23,10 +24,28 @@ def _timeit(fn: Any, n: int) -> float:
     return (time.perf_counter() - t0) / n
 
 
+def _batch_job(seconds: float, sampled: bool) -> float:
+    """One batch run of the nominal circle; its wall time in seconds (module level: pickled to workers)."""
+    from ehgo_control.controller import EhgoController
+    from ehgo_control.experiment.batch import run_batch
+    from ehgo_control.reference import CartesianReference, CirclePath, SampledReference, SmoothStart
+    from ehgo_control.ros_params import default_gain_params, gains_from
+    from qarm_sim.twin import QArmTwin
+
+    gains = gains_from({k: v for k, (v, _d) in default_gain_params().items()})
+    twin, ctl = QArmTwin(), EhgoController(gains, hold="foh")
+    path: Any = SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0])
+    if sampled:  # as a sweep shares it: evaluated before the clock starts
+        path = SampledReference(path, twin.config.period_ns, round(seconds * twin.config.control_rate_hz))
+    t0 = time.perf_counter()
+    run_batch(twin, ctl, path, seconds)
+    return time.perf_counter() - t0
+
+
 def bench_cores() -> dict[str, float]:
     from ehgo_control.controller import EhgoController, Reference
-    from ehgo_control.experiment.batch import run_batch
-    from ehgo_control.reference import CartesianReference, CirclePath, SmoothStart
+    from ehgo_control.experiment.batch import run_parallel
+    from ehgo_control.reference import CartesianReference, CirclePath
     from ehgo_control.ros_params import default_gain_params, gains_from
     from qarm_sim.twin import QArmTwin
 
@@ -45,13 +64,26 @@ def bench_cores() -> dict[str, float]:
         twin.step()
         twin.measure()
 
-    out = {"controller_step_us": 1e6 * _timeit(step, 20000), "sim_step_us": 1e6 * _timeit(sim_step, 5000)}
-    twin = QArmTwin()
-    ctl = EhgoController(gains, hold="foh")
-    path = SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0])
+    circle = CartesianReference(CirclePath(), [0, 0, 0])
+    kk = [0]
+
+    def reference() -> None:
+        kk[0] += 1
+        circle(kk[0] * 0.002)
+
+    out = {"controller_step_us": 1e6 * _timeit(step, 20000), "sim_step_us": 1e6 * _timeit(sim_step, 5000),
+           "circle_reference_us": 1e6 * _timeit(reference, 5000)}
+    seconds = 4.0
+    out["batch_real_time_factor"] = seconds / _batch_job(seconds, False)
+    out["batch_sampled_reference_real_time_factor"] = seconds / _batch_job(seconds, True)
+    jobs = [(seconds, True)] * 4
     t0 = time.perf_counter()
-    run_batch(twin, ctl, path, 4.0)
-    out["batch_real_time_factor"] = 4.0 / (time.perf_counter() - t0)
+    run_parallel(_batch_job, jobs, workers=1)
+    out["sweep_serial_real_time_factor"] = 4 * seconds / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    run_parallel(_batch_job, jobs)
+    out["sweep_parallel_real_time_factor"] = 4 * seconds / (time.perf_counter() - t0)
+    out["sweep_workers"] = float(os.cpu_count() or 1)
     return out
 
 
@@ -78,70 +110,50 @@ def _latencies(folder: Path) -> dict[str, float]:
             "latency_ms_max": float(lat.max())}
 
 
-def bench_processes(tmp: Path) -> dict[str, Any]:
+def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, executor: str) -> dict[str, Any]:
+    """One closed loop through DDS (nominal scenario), as run_experiment runs it; its figures."""
     from ehgo_control.experiment import scenarios
     from ehgo_control.experiment.runner import RunSpec, run_one
 
     scen = scenarios.load("nominal")
-    out: dict[str, Any] = {}
-    t0 = time.monotonic()
-    folder, m = run_one(RunSpec(scen, "tuned", 4.0, "lockstep", out=tmp / "lockstep", progress=False))
-    wall = time.monotonic() - t0
+    seconds = 4.0 if clock == "lockstep" else 3.0
+    extra = {"control_rate_hz": rate, "physics_rate_hz": 4 * rate}
+    spec = RunSpec(scen, "tuned", seconds, clock, out=tmp / label, progress=False, extra_sim=extra, composed=composed)
+    spec.scenario = scenarios.Scenario(**{**scen.__dict__, "trajectory": {"control_rate_hz": rate}})
+    saved = os.environ.get("QARM_EXECUTOR")
+    os.environ["QARM_EXECUTOR"] = executor
+    try:
+        t0 = time.monotonic()
+        folder, m = run_one(spec)
+    finally:
+        if saved is None:
+            os.environ.pop("QARM_EXECUTOR", None)
+        else:
+            os.environ["QARM_EXECUTOR"] = saved
+    steps = round(seconds * rate)
     span = _span_s(folder)
     cpu = json.loads((folder / "cpu.json").read_text())["cpu_share"]
-    out["lockstep"] = {"steps_per_s": 2000 / span, "real_time_factor": 4.0 / span, "wall_incl_startup_s": wall,
-                       **_latencies(folder), **{f"cpu_{k}": v for k, v in cpu.items()}}
-    for rate in (500.0, 1000.0):
-        extra = {"control_rate_hz": rate, "physics_rate_hz": 4 * rate}
-        spec = RunSpec(scen, "tuned", 3.0, "wall", out=tmp / f"wall_{int(rate)}", progress=False, extra_sim=extra)
-        spec.scenario = scenarios.Scenario(**{**scen.__dict__, "trajectory": {"control_rate_hz": rate}})
-        folder, m = run_one(spec)
-        steps = round(3.0 * rate)
-        cpu = json.loads((folder / "cpu.json").read_text())["cpu_share"]
-        out[f"wall_{int(rate)}hz"] = {"late_fraction": m["late_commands"] / steps, "late_commands": m["late_commands"],
-                                      **_latencies(folder), **{f"cpu_{k}": v for k, v in cpu.items()}}
-    return out
+    return {"steps_per_s": steps / span, "real_time_factor": seconds / span,
+            "wall_incl_startup_s": time.monotonic() - t0,
+            "late_fraction": m["late_commands"] / steps, "late_commands": m["late_commands"],
+            **_latencies(folder), **{f"cpu_{k}": v for k, v in cpu.items()}}
 
 
-def bench_composition(seconds: float = 4.0) -> dict[str, float]:
-    """Every node in one process and one executor (a composition users can choose), lockstep."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
+LOOPS = {  # label: (clock, rate, composed, executor)
+    "processes_lockstep": ("lockstep", 500.0, False, "events"),
+    "processes_lockstep_single": ("lockstep", 500.0, False, "single"),
+    "composed_lockstep": ("lockstep", 500.0, True, "events"),
+    "processes_wall_500hz": ("wall", 500.0, False, "events"),
+    "processes_wall_500hz_single": ("wall", 500.0, False, "single"),
+    "composed_wall_500hz": ("wall", 500.0, True, "events"),
+    "processes_wall_1000hz": ("wall", 1000.0, False, "events"),
+    "composed_wall_1000hz": ("wall", 1000.0, True, "events"),
+}
 
-    from ehgo_control.controller_node import EhgoControllerNode
-    from ehgo_control.experiment.scenarios import config_dir
-    from ehgo_control.trajectory_node import TrajectoryNode
-    from qarm_sim.sim_node import QArmSimNode
 
-    def params(file: str, node: str, **extra: Any) -> list[Parameter]:
-        import yaml
-
-        data = yaml.safe_load((config_dir() / file).read_text())[f"/**/{node}"]["ros__parameters"]
-        return [Parameter(k, value=v) for k, v in {**data, **extra}.items()]
-
-    rclpy.init()
-    ex = SingleThreadedExecutor()
-    sim = QArmSimNode(params("qarm_sim.yaml", "qarm_sim", record=False, max_sim_time=seconds, start_paused=True,
-                             clock_mode="lockstep"))
-    nodes = [sim, EhgoControllerNode(params("ehgo_tuned.yaml", "ehgo_controller", wait_for_reference=True)),
-             TrajectoryNode(params("trajectory.yaml", "trajectory"))]
-    for n in nodes:
-        ex.add_node(n)
-    end = time.monotonic() + 30
-    while sim.pub_js.get_subscription_count() < 2 and time.monotonic() < end:
-        ex.spin_once(timeout_sec=0.01)
-    sim.paused = False
-    t0, c0 = time.monotonic(), time.process_time()
-    sim._publish_state()
-    while sim.twin.time < seconds - 1e-9 and time.monotonic() - t0 < 120:
-        ex.spin_once(timeout_sec=0.1)
-    wall, cpu = time.monotonic() - t0, time.process_time() - c0
-    for n in nodes:
-        ex.remove_node(n)
-        n.destroy_node()
-    rclpy.try_shutdown()
-    return {"steps_per_s": seconds * 500 / wall, "real_time_factor": seconds / wall, "cpu_share": cpu / wall}
+def bench_loops(tmp: Path) -> dict[str, Any]:
+    """The closed loop through DDS: layouts (processes, composed) and executors, same run."""
+    return {label: _loop_run(tmp, label, *cfg) for label, cfg in LOOPS.items()}
 
 
 def bench_recorder(count: int = 5000) -> dict[str, float]:
@@ -235,25 +247,47 @@ def bench_reading(folder: Path) -> dict[str, float]:
     return {"rosbags_msgs_per_s": deser, "raw_view_msgs_per_s": raw}
 
 
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
+def _cpu(run: dict[str, Any]) -> str:
+    return ", ".join(f"{k[4:]} {v:.2f}" for k, v in run.items() if k.startswith("cpu_"))
+
+
 def readme_table(b: dict[str, Any]) -> str:
-    c, p, comp, rec, rd = b["cores"], b["processes"], b["composition"], b["recorder"], b["reading"]
-    lk, w5, w1 = p["lockstep"], p["wall_500hz"], p["wall_1000hz"]
+    c, lp, rec, rd = b["cores"], b["loops"], b["recorder"], b["reading"]
+    pl, ps, cl = lp["processes_lockstep"], lp["processes_lockstep_single"], lp["composed_lockstep"]
+    p5, p5s, c5 = lp["processes_wall_500hz"], lp["processes_wall_500hz_single"], lp["composed_wall_500hz"]
+    p1, c1 = lp["processes_wall_1000hz"], lp["composed_wall_1000hz"]
+    workers = int(c["sweep_workers"])
     rows = [
         ("controller compute, 4 joints (EHGO + law)", f"{c['controller_step_us']:.1f} us/step", "", "< 20 us"),
         ("sim step (4 MuJoCo substeps + sensors)", f"{c['sim_step_us']:.1f} us/step", "", ""),
-        ("batch mode (sim + controller + reference, one loop, no DDS)",
-         f"x{c['batch_real_time_factor']:.1f} real time", "", "x100"),
-        ("lockstep, nodes as 4 processes (+ recorder)",
-         f"{lk['steps_per_s']:.0f} steps/s, x{lk['real_time_factor']:.2f} real time",
-         f"one process, one executor: {comp['steps_per_s']:.0f} steps/s, x{comp['real_time_factor']:.2f}", "x5"),
+        ("circle reference point (IK, Jacobian solves)", f"{c['circle_reference_us']:.1f} us", "", ""),
+        ("batch mode, one run (sim + controller, reference sampled once)",
+         f"x{c['batch_sampled_reference_real_time_factor']:.1f} real time",
+         f"reference evaluated every step: x{c['batch_real_time_factor']:.1f}", "x100"),
+        (f"batch sweep, 4 runs on {workers} worker processes (run_parallel)",
+         f"x{c['sweep_parallel_real_time_factor']:.1f} real time in total",
+         f"the same 4 runs in one process: x{c['sweep_serial_real_time_factor']:.1f}", "x100"),
+        ("lockstep, 3 node processes (+ recorder), EventsExecutor",
+         f"{pl['steps_per_s']:.0f} steps/s, x{pl['real_time_factor']:.2f} real time",
+         f"SingleThreadedExecutor: {ps['steps_per_s']:.0f} steps/s, x{ps['real_time_factor']:.2f}", "x5"),
+        ("lockstep, composed (`closed_loop`, one EventsExecutor, + recorder)",
+         f"{cl['steps_per_s']:.0f} steps/s, x{cl['real_time_factor']:.2f} real time", "", "x5"),
         ("lockstep command latency (state sent to command received)",
-         f"median {lk['latency_ms_median']:.2f} ms, p99 {lk['latency_ms_p99']:.1f} ms", "", ""),
-        ("CPU per node in lockstep (share of a core)",
-         ", ".join(f"{k[4:]} {v:.2f}" for k, v in lk.items() if k.startswith("cpu_")), "", ""),
-        ("wall clock 500 Hz, processes: late commands",
-         f"{100 * w5['late_fraction']:.0f} % (latency median {w5['latency_ms_median']:.2f} ms, "
-         f"p99 {w5['latency_ms_p99']:.1f} ms)",
-         f"1 kHz: {100 * w1['late_fraction']:.0f} % late (median {w1['latency_ms_median']:.1f} ms)", "< 1 %"),
+         f"processes: median {pl['latency_ms_median']:.2f} ms, p99 {pl['latency_ms_p99']:.1f} ms",
+         f"composed: median {cl['latency_ms_median']:.2f} ms, p99 {cl['latency_ms_p99']:.1f} ms", ""),
+        ("CPU per process in lockstep (share of a core)", _cpu(pl), f"composed: {_cpu(cl)}", ""),
+        ("wall clock 500 Hz, 3 processes: late commands",
+         f"{_pct(p5['late_fraction'])} (latency median {p5['latency_ms_median']:.2f} ms, "
+         f"p99 {p5['latency_ms_p99']:.1f} ms)", f"SingleThreadedExecutor: {_pct(p5s['late_fraction'])}", "< 1 %"),
+        ("wall clock 500 Hz, composed: late commands",
+         f"{_pct(c5['late_fraction'])} (latency median {c5['latency_ms_median']:.2f} ms, "
+         f"p99 {c5['latency_ms_p99']:.1f} ms)", "", "< 1 %"),
+        ("wall clock 1 kHz: late commands", f"composed {_pct(c1['late_fraction'])}",
+         f"3 processes: {_pct(p1['late_fraction'])}", ""),
         ("recorder without loss", f"{rec['messages_recorded']:.0f} of {rec['messages_sent']:.0f} recorded "
          "(offered at 500, 2000 and 5000 msg/s)", "", "every message at 500 Hz"),
         ("reading JointState from MCAP into numpy", f"{rd['raw_view_msgs_per_s'] / 1000:.0f}k msg/s (raw view)",
@@ -284,10 +318,9 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     res: dict[str, Any] = {"cores": bench_cores()}
     if not args.quick:
-        res["processes"] = bench_processes(args.out)
-        res["composition"] = bench_composition()
+        res["loops"] = bench_loops(args.out)
         res["recorder"] = bench_recorder()
-        res["reading"] = bench_reading(args.out / "lockstep")
+        res["reading"] = bench_reading(args.out / "processes_lockstep")
     (args.out / "benchmark.json").write_text(json.dumps(res, indent=2))
     print("| figure | value |\n|---|---|")
     for group, values in res.items():

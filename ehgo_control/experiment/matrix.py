@@ -42,7 +42,8 @@ def run_matrix(args: argparse.Namespace) -> int:
             label = f"{name}_{controller}_{gains}"
             print(f"[{len(rows) + failures + 1}/{total}] {label}", flush=True)
             spec = RunSpec(scen, gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,
-                           root / label, controller=controller, progress=not args.no_progress)
+                           root / label, controller=controller, progress=not args.no_progress,
+                           composed=args.composed)
             try:
                 folder, metrics = run_one(spec)
             except ExperimentError as exc:

@@ -100,6 +100,8 @@ def default_output_dir(scenario: str) -> Path:
 
 
 class RecorderNode(Node):
+    raw_subscriptions = True  # serialized messages in, bytes to the bag; see make_executor
+
     def __init__(self, overrides: list[Parameter] | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
         super().__init__("recorder", namespace=namespace, parameter_overrides=overrides or [])
         declare_all(self, PARAMS)

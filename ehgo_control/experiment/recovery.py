@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
+import functools
 import json
 import math
 from pathlib import Path
@@ -23,9 +24,9 @@ import numpy as np
 
 from ehgo_control.baselines import ComputedTorque
 from ehgo_control.controller import EhgoController
-from ehgo_control.experiment.batch import BatchResult, run_batch
+from ehgo_control.experiment.batch import BatchResult, run_batch, run_parallel
 from ehgo_control.gains import JointGains
-from ehgo_control.reference import CartesianReference, CirclePath, SmoothStart
+from ehgo_control.reference import CartesianReference, CirclePath, SampledReference, SmoothStart
 from ehgo_control.ros_params import DEFAULT_MU
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.twin import QArmTwin, TwinConfig
@@ -51,26 +52,36 @@ def _run(controller: str, eps: float, alpha: float, seconds: float, quantised: b
         ctl = ComputedTorque(twin, gains, cfg.xi, dist)
     else:
         ctl = EhgoController(gains, hold="foh")
-    ref = SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0])
-    return run_batch(twin, ctl, ref, seconds)
+    return run_batch(twin, ctl, _reference(cfg.period_ns, round(seconds * cfg.control_rate_hz)), seconds)
+
+
+@functools.lru_cache(maxsize=4)
+def _reference(period_ns: int, steps: int) -> SampledReference:
+    """The circle every run of the sweep follows, evaluated once per worker process."""
+    return SampledReference(SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0]), period_ns, steps)
 
 
 def sweep(alpha: float = 10.0, seconds: float = 4.0, epsilons: tuple[float, ...] = EPSILONS,
-          disturbed: bool = True) -> dict[str, Any]:
-    ref_run = _run("state_feedback", 0.01, alpha, seconds, True, True, disturbed)
-    e_d = _errors(ref_run)
+          disturbed: bool = True, workers: int | None = None) -> dict[str, Any]:
+    """Every run of the sweep, spread over `workers` processes (default: one per core)."""
+    labels = (("quantised", True), ("exact_encoder", False))
+    small = epsilons[-1]
+    jobs = [("state_feedback", 0.01, alpha, seconds, True, True, disturbed)]
+    jobs += [("ehgo", eps, alpha, seconds, quantised, True, disturbed) for _l, quantised in labels for eps in epsilons]
+    jobs += [("ehgo", small, alpha, seconds, True, False, disturbed), ("ehgo", small, alpha, seconds, True, True,
+                                                                        disturbed)]
+    results = iter(run_parallel(_run, jobs, workers))
+    e_d = _errors(next(results))
     out: dict[str, Any] = {"alpha": alpha, "seconds": seconds, "epsilons": list(epsilons), "curves": {}}
-    for label, quantised in (("quantised", True), ("exact_encoder", False)):
+    for label, _quantised in labels:
         dev, peak = [], []
-        for eps in epsilons:
-            res = _run("ehgo", eps, alpha, seconds, quantised, True, disturbed)
+        for _eps in epsilons:
+            res = next(results)
             diff = np.abs(_errors(res) - e_d)[:, :3]
             dev.append(np.nanmax(np.where(np.isfinite(diff), diff, np.inf), axis=0).tolist())
             peak.append(float(np.max(np.abs(res.u_raw[:, :3]))))
         out["curves"][label] = {"max_dev_rad": dev, "max_u_raw": peak}
-    small = epsilons[-1]
-    unsat = _run("ehgo", small, alpha, seconds, True, False, disturbed)
-    sat = _run("ehgo", small, alpha, seconds, True, True, disturbed)
+    unsat, sat = next(results), next(results)
     out["peaking"] = {
         "epsilon": small,
         "with_saturation": {"max_abs_u": float(np.max(np.abs(sat.u[:, :3]))),

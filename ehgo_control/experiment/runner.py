@@ -100,6 +100,7 @@ class RunSpec:
     extra_controller: dict[str, Any] = field(default_factory=dict)
     progress: bool = True
     timeout_s: float = 600.0
+    composed: bool = False  # one closed_loop process instead of one process per node
 
 
 def gains_file(gains: str) -> Path:
@@ -232,6 +233,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
     run_info = {
         "scenario": scen.name, "gains": spec.gains if spec.gains in GAINS else str(spec.gains),
         "controller": spec.controller, "clock": spec.clock, "duration_s": spec.duration,
+        "layout": "composed" if spec.composed else "processes",
         "transient_s": scen.transient_s, "git_commit": git_commit(Path(__file__).resolve().parents[2]),
         "runner": " ".join(sys.argv),
     }
@@ -252,12 +254,18 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     procs: list[NodeProc] = []
     watcher: GraphWatcher | None = None
+    pfiles = {}
+    for node, data in files.items():
+        pfiles[node] = folder / "params" / f"{node}.yaml"
+        pfiles[node].write_text(yaml.safe_dump(data, sort_keys=False))
+    layout = {"closed_loop": list(files)} if spec.composed else {n: [n] for n in ("ehgo_controller", "trajectory",
+                                                                                    "qarm_sim")}
     try:
-        for exe in ("ehgo_controller", "trajectory", "qarm_sim"):
-            pfile = folder / "params" / f"{exe}.yaml"
-            pfile.write_text(yaml.safe_dump(files[exe], sort_keys=False))
+        for exe, nodes in layout.items():
             log = folder / "logs" / f"{exe}.log"
-            cmd = [str(find_executable(exe)), "--ros-args", "--params-file", str(pfile)]
+            cmd = [str(find_executable(exe)), "--ros-args"]
+            for node in nodes:
+                cmd += ["--params-file", str(pfiles[node])]
             handle = open(log, "wb")  # noqa: SIM115 - owned by the child
             procs.append(NodeProc(exe, subprocess.Popen(cmd, stdout=handle, stderr=subprocess.STDOUT, env=env), log))
         watcher = GraphWatcher("/qarm")
@@ -402,6 +410,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=None, help="sim seconds (default: the scenario's, 16)")
     ap.add_argument("--clock", choices=("lockstep", "wall"), default="lockstep")
     ap.add_argument("--real-time-factor", type=float, default=1.0, help="wall clock only")
+    ap.add_argument("--composed", action="store_true",
+                    help="run sim, controller and trajectory in one process (closed_loop) instead of three")
     ap.add_argument("--out", type=Path, default=None, help="run folder (default runs/<UTC>_<scenario>_...)")
     ap.add_argument("--all", action="store_true", help="every scenario x gains, with a summary table")
     ap.add_argument("--scenarios", nargs="*", default=None, help="with --all: only these scenarios")
@@ -424,9 +434,9 @@ def main(argv: list[str] | None = None) -> int:
             return run_matrix(args)
         scen = scenarios.load(args.scenario)
         spec = RunSpec(scen, args.gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,
-                       args.out, controller=args.controller, progress=not args.no_progress)
+                       args.out, controller=args.controller, progress=not args.no_progress, composed=args.composed)
         print(f"run_experiment: {scen.name} ({scen.description}), {args.controller} with {args.gains} gains, "
-              f"{spec.duration:g} s, {args.clock} clock")
+              f"{spec.duration:g} s, {args.clock} clock{', composed' if args.composed else ''}")
         folder, metrics = run_one(spec)
         _print_result(folder, metrics)
         return 0

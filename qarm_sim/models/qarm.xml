@@ -23,11 +23,13 @@
       plain torque motors with gear 1.
     - The gripper (XC430) is modelled only as the tool site and an optional payload
       body whose mass is 0 unless a scenario sets it.
-  Joint limits are hard stops (stiff limit constraints). Links do not collide.
+  Joint limits are hard stops (stiff limit constraints). Links do not collide (contacts are disabled).
 -->
 <mujoco model="qarm">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.0005" integrator="implicitfast" gravity="0 0 -9.81"/>
+  <option timestep="0.0005" integrator="implicitfast" gravity="0 0 -9.81">
+    <flag contact="disable"/>
+  </option>
   <default>
     <joint type="hinge" limited="true" solreflimit="0.002 1" solimplimit="0.95 0.99 0.001"/>
     <geom contype="0" conaffinity="0" rgba="0.15 0.15 0.15 1"/>

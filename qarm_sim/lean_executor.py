@@ -1,0 +1,212 @@
+"""A single-threaded rclpy executor with less Python per wake-up than SingleThreadedExecutor.
+
+rclpy's SingleThreadedExecutor rebuilds its wait set from every node's entities on
+every spin, wraps each callback in a Task coroutine and yields it through a generator;
+at 500 Hz that bookkeeping, not the callbacks, is most of a node's CPU. This executor
+keeps the same semantics for what the package's nodes use (subscriptions, timers,
+services, clients, guard conditions, waitables such as QoS event handlers, tasks and
+futures) and differs in three ways:
+
+- The entity lists and the wait set are rebuilt only when a node gains or loses an
+  entity (or a node is added or removed), not on every spin.
+- A ready subscription is drained (up to `drain` messages), not taken once per wait.
+- Callbacks run directly; a coroutine callback becomes a Task of this executor.
+
+Callback groups are not consulted: one thread runs one callback at a time, so every
+group's exclusion holds trivially.
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any
+
+from rclpy.executors import Executor, ExternalShutdownException, ShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.subscription import Subscription
+from rclpy.utilities import timeout_sec_to_nsec
+
+
+class _Entities:
+    """Flattened entities of the executor's nodes, and a wait set sized for them."""
+
+    def __init__(self, executor: LeanExecutor, nodes: list[Any]) -> None:
+        self.subs: list[Any] = []
+        self.timers: list[Any] = []
+        self.services: list[Any] = []
+        self.clients: list[Any] = []
+        self.guards: list[Any] = []
+        self.waitables: list[Any] = []
+        for node in nodes:
+            self.subs += list(node.subscriptions)
+            self.timers += list(node.timers)
+            self.services += list(node.services)
+            self.clients += list(node.clients)
+            self.guards += list(node.guards)
+            self.waitables += list(node.waitables)
+        self.sub_handles = [(s.handle, s) for s in self.subs]
+        self.timer_handles = [(t.handle, t) for t in self.timers]
+        self.service_handles = [(s.handle, s) for s in self.services]
+        self.client_handles = [(c.handle, c) for c in self.clients]
+        own = [executor._guard, executor._sigint_gc]
+        self.guard_handles = [g.handle for g in self.guards + [g for g in own if g is not None]]
+        counts = [len(self.subs), len(self.guard_handles), len(self.timers), len(self.clients), len(self.services), 0]
+        for w in self.waitables:
+            n = w.get_num_entities()
+            counts[0] += n.num_subscriptions
+            counts[1] += n.num_guard_conditions
+            counts[2] += n.num_timers
+            counts[3] += n.num_clients
+            counts[4] += n.num_services
+            counts[5] += n.num_events
+        self.wait_set = _rclpy.WaitSet(*counts, executor.context.handle)
+
+
+def _signature(nodes: list[Any]) -> tuple[int, ...]:
+    sig: list[int] = []
+    for node in nodes:
+        sig += [id(node), len(node._subscriptions), len(node._timers), len(node._services), len(node._clients),
+                len(node._guards), sum(1 for _ in node.waitables)]
+    return tuple(sig)
+
+
+class LeanExecutor(Executor):
+    """Single-threaded executor that rebuilds its wait set only when the graph of entities changes."""
+
+    def __init__(self, *, context: Any = None, drain: int = 64) -> None:
+        super().__init__(context=context)
+        self.drain = drain
+        self._entities: _Entities | None = None
+        self._sig: tuple[int, ...] = ()
+
+    def _current(self) -> _Entities:
+        nodes = self.get_nodes()
+        sig = _signature(nodes)
+        if self._entities is None or sig != self._sig:
+            self._entities = _Entities(self, nodes)
+            self._sig = sig
+        return self._entities
+
+    def wake(self) -> None:
+        self._entities = None
+        super().wake()
+
+    def add_node(self, node: Any) -> bool:
+        self._entities = None
+        return super().add_node(node)
+
+    def remove_node(self, node: Any) -> None:
+        self._entities = None
+        super().remove_node(node)
+
+    def _run(self, callback: Any, *args: Any) -> None:
+        result = callback(*args)
+        if inspect.iscoroutine(result):
+            self.create_task(result)
+
+    def _run_tasks(self) -> None:
+        with self._tasks_lock:
+            tasks = [t for t, _e, _n in self._tasks]
+        if not tasks:
+            return
+        for task in tasks:
+            if not task.done():
+                task()
+        with self._tasks_lock:
+            self._tasks = [ten for ten in self._tasks if not ten[0].done()]
+
+    def spin_once(self, timeout_sec: float | None = None) -> None:
+        if self._is_shutdown:
+            raise ShutdownException()
+        self._run_tasks()
+        ent = self._current()
+        ws = ent.wait_set
+        ws.clear_entities()
+        for handle, _s in ent.sub_handles:
+            ws.add_subscription(handle)
+        for handle in ent.guard_handles:
+            ws.add_guard_condition(handle)
+        for handle, _t in ent.timer_handles:
+            ws.add_timer(handle)
+        for handle, _c in ent.client_handles:
+            ws.add_client(handle)
+        for handle, _s in ent.service_handles:
+            ws.add_service(handle)
+        for w in ent.waitables:
+            w.add_to_wait_set(ws)
+        with self._tasks_lock:
+            pending = bool(self._tasks)
+        ws.wait(0 if pending else timeout_sec_to_nsec(timeout_sec))
+        if self._is_shutdown:
+            raise ShutdownException()
+        if not self._context.ok():
+            raise ExternalShutdownException()
+        ready_waitables = [w for w in ent.waitables if w.is_ready(ws)]
+        timers_ready = ws.get_ready_entities("timer")
+        subs_ready = ws.get_ready_entities("subscription")
+        services_ready = ws.get_ready_entities("service")
+        clients_ready = ws.get_ready_entities("client")
+        guards_ready = ws.get_ready_entities("guard_condition")
+        # Waitables first, while the wait set still describes them.
+        for w in ready_waitables:
+            data = w.take_data()
+            for future in w._futures:
+                future._set_executor(self)
+            self.create_task(w.execute, data)
+        if timers_ready:
+            for handle, tmr in ent.timer_handles:
+                if handle.pointer in timers_ready and handle.is_timer_ready():
+                    handle.call_timer()
+                    self._run(tmr.callback)
+        if subs_ready:
+            for handle, sub in ent.sub_handles:
+                if handle.pointer in subs_ready:
+                    self._drain(handle, sub)
+        if guards_ready:
+            for gc in ent.guards:
+                if gc.handle.pointer in guards_ready and gc.callback is not None:
+                    self._run(gc.callback)
+        if clients_ready:
+            for handle, client in ent.client_handles:
+                if handle.pointer in clients_ready:
+                    header, response = handle.take_response(client.srv_type.Response)
+                    if header is None:
+                        continue
+                    try:
+                        future = client.get_pending_request(header.request_id.sequence_number)
+                    except KeyError:
+                        continue
+                    future._set_executor(self)
+                    future.set_result(response)
+        if services_ready:
+            for handle, srv in ent.service_handles:
+                if handle.pointer in services_ready:
+                    request, header = handle.service_take_request(srv.srv_type.Request)
+                    if header is None:
+                        continue
+                    response = srv.callback(request, srv.srv_type.Response())
+                    if inspect.iscoroutine(response):
+                        self.create_task(self._respond(srv, response, header))
+                    else:
+                        srv.send_response(response, header)
+        self._run_tasks()
+
+    @staticmethod
+    async def _respond(srv: Any, pending: Any, header: Any) -> None:
+        srv.send_response(await pending, header)
+
+    def _drain(self, handle: Any, sub: Any) -> None:
+        message_only = sub._callback_type is Subscription.CallbackType.MessageOnly
+        for _ in range(self.drain):
+            taken = handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                return
+            if message_only:
+                self._run(sub.callback, taken[0])
+            else:
+                self._run(sub.callback, *taken)
+
+    def spin_once_until_future_complete(self, future: Any, timeout_sec: float | None = None) -> None:
+        future.add_done_callback(lambda _f: self.wake())
+        self.spin_once(timeout_sec)
+

@@ -1,0 +1,111 @@
+"""The executors nodes run in: LeanExecutor's semantics, and one closed loop in each kind."""
+
+from __future__ import annotations
+
+import pytest
+import rclpy
+from rclpy.node import Node
+from ros_helpers import closed_loop, spin_until, wait_matched
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
+
+from qarm_sim.lean_executor import LeanExecutor
+from qarm_sim.ros_common import EXECUTORS, UserError, make_executor
+
+
+@pytest.fixture
+def lean():
+    rclpy.init()
+    executor = LeanExecutor()
+    nodes: list[Node] = []
+
+    def add(node: Node) -> Node:
+        nodes.append(node)
+        executor.add_node(node)
+        return node
+
+    yield executor, add
+    for n in nodes:
+        executor.remove_node(n)
+        n.destroy_node()
+    executor.shutdown()
+    rclpy.try_shutdown()
+
+
+def test_lean_executor_runs_subscriptions_timers_services_and_clients(lean):
+    executor, add = lean
+    node = add(Node("lean_probe", namespace="qarm"))
+    got: list[float] = []
+    ticks = [0]
+    node.create_subscription(JointState, "lean_topic", lambda m: got.append(m.position[0]), 100)
+    node.create_timer(0.01, lambda: ticks.__setitem__(0, ticks[0] + 1))
+    node.create_service(SetBool, "lean_srv", lambda req, resp: setattr(resp, "success", req.data) or resp)
+    pub = node.create_publisher(JointState, "lean_topic", 100)
+    wait_matched(executor, pub, 1)
+    for k in range(50):  # a burst: drained in order, nothing lost
+        pub.publish(JointState(name=["a"], position=[float(k)]))
+    spin_until(executor, lambda: len(got) == 50, 10, "the burst")
+    assert got == [float(k) for k in range(50)]
+    spin_until(executor, lambda: ticks[0] >= 5, 10, "timer ticks")
+    client = node.create_client(SetBool, "lean_srv")
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(SetBool.Request(data=True))
+    done: list[bool] = []
+    future.add_done_callback(lambda f: done.append(f.result().success))  # runs as a task of the executor
+    spin_until(executor, lambda: bool(done), 10, "the service answer")
+    assert done == [True]
+
+
+def test_lean_executor_runs_coroutine_callbacks_and_picks_up_new_entities(lean):
+    executor, add = lean
+    node = add(Node("lean_coro", namespace="qarm"))
+    seen: list[int] = []
+
+    async def on_msg(m: JointState) -> None:
+        seen.append(len(m.name))
+
+    pub = node.create_publisher(JointState, "lean_coro_topic", 10)
+    executor.spin_once(timeout_sec=0.01)  # the wait set is built without the subscription
+    node.create_subscription(JointState, "lean_coro_topic", on_msg, 10)
+    wait_matched(executor, pub, 1)
+    pub.publish(JointState(name=["a", "b"]))
+    spin_until(executor, lambda: seen == [2], 10, "the coroutine callback")
+
+
+@pytest.mark.parametrize("kind", EXECUTORS)
+def test_the_closed_loop_is_the_same_in_every_executor(kind):
+    """Lockstep makes the run independent of the executor: identical states, sample by sample."""
+    runs = []
+    for which in (kind, "single"):
+        rclpy.init()
+        executor = make_executor(which)
+        nodes: list[Node] = []
+
+        def add(node: Node, executor=executor, nodes=nodes) -> Node:
+            nodes.append(node)
+            executor.add_node(node)
+            return node
+
+        try:
+            _sim, probe = closed_loop((executor, add), 1.0)
+            runs.append(sorted(set((s, tuple(p)) for s, p in probe.states)))
+        finally:
+            for n in nodes:
+                executor.remove_node(n)
+                n.destroy_node()
+            executor.shutdown()
+            rclpy.try_shutdown()
+    assert len(runs[0]) > 400
+    assert runs[0] == runs[1]
+
+
+def test_make_executor_names_a_bad_choice(monkeypatch):
+    monkeypatch.setenv("QARM_EXECUTOR", "fast")
+    with pytest.raises(UserError, match="QARM_EXECUTOR must be one of"):
+        make_executor()
+    monkeypatch.setenv("QARM_EXECUTOR", "events")
+    rclpy.init()
+    try:
+        assert isinstance(make_executor(raw=True), LeanExecutor)  # EventsExecutor fails on raw subscriptions
+    finally:
+        rclpy.try_shutdown()
