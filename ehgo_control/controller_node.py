@@ -19,6 +19,7 @@ import time
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -59,6 +60,7 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "observer_hold": ("foh", "y between samples in the exact discretisation: foh (linear) or zoh (held)"),
     "wait_for_reference": (False, "defer a sample until a reference covering its stamp arrives (lockstep)"),
     "reference_wait_s": (0.5, "wall seconds to wait for the reference before holding"),
+    "diagnostics_rate_hz": (10.0, "rate (in sample time) of controller_status"),
     **default_gain_params(),
     **default_pid_params(),
     "oracle_mass_scale": (1.0, "computed_torque: the twin's mass_scale (the oracle knows it)"),
@@ -119,6 +121,9 @@ class EhgoControllerNode(Node):
             self.pub_cmd = self.create_publisher(JointState, "joint_effort_cmd", qos)
         self.pub_obs = self.create_publisher(JointState, "observer_state", qos)
         self.pub_state = self.create_publisher(JointTrajectory, "controller_state", qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "controller_status", qos)
+        self.samples = 0
+        self.last_diag_slot = -1
         # Reused for every publish (publish() serializes at once); only values change.
         self._cmd = JointState(name=list(ARM_JOINTS))
         self._obs = JointState(name=list(ARM_JOINTS))
@@ -160,6 +165,8 @@ class EhgoControllerNode(Node):
             new[prm.name] = prm.value
         if float(new["reference_wait_s"]) < 0.0:
             return SetParametersResult(successful=False, reason="reference_wait_s must be >= 0")
+        if not float(new["diagnostics_rate_hz"]) > 0.0:
+            return SetParametersResult(successful=False, reason="diagnostics_rate_hz must be > 0")
         names = [p.name for p in params]
         try:
             changes = changed_joints(new, names)
@@ -282,7 +289,12 @@ class EhgoControllerNode(Node):
             self.get_logger().info("time went backwards (sim reset): observer restarted")
             self.hold_ref = Reference.hold(y)
         self.last_out = out
+        self.samples += 1
         self._publish(stamp, out)
+        slot = int(stamp * 1e-9 * float(self.values["diagnostics_rate_hz"]))
+        if slot != self.last_diag_slot:
+            self.last_diag_slot = slot
+            self._publish_diagnostics(stamp, out)
 
     def _hold_output(self, stamp: int) -> None:
         if self.last_out is not None:
@@ -306,6 +318,22 @@ class EhgoControllerNode(Node):
         pt.positions, pt.velocities = out.e1.tolist(), out.e2.tolist()
         pt.accelerations, pt.effort = out.u_raw.tolist(), out.u.tolist()
         self.pub_state.publish(st)
+
+
+    def _publish_diagnostics(self, stamp_ns: int, out: ControlStep) -> None:
+        """A status for people and tools watching the loop (run_experiment's progress line)."""
+        arr = DiagnosticArray()
+        set_stamp(arr.header.stamp, stamp_ns)
+        st = DiagnosticStatus(name="ehgo_controller: loop", hardware_id="qarm_ehgo", level=DiagnosticStatus.OK)
+        st.message = f"mode {self.mode}"
+        if self.problems.counts:
+            st.level, st.message = DiagnosticStatus.WARN, f"mode {self.mode}; rejected inputs, see values"
+        values = {"samples": self.samples, "sim_time": f"{stamp_ns * 1e-9:.6f}",
+                  "e1_max_abs_rad": f"{float(np.max(np.abs(out.e1[:3]))):.9f}",
+                  **{f"rejected_{k}": v for k, v in self.problems.counts.items()}}
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr.status = [st]
+        self.pub_diag.publish(arr)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -63,8 +63,13 @@ class CartesianReference:
     def __init__(self, path: CirclePath, seed: Sequence[float], wrist_angle: float = 0.0, margin: float = 0.02):
         self.path = path
         self.wrist_angle = wrist_angle
-        self._seed = np.asarray(seed[:3], dtype=float)
+        self._start_seed = np.asarray(seed[:3], dtype=float)
+        self._seed = self._start_seed.copy()
         self._check_workspace(margin)
+
+    def restart(self) -> None:
+        """Track the IK branch afresh from the first seed (the workspace was checked once)."""
+        self._seed = self._start_seed.copy()
 
     def _check_workspace(self, margin: float) -> None:
         seed = self._seed.copy()

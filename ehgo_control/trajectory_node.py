@@ -137,7 +137,7 @@ class TrajectoryNode(Node):
         self.t0 = stamp
         self.cache.clear()
         if isinstance(self.target, CartesianReference):
-            self.target = self._build_target(self.p)  # fresh IK branch tracking
+            self.target.restart()
         start = SmoothStart(self.target, q0, float(self.p["start_v_max"]), float(self.p["start_a_max"]),
                             float(self.p["start_duration"]))
         self.ref = start

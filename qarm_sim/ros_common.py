@@ -89,13 +89,26 @@ def run_node(
     if "-h" in user_args or "--help" in user_args:
         print(usage(exe, summary, params))
         return 0
+    import signal
+
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+
+    # SIGINT/SIGTERM end the spin loop; the nodes then close while the context is still up.
+    # (rclpy's own handler shuts the context down at once, under a running callback.) A repeat
+    # is ignored: a Ctrl-C reaches the recorder twice (terminal and sim) while it finishes its bag.
+    stop: list[int] = []
+
+    def request_stop(signum: int, _frame: Any) -> None:
+        stop.append(signum)
 
     nodes: list[Any] = []
     try:
         check_params_files(argv)
-        rclpy.init(args=argv)
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, request_stop)
         made = factory()
         nodes = list(made) if isinstance(made, list | tuple) else [made]
         for node in nodes:
@@ -103,13 +116,15 @@ def run_node(
         executor = make_executor(raw=any(getattr(n, "raw_subscriptions", False) for n in nodes))
         for node in nodes:
             executor.add_node(node)
-        spin(executor)
+        spin(executor, stop=lambda: bool(stop))
     except UserError as exc:
         print(f"{exe}: error: {exc}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # rclpy reports bad --ros-args as RCLError
+        if nodes and not rclpy.ok():
+            return 0  # SIGINT shut the context down while a callback was publishing
         if type(exc).__name__ in ("RCLError", "ParameterException", "InvalidParameterValueException"):
             print(f"{exe}: error: {exc}".splitlines()[0], file=sys.stderr)
             return 2
@@ -155,8 +170,8 @@ def make_executor(kind: str | None = None, raw: bool = False) -> Any:
     return SingleThreadedExecutor()
 
 
-def spin(executor: Any, period: float = 0.1) -> None:
-    """Run callbacks until shutdown, waking at least every `period` s.
+def spin(executor: Any, period: float = 0.1, stop: Callable[[], bool] = lambda: False) -> None:
+    """Run callbacks until shutdown or `stop()`, waking at least every `period` s.
 
     A loop of spin_once rather than spin(): the EventsExecutor of rclpy 7.1.6 busy-loops
     in spin() without firing timers or seeing SIGINT, while its spin_once behaves.
@@ -164,7 +179,7 @@ def spin(executor: Any, period: float = 0.1) -> None:
     import rclpy
 
     context = executor.context
-    while rclpy.ok(context=context):
+    while rclpy.ok(context=context) and not stop():
         executor.spin_once(timeout_sec=period)
 
 

@@ -82,12 +82,13 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "diagnostics_rate_hz": (50.0, "diagnostics rate, sim time"),
     "record": (True, "start a recorder for this namespace (every run is recorded)"),
     "record_dir": ("", "recording folder; empty: runs/<UTC time>_<scenario>/"),
+    "recorder_nice": (10, "niceness added to the recorder process (0-19): it buffers, the loop does not"),
     "scenario": ("manual", "scenario name, recorded with the run"),
     "step_count": (1, "periods the step service advances"),
 }
 RESTART_ONLY = {
     "control_rate_hz", "physics_rate_hz", "clock_mode", "mass_scale", "payload_mass", "encoder_noise_std",
-    "seed", "command_delay_steps", "initial_pose", "record", "record_dir", "scenario", "joint_modes",
+    "seed", "command_delay_steps", "initial_pose", "record", "record_dir", "recorder_nice", "scenario", "joint_modes",
 }
 SUMMARY = "MuJoCo twin of the Quanser QArm with the hardware's topics (PWM and position modes)."
 
@@ -102,6 +103,8 @@ class QArmSimNode(Node):
             self.twin = QArmTwin(self._twin_config(p))
         except ValueError as exc:
             raise UserError(f"qarm_sim: {exc}") from None
+        if not 0 <= int(p["recorder_nice"]) <= 19:
+            raise UserError(f"qarm_sim: recorder_nice must be within 0..19, got {p['recorder_nice']}")
         if p["clock_mode"] not in ("lockstep", "wall"):
             raise UserError(f"qarm_sim: clock_mode must be lockstep or wall, got {p['clock_mode']!r}")
         self.p = p
@@ -128,7 +131,8 @@ class QArmSimNode(Node):
         self._clock_msg = ClockMsg()
         self._truth = JointTrajectory(joint_names=list(ARM_JOINTS), points=[JointTrajectoryPoint()])
         self.published = {"joint_states": 0, "ground_truth": 0, "diagnostics": 0, "/clock": 0}
-        self.counters = {"commands": 0, "late_commands": 0, "missed_commands": 0, "watchdog_trips": 0,
+        self.counters = {"commands": 0, "late_commands": 0, "ticks_before_first_command": 0,
+                         "missed_commands": 0, "watchdog_trips": 0,
                          "duty_clipped_steps": 0, "steps": 0}
         self.clip_steps = np.zeros(N_ARM, dtype=int)
         self.gripper = 0.0
@@ -142,8 +146,7 @@ class QArmSimNode(Node):
         self.last_truth: StepTruth | None = None
         self.diag_every = max(1, round(p["control_rate_hz"] / max(p["diagnostics_rate_hz"], 1e-9)))
         self.recorder: subprocess.Popen[bytes] | None = None
-        if p["record"]:
-            self._start_recorder()
+        self._recorder_due = bool(p["record"])  # started by the first timer tick, once the node is accepted
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._ready = False
         self._end_reported = False
@@ -223,7 +226,9 @@ class QArmSimNode(Node):
         ]
         if self.p["record_dir"]:
             cmd += ["-p", f"output_dir:={self.p['record_dir']}"]
-        self.recorder = subprocess.Popen(cmd, start_new_session=False)
+        nice = int(self.p["recorder_nice"])
+        lower = (lambda: os.nice(nice)) if nice else None  # runs in the child, before exec
+        self.recorder = subprocess.Popen(cmd, start_new_session=False, preexec_fn=lower)
         self.get_logger().info(f"recorder started (pid {self.recorder.pid})")
 
     def _recorder_ready(self) -> bool:
@@ -242,6 +247,10 @@ class QArmSimNode(Node):
 
     def _wait_ready(self) -> None:
         if self._ready:
+            return
+        if self._recorder_due:
+            self._recorder_due = False
+            self._start_recorder()
             return
         if self._recorder_ready():
             self._ready = True
@@ -436,8 +445,9 @@ class QArmSimNode(Node):
             return
         if self.last_cmd_stamp != self.twin.time_ns:
             self._take_waiting_commands()
-        if self.counters["steps"] > 0 and self.last_cmd_stamp != self.twin.time_ns:
-            self.counters["late_commands"] += 1
+        if self.last_cmd_stamp != self.twin.time_ns:
+            # Before the first command the controller is not running yet: counted apart.
+            self.counters["late_commands" if self.got_first_command else "ticks_before_first_command"] += 1
         self._step_physics()
         self._publish_state()
 

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -51,6 +52,8 @@ class Probe(Node):
         self.ref: dict[int, list[float]] = {}
         self.states: list[tuple[int, list[float]]] = []
         self.cmds: list[tuple[int, list[float]]] = []
+        self.ctl_status: list[dict[str, str]] = []
+        self.create_subscription(DiagnosticArray, "controller_status", self._status, 100)
         self.sub_truth = self.create_subscription(JointTrajectory, "ground_truth", self._truth, 100)
         self.create_subscription(JointTrajectory, "reference", self._ref, 100)
         self.sub_js = self.create_subscription(JointState, "joint_states", self._js, 100)
@@ -65,6 +68,9 @@ class Probe(Node):
 
     def _js(self, m):
         self.states.append((stamp_to_ns(m.header.stamp), list(m.position)))
+
+    def _status(self, m):
+        self.ctl_status += [{kv.key: kv.value for kv in st.values} for st in m.status]
 
     def _cmd(self, m):
         self.cmds.append((stamp_to_ns(m.header.stamp), list(m.effort)))

@@ -108,3 +108,43 @@ def test_namespace_remap_runs_a_second_arm():
         node.destroy_node()
         rclpy.try_shutdown()
     assert proc.returncode == 0
+
+
+def test_closed_loop_runs_the_three_nodes_in_one_process_and_stops_cleanly(tmp_path):
+    import time
+
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    config = Path(__file__).resolve().parents[1] / "config"
+    files = [config / "qarm_sim.yaml", config / "ehgo_tuned.yaml", config / "trajectory.yaml"]
+    extra = tmp_path / "sim.yaml"
+    extra.write_text(f"/**/qarm_sim:\n  ros__parameters:\n    record_dir: {tmp_path / 'bag'}\n")
+    args = [str(resolve("closed_loop")), "--ros-args", "-r", "__ns:=/arm3"]
+    for f in [*files, extra]:
+        args += ["--params-file", str(f)]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    rclpy.init()
+    node = Node("composed_probe")
+    cmds: list[JointState] = []
+    node.create_subscription(JointState, "/arm3/joint_effort_cmd", cmds.append, 100)
+    try:
+        end = time.monotonic() + 60
+        while len(cmds) < 50 and time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        assert len(cmds) >= 50, "the composed controller never answered"
+        assert cmds[-1].name == ["base_joint", "shoulder_joint", "arm_joint", "wrist_joint"]
+    finally:
+        proc.send_signal(2)
+        _out, err = proc.communicate(timeout=30)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    assert proc.returncode == 0, err
+    assert "error" not in err.lower(), err
+    assert list((tmp_path / "bag").glob("*.mcap")), "the composed run was not recorded"
+
+
+def test_closed_loop_refuses_a_parameter_no_node_declares():
+    out = run([str(resolve("closed_loop")), "--ros-args", "-p", "bogus:=1"])
+    one_line_error(out, "bogus")

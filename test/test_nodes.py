@@ -14,6 +14,7 @@ from sensor_msgs.msg import JointState
 
 from ehgo_control.controller_node import EhgoControllerNode
 from ehgo_control.trajectory_node import TrajectoryNode
+from qarm_sim.ros_common import UserError
 from qarm_sim.sim_node import QArmSimNode
 from qarm_sim.specs import ARM_JOINTS
 
@@ -45,6 +46,11 @@ def test_closed_loop_tracks_the_circle_in_lockstep(ros):
     assert np.all(err[:3] < 0.003), err  # the tuned gains keep every joint within 3 mrad
     assert sim.counters["missed_commands"] == 0
     assert sim.counters["watchdog_trips"] == 0
+    # The controller's status, 10 Hz in sample time: what run_experiment's progress line shows.
+    spin_until(ros[0], lambda: len(probe.ctl_status) >= 28, 10, "controller_status")
+    samples = [int(st["samples"]) for st in probe.ctl_status]
+    assert samples == sorted(samples) and samples[-1] >= 1400
+    assert float(probe.ctl_status[-1]["e1_max_abs_rad"]) < 0.003
 
 
 def test_lockstep_is_deterministic(ros):
@@ -69,6 +75,8 @@ def test_watchdog_turns_the_torque_off_once(ros):
     pub = probe.create_publisher(JointState, "joint_effort_cmd", 10)
     wait_matched(executor, pub, 1)
     spin_until(executor, lambda: sim.counters["steps"] > 5, 10, "steps")
+    # No controller yet: those ticks are counted apart, not as late commands.
+    assert sim.counters["late_commands"] == 0 and sim.counters["ticks_before_first_command"] >= 5
     msg = JointState(name=list(ARM_JOINTS), effort=[0.0, -1.0, -1.0, 0.0])
     msg.header.stamp = sim.get_clock().now().to_msg()
     pub.publish(msg)
@@ -222,3 +230,20 @@ def test_trajectory_refuses_runtime_changes_by_name(ros):
     traj = add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
     res = traj.set_parameters([Parameter("circle_radius", value=0.2)])[0]
     assert not res.successful and "circle_radius" in res.reason
+
+
+def test_the_recorder_runs_at_a_lower_priority_than_the_loop(ros, tmp_path):
+    import os
+
+    executor, add = ros
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=True, record_dir=str(tmp_path / "bag"),
+                                    clock_mode="lockstep", recorder_nice=7)))
+    try:
+        spin_until(executor, lambda: sim.recorder is not None, 10, "the recorder to start")
+        assert sim.recorder is not None
+        mine = os.getpriority(os.PRIO_PROCESS, 0)
+        assert os.getpriority(os.PRIO_PROCESS, sim.recorder.pid) == min(19, mine + 7)
+    finally:
+        sim.close()
+    with pytest.raises(UserError, match="recorder_nice"):
+        QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, recorder_nice=25))

@@ -7,6 +7,7 @@ from ehgo_control.reference import (
     CartesianReference,
     CirclePath,
     JointSinusoid,
+    SampledReference,
     SmoothStart,
 )
 from qarm_sim import kinematics
@@ -62,3 +63,22 @@ def test_a_point_past_a_joint_limit_is_refused_with_the_limit():
     # Very low and close: reachable only with the elbow past +75 deg.
     with pytest.raises(WorkspaceError, match="past"):
         CartesianReference(CirclePath(center_x=0.15, center_y=0.0, radius=0.02, height=0.05), seed=[0, 0, 0])
+
+
+def test_sampled_reference_returns_exactly_what_a_call_would():
+    live = SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0])
+    table = SampledReference(SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0]), 2_000_000, 600)
+    for k in (0, 1, 299, 599, 600, 1000):
+        t = (k * 2_000_000) * 1e-9
+        a, b = live(t), table(t)
+        assert np.array_equal(a.position, b.position) and np.array_equal(a.acceleration, b.acceleration), k
+    off_grid = table(0.0031)  # between samples: computed, not looked up
+    assert np.allclose(off_grid.position, live(0.0031).position)
+
+
+def test_restart_tracks_the_ik_branch_from_the_first_seed_again():
+    ref = CartesianReference(CirclePath(), [0, 0, 0])
+    first = ref(0.0).position
+    ref(3.0)
+    ref.restart()
+    assert np.array_equal(ref(0.0).position, first)

@@ -73,6 +73,7 @@ def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any
         **after,
         "whole_run": whole,
         "late_commands": int(run.diagnostics.get("late_commands", 0)),
+        "ticks_before_first_command": int(run.diagnostics.get("ticks_before_first_command", 0)),
         "missed_commands": int(run.diagnostics.get("missed_commands", 0)),
         "duty_clipped_steps": int(run.diagnostics.get("duty_clipped_steps", 0)),
         "messages": run.counts,

@@ -130,12 +130,13 @@ def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, ex
             os.environ.pop("QARM_EXECUTOR", None)
         else:
             os.environ["QARM_EXECUTOR"] = saved
-    steps = round(seconds * rate)
+    steps = round(seconds * rate) - m["ticks_before_first_command"]
     span = _span_s(folder)
     cpu = json.loads((folder / "cpu.json").read_text())["cpu_share"]
-    return {"steps_per_s": steps / span, "real_time_factor": seconds / span,
+    return {"steps_per_s": steps / span, "real_time_factor": steps / rate / span,
             "wall_incl_startup_s": time.monotonic() - t0,
             "late_fraction": m["late_commands"] / steps, "late_commands": m["late_commands"],
+            "ticks_before_first_command": m["ticks_before_first_command"],
             **_latencies(folder), **{f"cpu_{k}": v for k, v in cpu.items()}}
 
 

@@ -52,6 +52,7 @@ KNOWN_TOPICS = {
     "disturbance_cmd": "sensor_msgs/msg/JointState",
     "observer_state": "sensor_msgs/msg/JointState",
     "controller_state": "trajectory_msgs/msg/JointTrajectory",
+    "controller_status": "diagnostic_msgs/msg/DiagnosticArray",
     "reference": "trajectory_msgs/msg/JointTrajectory",
     "/clock": "rosgraph_msgs/msg/Clock",
     "/parameter_events": "rcl_interfaces/msg/ParameterEvent",

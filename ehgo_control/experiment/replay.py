@@ -32,15 +32,24 @@ def _bag_file(path: Path) -> Path:
     return file
 
 
-def _wait_for_subscribers(node: Any, pubs: dict[str, Any], wait_s: float) -> None:
-    """Wait (up to wait_s) until every subscriber the graph knows of is matched to our publishers."""
+def _wait_for_subscribers(node: Any, pubs: dict[str, Any], wait_s: float, settle_s: float = 0.3) -> None:
+    """Wait (up to wait_s) until every subscriber the graph knows of is matched to our publishers.
+
+    Discovery reports one topic's subscribers before another's, so the match must also hold
+    for `settle_s` with no new subscriber appearing.
+    """
     import rclpy
 
     end = time.monotonic() + wait_s
+    last: dict[str, int] = {}
+    since = time.monotonic()
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
         known = {t: node.count_subscribers(p.topic_name) for t, p in pubs.items()}
-        if any(known.values()) and all(p.get_subscription_count() >= known[t] for t, p in pubs.items()):
+        if known != last:
+            last, since = known, time.monotonic()
+        matched = all(p.get_subscription_count() >= known[t] for t, p in pubs.items())
+        if any(known.values()) and matched and time.monotonic() - since >= settle_s:
             return
 
 
@@ -50,6 +59,7 @@ def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclu
     import rclpy
     from mcap.reader import make_reader
     from rclpy.node import Node
+    from rclpy.duration import Duration
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
@@ -111,6 +121,11 @@ def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclu
                         time.sleep(delay)
                 pubs[topic].publish(message.data)
                 counts[topic] += 1
+        # Reliable delivery of the last messages before the publishers go. Readers acknowledge
+        # on the writer's heartbeat (Fast DDS: every 3 s), hence the generous deadline.
+        deadline = time.monotonic() + 5.0
+        for pub in pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
     finally:
         node.destroy_node()
         if started:

@@ -138,23 +138,20 @@ class GraphWatcher:
         self.ns = namespace
         self.sim: dict[str, str] = {}
         self.recorder: dict[str, str] = {}
-        from trajectory_msgs.msg import JointTrajectory
-
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(DiagnosticArray, "diagnostics", self._on_diag, qos)
         self.node.create_subscription(DiagnosticArray, "recorder_status", self._on_rec, qos)
-        lossy = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.node.create_subscription(JointTrajectory, "controller_state", self._on_state, lossy)
-        self.error = 0.0  # max |e1| over the arm joints, from the latest controller state
+        self.node.create_subscription(DiagnosticArray, "controller_status", self._on_diag, qos)
+        # Only low-rate topics: each reader of a per-sample topic costs the loop's publishers.
+        self.error = 0.0  # max |e1| over the arm joints, from the controller's status
 
     def _on_diag(self, msg: Any) -> None:
         for st in msg.status:
             if st.name == "qarm_sim: interface":
                 self.sim = {kv.key: kv.value for kv in st.values}
-
-    def _on_state(self, msg: Any) -> None:
-        if msg.points:
-            self.error = max((abs(v) for v in list(msg.points[0].positions)[:3]), default=0.0)
+            elif st.name == "ehgo_controller: loop":
+                values = {kv.key: kv.value for kv in st.values}
+                self.error = float(values.get("e1_max_abs_rad", "nan"))
 
     def _on_rec(self, msg: Any) -> None:
         for st in msg.status:
