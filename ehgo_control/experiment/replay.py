@@ -58,8 +58,8 @@ def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclu
     """Republish; return the count published per topic."""
     import rclpy
     from mcap.reader import make_reader
-    from rclpy.node import Node
     from rclpy.duration import Duration
+    from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
