@@ -62,6 +62,7 @@ class EhgoController:
         self.n = len(self.gains)
         self._last: ControlStep | None = None
         self._y_prev: list[float] = [0.0] * self.n
+        self._u_prev: list[float] = [0.0] * self.n
         self.restarts = 0
 
     def set_gains(self, joint: int, gains: JointGains) -> None:
@@ -82,23 +83,24 @@ class EhgoController:
         if last is not None and stamp_ns == last.stamp_ns:
             return last
         restart = last is None or stamp_ns < last.stamp_ns or stamp_ns - last.stamp_ns > MAX_GAP_NS
+        # Plain floats in the loop: indexing numpy arrays element by element costs more than the maths.
+        ys = [float(v) for v in y]
+        r1, r1d, r1dd = (np.asarray(v, dtype=float).tolist() for v in (ref.position, ref.velocity, ref.acceleration))
+        u_prev = self._u_prev
+        h_ns = 0 if last is None else stamp_ns - last.stamp_ns
+        no_sigma = self.mode != "ehgo"
         cols: list[tuple[float, ...]] = []
         for k in range(self.n):
             obs = self.observers[k]
-            yk = float(y[k])
-            if restart:
-                x = obs.reset(yk)
-            else:
-                assert last is not None
-                x = obs.propagate(stamp_ns - last.stamp_ns, float(last.u[k]), self._y_prev[k], yk)
+            x = obs.reset(ys[k]) if restart else obs.propagate(h_ns, u_prev[k], self._y_prev[k], ys[k])
             g = self.gains[k]
-            s_hat = x[2] if self.mode == "ehgo" else 0.0
-            law = backstepping(x[0], x[1], s_hat, float(ref.position[k]), float(ref.velocity[k]),
-                               float(ref.acceleration[k]), g.alpha1, g.alpha2, g.mu)
+            law = backstepping(x[0], x[1], 0.0 if no_sigma else x[2], r1[k], r1d[k], r1dd[k], g.alpha1, g.alpha2,
+                               g.mu)
             cols.append((saturate(law.u, g.saturation), law.u, law.e1, law.e2, x[0], x[1], x[2]))
         if restart:
             self.restarts += 1
-        self._y_prev = [float(v) for v in y]
+        self._y_prev = ys
         u, u_raw, e1, e2, eta1, eta2, sigma = (np.array(c) for c in zip(*cols, strict=True))
+        self._u_prev = u.tolist()
         self._last = ControlStep(stamp_ns, u, u_raw, e1, e2, eta1, eta2, sigma, restart)
         return self._last

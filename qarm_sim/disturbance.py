@@ -37,6 +37,9 @@ class Disturbance:
         self._amp = np.asarray(self.amplitude, dtype=float) * np.asarray(self.enabled, dtype=float)
         self._omega = 2.0 * math.pi * np.asarray(self.frequency, dtype=float)
         self._phase = np.asarray(self.phase, dtype=float)
+        self._active = bool(np.any(self._amp != 0.0))
 
     def __call__(self, t: float) -> Vec:
+        if not self._active:
+            return np.zeros(N_ARM)
         return self._amp * np.sin(self._omega * t + self._phase)

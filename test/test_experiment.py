@@ -54,8 +54,10 @@ def test_short_run_records_and_meets_the_tuned_bounds(short_run):
     assert max(metrics["joint_error_max_rad"].values()) < 0.003
     assert metrics["ee_error_max_m"] < 0.002
     assert all(row["pass"] for row in metrics["claims"])
+    assert metrics["missing_topics"] == []
     counts = metrics["messages"]
     assert counts["/qarm/joint_states"] >= 2001
+    assert counts["/qarm/controller_status"] >= 39  # 10 Hz over 4 s
     published = metrics["sim_published"]  # the sim's own counts, from its last diagnostics
     for topic in ("joint_states", "ground_truth", "diagnostics"):
         assert counts[f"/qarm/{topic}"] == published[topic], topic  # no message lost at 500 Hz

@@ -77,6 +77,7 @@ def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any
         "missed_commands": int(run.diagnostics.get("missed_commands", 0)),
         "duty_clipped_steps": int(run.diagnostics.get("duty_clipped_steps", 0)),
         "messages": run.counts,
+        "missing_topics": sorted(run.missing),
         "sim_published": {k[len("published_"):]: int(v) for k, v in run.diagnostics.items()
                           if k.startswith("published_")},
         "duration_s": float(run.t[-1] - run.t[0]),

@@ -67,6 +67,18 @@ def _check_magic(file: Path) -> None:
         raise RunReadError(f"{file}: not an MCAP file")
 
 
+def readable_bag(path: Path) -> tuple[Path, bool]:
+    """The .mcap of a run folder or file, checked; a copy recovered first if it was cut short.
+
+    Returns the file to read and whether it is a recovered copy (see `recover`).
+    """
+    file = _mcap_file(path)
+    _check_magic(file)
+    if has_summary(file) and (file.parent / "metadata.yaml").exists():
+        return file, False
+    return next(recover(file).glob("*.mcap")), True
+
+
 def has_summary(file: Path) -> bool:
     from mcap.reader import make_reader
 
@@ -146,15 +158,8 @@ def load_run(path: Path | str) -> RunData:
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    path = Path(path)
-    file = _mcap_file(path)
-    _check_magic(file)
-    recovered = False
+    file, recovered = readable_bag(Path(path))
     bag_path = file.parent
-    if not has_summary(file) or not (file.parent / "metadata.yaml").exists():
-        bag_path = recover(file)
-        file = next(bag_path.glob("*.mcap"))
-        recovered = True
     run_info, params = read_metadata(file)
     store = get_typestore(Stores.ROS2_JAZZY)
     series: dict[str, dict[int, Any]] = {}

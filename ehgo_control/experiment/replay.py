@@ -20,16 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from ehgo_control.experiment.bag_reader import RunReadError, _check_magic, _mcap_file, has_summary, recover
+from ehgo_control.experiment.bag_reader import RunReadError, readable_bag
 from ehgo_control.experiment.recorder_node import msg_class
-
-
-def _bag_file(path: Path) -> Path:
-    file = _mcap_file(path)
-    _check_magic(file)
-    if not has_summary(file):
-        file = next(recover(file).glob("*.mcap"))
-    return file
 
 
 def _wait_for_subscribers(node: Any, pubs: dict[str, Any], wait_s: float, settle_s: float = 0.3) -> None:
@@ -65,7 +57,7 @@ def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclu
 
     if rate <= 0:
         raise ValueError(f"--rate must be > 0, got {rate}")
-    file = _bag_file(path)
+    file = readable_bag(path)[0]
     exclude = exclude or []
     started = not rclpy.ok()
     if started:
