@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,30 @@ from qarm_sim.ros_common import stamp_to_ns
 from qarm_sim.sim_node import QArmSimNode
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
+
+
+@contextmanager
+def running(make_executor: Callable[[], Any]) -> Iterator[tuple[Any, Callable[[Node], Node]]]:
+    """rclpy up and an executor; yields (executor, add). On exit every node added goes, then rclpy."""
+    import rclpy
+
+    rclpy.init()
+    executor = make_executor()
+    nodes: list[Node] = []
+
+    def add(node: Node) -> Node:
+        nodes.append(node)
+        executor.add_node(node)
+        return node
+
+    try:
+        yield executor, add
+    finally:
+        for n in nodes:
+            executor.remove_node(n)
+            n.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
 
 
 def overrides(file: str | None, node: str, **extra: Any) -> list[Parameter]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import rclpy
 from rclpy.node import Node
-from ros_helpers import closed_loop, spin_until, wait_matched
+from ros_helpers import closed_loop, running, spin_until, wait_matched
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
@@ -15,21 +15,8 @@ from qarm_sim.ros_common import EXECUTORS, UserError, make_executor
 
 @pytest.fixture
 def lean():
-    rclpy.init()
-    executor = LeanExecutor()
-    nodes: list[Node] = []
-
-    def add(node: Node) -> Node:
-        nodes.append(node)
-        executor.add_node(node)
-        return node
-
-    yield executor, add
-    for n in nodes:
-        executor.remove_node(n)
-        n.destroy_node()
-    executor.shutdown()
-    rclpy.try_shutdown()
+    with running(LeanExecutor) as (executor, add):
+        yield executor, add
 
 
 def test_lean_executor_runs_subscriptions_timers_services_and_clients(lean):
@@ -77,24 +64,9 @@ def test_the_closed_loop_is_the_same_in_every_executor(kind):
     """Lockstep makes the run independent of the executor: identical states, sample by sample."""
     runs = []
     for which in (kind, "single"):
-        rclpy.init()
-        executor = make_executor(which)
-        nodes: list[Node] = []
-
-        def add(node: Node, executor=executor, nodes=nodes) -> Node:
-            nodes.append(node)
-            executor.add_node(node)
-            return node
-
-        try:
-            _sim, probe = closed_loop((executor, add), 1.0)
+        with running(lambda which=which: make_executor(which)) as ros:
+            _sim, probe = closed_loop(ros, 1.0)
             runs.append(sorted(set((s, tuple(p)) for s, p in probe.states)))
-        finally:
-            for n in nodes:
-                executor.remove_node(n)
-                n.destroy_node()
-            executor.shutdown()
-            rclpy.try_shutdown()
     assert len(runs[0]) > 400
     assert runs[0] == runs[1]
 

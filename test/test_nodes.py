@@ -6,10 +6,8 @@ import math
 
 import numpy as np
 import pytest
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from ros_helpers import Probe, closed_loop, overrides, spin_until, wait_matched
+from ros_helpers import Probe, closed_loop, overrides, running, spin_until, wait_matched
 from sensor_msgs.msg import JointState
 
 from ehgo_control.controller_node import EhgoControllerNode
@@ -21,20 +19,8 @@ from qarm_sim.specs import ARM_JOINTS
 
 @pytest.fixture
 def ros():
-    rclpy.init()
-    executor = SingleThreadedExecutor()
-    nodes: list[Node] = []
-
-    def add(node: Node) -> Node:
-        nodes.append(node)
-        executor.add_node(node)
-        return node
-
-    yield executor, add
-    for n in nodes:
-        executor.remove_node(n)
-        n.destroy_node()
-    rclpy.try_shutdown()
+    with running(SingleThreadedExecutor) as (executor, add):
+        yield executor, add
 
 
 def test_closed_loop_tracks_the_circle_in_lockstep(ros):
