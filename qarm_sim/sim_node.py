@@ -133,7 +133,7 @@ class QArmSimNode(Node):
         self.published = {"joint_states": 0, "ground_truth": 0, "diagnostics": 0, "/clock": 0}
         self.counters = {"commands": 0, "late_commands": 0, "ticks_before_first_command": 0,
                          "missed_commands": 0, "watchdog_trips": 0,
-                         "duty_clipped_steps": 0, "steps": 0}
+                         "duty_clipped_steps": 0, "steps": 0, "overrun_ticks": 0}
         self.clip_steps = np.zeros(N_ARM, dtype=int)
         self.gripper = 0.0
         self.gripper_goal = 0.0
@@ -154,8 +154,9 @@ class QArmSimNode(Node):
         if self.lockstep:
             self.create_timer(0.1, self._lockstep_watch, clock=steady)
         else:
-            period = 1.0 / (p["control_rate_hz"] * p["real_time_factor"])
-            self.create_timer(period, self._wall_tick, clock=steady)
+            self.tick_period = 1.0 / (p["control_rate_hz"] * p["real_time_factor"])
+            self.last_tick = math.nan
+            self.wall_timer = self.create_timer(self.tick_period, self._wall_tick, clock=steady)
         self.get_logger().info(
             f"QArm twin up: {p['clock_mode']} clock, {p['control_rate_hz']:g} Hz, "
             f"physics x{self.twin.config.substeps}, modes {p['joint_modes']}"
@@ -254,8 +255,9 @@ class QArmSimNode(Node):
             return
         if self._recorder_ready():
             self._ready = True
-            if not self.paused:
-                self._publish_state()
+            # The state at t = 0 even while paused: the trajectory and the controller start on
+            # it, so the first command is already there when the clock starts.
+            self._publish_state()
 
     def close(self) -> None:
         if self.recorder is not None and self.recorder.poll() is None:
@@ -443,6 +445,14 @@ class QArmSimNode(Node):
     def _wall_tick(self) -> None:
         if self._report_end() or not self._ready or self.paused:
             return
+        now = time.monotonic()
+        if now - self.last_tick > 1.5 * self.tick_period:
+            # This tick is late (the sim itself was not scheduled): restart the period from now
+            # rather than catch up, so the controller still gets a whole period to answer, as
+            # on the hardware's clocked loop. Sim time stays exact; wall time slips.
+            self.counters["overrun_ticks"] += 1
+            self.wall_timer.reset()
+        self.last_tick = now
         if self.last_cmd_stamp != self.twin.time_ns:
             self._take_waiting_commands()
         if self.last_cmd_stamp != self.twin.time_ns:

@@ -233,3 +233,22 @@ def test_the_recorder_runs_at_a_lower_priority_than_the_loop(ros, tmp_path):
         sim.close()
     with pytest.raises(UserError, match="recorder_nice"):
         QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, recorder_nice=25))
+
+
+def test_a_late_wall_tick_restarts_the_period_instead_of_catching_up(ros, monkeypatch):
+    executor, add = ros
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall")))
+    spin_until(executor, lambda: sim.counters["steps"] > 3, 10, "steps")
+    executor.remove_node(sim)  # tick by hand from here on
+    resets: list[bool] = []
+    monkeypatch.setattr(sim.wall_timer, "reset", lambda: resets.append(True))
+    clock = [1000.0]
+    monkeypatch.setattr("qarm_sim.sim_node.time.monotonic", lambda: clock[0])
+    sim.last_tick = clock[0]
+    before = sim.counters["overrun_ticks"]
+    clock[0] += 1.2 * sim.tick_period  # on time, give or take
+    sim._wall_tick()
+    assert resets == [] and sim.counters["overrun_ticks"] == before
+    clock[0] += 10 * sim.tick_period  # the sim was not scheduled for 10 periods
+    sim._wall_tick()
+    assert resets == [True] and sim.counters["overrun_ticks"] == before + 1

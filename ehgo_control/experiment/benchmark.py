@@ -98,22 +98,22 @@ def bench_cores() -> dict[str, float]:
 
 
 def _latencies(folder: Path) -> dict[str, float]:
-    """Command latency: joint_states send time to the receive time of the command answering it."""
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
+    """Command latency: a state's send time to the send time of the command answering it.
+
+    Both are DDS source timestamps (the bag's publish_time), so the recorder's own delays
+    do not enter; t = 0 is left out (answered while the sim was still paused).
+    """
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
 
     sent: dict[int, int] = {}
     got: dict[int, int] = {}
-    with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        cons = [c for c in reader.connections if c.topic in ("/qarm/joint_states", "/qarm/joint_effort_cmd")]
-        for con, log_time, raw in reader.messages(connections=cons):
-            m = reader.deserialize(raw, con.msgtype)
-            stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-            if con.topic.endswith("joint_states"):
-                sent.setdefault(stamp, log_time)
-            else:
-                got.setdefault(stamp, log_time)
-    lat = np.array([got[s] - sent[s] for s in got if s in sent], dtype=float) * 1e-6
+    with open(next(folder.glob("*.mcap")), "rb") as f:
+        for _s, ch, msg in make_reader(f).iter_messages(topics=["/qarm/joint_states", "/qarm/joint_effort_cmd"]):
+            stamp = _stamp_ns(deserialize_message(msg.data, JointState))
+            (sent if ch.topic.endswith("joint_states") else got).setdefault(stamp, msg.publish_time)
+    lat = np.array([got[s] - sent[s] for s in got if s in sent and s > 0], dtype=float) * 1e-6
     if lat.size == 0:
         return {}
     return {"latency_ms_median": float(np.median(lat)), "latency_ms_p99": float(np.percentile(lat, 99)),
@@ -140,10 +140,11 @@ def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, ex
             os.environ.pop("QARM_EXECUTOR", None)
         else:
             os.environ["QARM_EXECUTOR"] = saved
-    steps = round(seconds * rate) - m["ticks_before_first_command"]
-    span = _span_s(folder)
+    total = round(seconds * rate)
+    steps = total - m["ticks_before_first_command"]  # the ticks the controller had to answer
+    per_step = _span_s(folder) / (total - 1)
     cpu = json.loads((folder / "cpu.json").read_text())["cpu_share"]
-    return {"steps_per_s": steps / span, "real_time_factor": steps / rate / span,
+    return {"steps_per_s": 1.0 / per_step, "real_time_factor": 1.0 / (rate * per_step),
             "wall_incl_startup_s": time.monotonic() - t0,
             "late_fraction": m["late_commands"] / steps, "late_commands": m["late_commands"],
             "ticks_before_first_command": m["ticks_before_first_command"],
@@ -225,13 +226,19 @@ def _proc_cpu(pid: int) -> float:
 
 
 def _span_s(folder: Path) -> float:
+    """Wall seconds from the first state after t = 0 to the last (t = 0 goes out while paused)."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
     with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        con = [c for c in reader.connections if c.topic == "/qarm/joint_effort_cmd"]
-        times = [t for _c, t, _raw in reader.messages(connections=con)]
+        con = [c for c in reader.connections if c.topic == "/qarm/joint_states"]
+        times = [t for c, t, raw in reader.messages(connections=con)
+                 if _stamp_ns(reader.deserialize(raw, c.msgtype)) > 0]
     return (max(times) - min(times)) * 1e-9
+
+
+def _stamp_ns(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
 def bench_reading(folder: Path) -> dict[str, float]:
@@ -287,7 +294,7 @@ def readme_table(b: dict[str, Any]) -> str:
          f"SingleThreadedExecutor: {ps['steps_per_s']:.0f} steps/s, x{ps['real_time_factor']:.2f}", "x5"),
         ("lockstep, composed (`closed_loop`, one EventsExecutor, + recorder)",
          f"{cl['steps_per_s']:.0f} steps/s, x{cl['real_time_factor']:.2f} real time", "", "x5"),
-        ("lockstep command latency (state sent to command received)",
+        ("lockstep command latency (state sent to its command sent)",
          f"processes: median {pl['latency_ms_median']:.2f} ms, p99 {pl['latency_ms_p99']:.1f} ms",
          f"composed: median {cl['latency_ms_median']:.2f} ms, p99 {cl['latency_ms_p99']:.1f} ms", ""),
         ("CPU per process in lockstep (share of a core)", _cpu(pl), f"composed: {_cpu(cl)}", ""),
