@@ -10,6 +10,7 @@ futures) and differs in three ways:
 - The entity lists and the wait set are rebuilt only when a node gains or loses an
   entity (or a node is added or removed), not on every spin.
 - A ready subscription is drained (up to `drain` messages), not taken once per wait.
+- QoS event handlers are waited on at most every `event_period` seconds.
 - Callbacks run directly; a coroutine callback becomes a Task of this executor.
 
 Callback groups are not consulted: one thread runs one callback at a time, so every
@@ -19,8 +20,10 @@ group's exclusion holds trivially.
 from __future__ import annotations
 
 import inspect
+import time
 from typing import Any
 
+from rclpy.event_handler import EventHandler
 from rclpy.executors import Executor, ExternalShutdownException, ShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
@@ -44,6 +47,10 @@ class _Entities:
             self.clients += list(node.clients)
             self.guards += list(node.guards)
             self.waitables += list(node.waitables)
+        # QoS event handlers (one or two per publisher and subscription) are polled at most
+        # every event_period: they report incompatible QoS or lost messages, nothing urgent,
+        # and adding them all to every wait is most of a busy recorder's executor time.
+        self.other_waitables = [w for w in self.waitables if not isinstance(w, EventHandler)]
         self.sub_handles = [(s.handle, s) for s in self.subs]
         self.timer_handles = [(t.handle, t) for t in self.timers]
         self.service_handles = [(s.handle, s) for s in self.services]
@@ -73,9 +80,11 @@ def _signature(nodes: list[Any]) -> tuple[int, ...]:
 class LeanExecutor(Executor):
     """Single-threaded executor that rebuilds its wait set only when the graph of entities changes."""
 
-    def __init__(self, *, context: Any = None, drain: int = 64) -> None:
+    def __init__(self, *, context: Any = None, drain: int = 64, event_period: float = 0.1) -> None:
         super().__init__(context=context)
         self.drain = drain
+        self.event_period = event_period
+        self._next_event_poll = 0.0
         self._entities: _Entities | None = None
         self._sig: tuple[int, ...] = ()
 
@@ -132,7 +141,11 @@ class LeanExecutor(Executor):
             ws.add_client(handle)
         for handle, _s in ent.service_handles:
             ws.add_service(handle)
-        for w in ent.waitables:
+        now = time.monotonic()
+        polled = ent.waitables if now >= self._next_event_poll else ent.other_waitables
+        if polled is ent.waitables:
+            self._next_event_poll = now + self.event_period
+        for w in polled:
             w.add_to_wait_set(ws)
         with self._tasks_lock:
             pending = bool(self._tasks)
@@ -141,7 +154,7 @@ class LeanExecutor(Executor):
             raise ShutdownException()
         if not self._context.ok():
             raise ExternalShutdownException()
-        ready_waitables = [w for w in ent.waitables if w.is_ready(ws)]
+        ready_waitables = [w for w in polled if w.is_ready(ws)]
         timers_ready = ws.get_ready_entities("timer")
         subs_ready = ws.get_ready_entities("subscription")
         services_ready = ws.get_ready_entities("service")
