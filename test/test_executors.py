@@ -81,3 +81,18 @@ def test_make_executor_names_a_bad_choice(monkeypatch):
         assert isinstance(make_executor(raw=True), LeanExecutor)  # EventsExecutor fails on raw subscriptions
     finally:
         rclpy.try_shutdown()
+
+
+def test_lean_executor_still_delivers_qos_events(lean):
+    """Event handlers are polled less often, not dropped: an incompatible QoS is reported."""
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    executor, add = lean
+    node = add(Node("lean_events", namespace="qarm"))
+    seen: list[object] = []
+    node.create_subscription(JointState, "lean_qos", lambda m: None,
+                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE),
+                             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=seen.append))
+    node.create_publisher(JointState, "lean_qos", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    spin_until(executor, lambda: bool(seen), 10, "the incompatible-QoS event")
