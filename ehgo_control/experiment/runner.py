@@ -2,7 +2,8 @@
 
 Each node is started as `ros2 run qarm_ehgo <exe>` starts it: the launcher found through
 the ament index (<prefix>/lib/qarm_ehgo/<exe>), with its YAML from config/ merged with
-the scenario's overrides (the merged files are kept in the run folder). The runner waits
+the scenario's overrides (the merged files are kept in the run folder). With --composed
+the three nodes run in one `closed_loop` process, given the same files. The runner waits
 until the graph is matched, un-pauses the sim, shows progress, stops every node with
 SIGINT at the end, waits for the bag to be finished, then analyses it.
 """
