@@ -5,7 +5,7 @@ every spin, wraps each callback in a Task coroutine and yields it through a gene
 at 500 Hz that bookkeeping, not the callbacks, is most of a node's CPU. This executor
 keeps the same semantics for what the package's nodes use (subscriptions, timers,
 services, clients, guard conditions, waitables such as QoS event handlers, tasks and
-futures) and differs in three ways:
+futures) and differs in four ways:
 
 - The entity lists and the wait set are rebuilt only when a node gains or loses an
   entity (or a node is added or removed), not on every spin.
@@ -70,6 +70,7 @@ class _Entities:
 
 
 def _signature(nodes: list[Any]) -> tuple[int, ...]:
+    """Entity counts per node: a cross-check, since rclpy nodes wake their executor on every change."""
     sig: list[int] = []
     for node in nodes:
         sig += [id(node), len(node._subscriptions), len(node._timers), len(node._services), len(node._clients),
