@@ -307,7 +307,9 @@ def readme_table(b: dict[str, Any]) -> str:
         ("wall clock 1 kHz: late commands", f"composed {_pct(c1['late_fraction'])}",
          f"3 processes: {_pct(p1['late_fraction'])}", ""),
         ("recorder without loss", f"{rec['messages_recorded']:.0f} of {rec['messages_sent']:.0f} recorded "
-         "(offered at 500, 2000 and 5000 msg/s)", "", "every message at 500 Hz"),
+         "(offered at 500, 2000 and 5000 msg/s)",
+         f"its CPU in the 500 Hz wall-clock run (all topics): {p5.get('cpu_qarm_sim/recorder', float('nan')):.2f} "
+         "of a core", "every message at 500 Hz"),
         ("reading JointState from MCAP into numpy", f"{rd['raw_view_msgs_per_s'] / 1000:.0f}k msg/s (raw view)",
          f"rosbags deserialisation: {rd['rosbags_msgs_per_s'] / 1000:.0f}k msg/s", "200k/s"),
     ]
