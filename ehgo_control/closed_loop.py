@@ -15,7 +15,7 @@ from typing import Any
 
 from ehgo_control.controller_node import EhgoControllerNode
 from ehgo_control.trajectory_node import TrajectoryNode
-from qarm_sim.ros_common import run_node
+from qarm_sim.ros_common import close_nodes, run_node
 from qarm_sim.sim_node import QArmSimNode
 
 SUMMARY = (
@@ -31,9 +31,7 @@ def make_nodes() -> list[Any]:
         for cls in (QArmSimNode, EhgoControllerNode, TrajectoryNode):
             nodes.append(cls())
     except BaseException:
-        for node in reversed(nodes):
-            getattr(node, "close", lambda: None)()
-            node.destroy_node()
+        close_nodes(nodes)
         raise
     return nodes
 

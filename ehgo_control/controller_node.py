@@ -215,11 +215,7 @@ class EhgoControllerNode(Node):
             self.problems("bad_ground_truth", "ground_truth lacks an arm joint")
             return
         self.oracle_twin.set_state(q, qd)
-        stamp = stamp_to_ns(msg.header.stamp)
-        if self.refs.covers(stamp) or not self._should_wait():
-            self._compute(stamp, q)
-        else:
-            self.pending = (stamp, q, time.monotonic())
+        self._sample(stamp_to_ns(msg.header.stamp), q)
 
     def _on_joint_states(self, msg: JointState) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
@@ -227,6 +223,10 @@ class EhgoControllerNode(Node):
         if y is None:
             self._hold_output(stamp)
             return
+        self._sample(stamp, y)
+
+    def _sample(self, stamp: int, y: np.ndarray) -> None:
+        """Compute now, or defer until a reference covering `stamp` arrives (wait_for_reference)."""
         if self.refs.covers(stamp) or not self._should_wait():
             self._compute(stamp, y)
         else:
@@ -318,7 +318,6 @@ class EhgoControllerNode(Node):
         pt.positions, pt.velocities = out.e1.tolist(), out.e2.tolist()
         pt.accelerations, pt.effort = out.u_raw.tolist(), out.u.tolist()
         self.pub_state.publish(st)
-
 
     def _publish_diagnostics(self, stamp_ns: int, out: ControlStep) -> None:
         """A status for people and tools watching the loop (run_experiment's progress line)."""

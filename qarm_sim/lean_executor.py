@@ -31,32 +31,22 @@ from rclpy.utilities import timeout_sec_to_nsec
 
 
 class _Entities:
-    """Flattened entities of the executor's nodes, and a wait set sized for them."""
+    """(handle, entity) pairs of the executor's nodes, and a wait set sized for them."""
 
     def __init__(self, executor: LeanExecutor, nodes: list[Any]) -> None:
-        self.subs: list[Any] = []
-        self.timers: list[Any] = []
-        self.services: list[Any] = []
-        self.clients: list[Any] = []
-        self.guards: list[Any] = []
-        self.waitables: list[Any] = []
-        for node in nodes:
-            self.subs += list(node.subscriptions)
-            self.timers += list(node.timers)
-            self.services += list(node.services)
-            self.clients += list(node.clients)
-            self.guards += list(node.guards)
-            self.waitables += list(node.waitables)
+        def pairs(kind: str) -> list[tuple[Any, Any]]:
+            return [(e.handle, e) for node in nodes for e in getattr(node, kind)]
+
+        self.subs, self.timers = pairs("subscriptions"), pairs("timers")
+        self.services, self.clients = pairs("services"), pairs("clients")
+        self.guards = pairs("guards")
+        self.waitables: list[Any] = [w for node in nodes for w in node.waitables]
         # QoS event handlers (one or two per publisher and subscription) are polled at most
         # every event_period: they report incompatible QoS or lost messages, nothing urgent,
         # and adding them all to every wait is most of a busy recorder's executor time.
         self.other_waitables = [w for w in self.waitables if not isinstance(w, EventHandler)]
-        self.sub_handles = [(s.handle, s) for s in self.subs]
-        self.timer_handles = [(t.handle, t) for t in self.timers]
-        self.service_handles = [(s.handle, s) for s in self.services]
-        self.client_handles = [(c.handle, c) for c in self.clients]
-        own = [executor._guard, executor._sigint_gc]
-        self.guard_handles = [g.handle for g in self.guards + [g for g in own if g is not None]]
+        own = [g.handle for g in (executor._guard, executor._sigint_gc) if g is not None]
+        self.guard_handles = [h for h, _g in self.guards] + own
         counts = [len(self.subs), len(self.guard_handles), len(self.timers), len(self.clients), len(self.services), 0]
         for w in self.waitables:
             n = w.get_num_entities()
@@ -67,6 +57,12 @@ class _Entities:
             counts[4] += n.num_services
             counts[5] += n.num_events
         self.wait_set = _rclpy.WaitSet(*counts, executor.context.handle)
+
+
+def _ready(wait_set: Any, kind: str, entities: list[tuple[Any, Any]]) -> list[tuple[Any, Any]]:
+    """The (handle, entity) pairs the wait set reports ready, in their order."""
+    pointers = wait_set.get_ready_entities(kind)
+    return [(h, e) for h, e in entities if h.pointer in pointers] if pointers else []
 
 
 def _signature(nodes: list[Any]) -> tuple[int, ...]:
@@ -132,16 +128,12 @@ class LeanExecutor(Executor):
         ent = self._current()
         ws = ent.wait_set
         ws.clear_entities()
-        for handle, _s in ent.sub_handles:
-            ws.add_subscription(handle)
+        for add, entities in ((ws.add_subscription, ent.subs), (ws.add_timer, ent.timers),
+                              (ws.add_client, ent.clients), (ws.add_service, ent.services)):
+            for handle, _e in entities:
+                add(handle)
         for handle in ent.guard_handles:
             ws.add_guard_condition(handle)
-        for handle, _t in ent.timer_handles:
-            ws.add_timer(handle)
-        for handle, _c in ent.client_handles:
-            ws.add_client(handle)
-        for handle, _s in ent.service_handles:
-            ws.add_service(handle)
         now = time.monotonic()
         polled = ent.waitables if now >= self._next_event_poll else ent.other_waitables
         if polled is ent.waitables:
@@ -155,55 +147,49 @@ class LeanExecutor(Executor):
             raise ShutdownException()
         if not self._context.ok():
             raise ExternalShutdownException()
-        ready_waitables = [w for w in polled if w.is_ready(ws)]
-        timers_ready = ws.get_ready_entities("timer")
-        subs_ready = ws.get_ready_entities("subscription")
-        services_ready = ws.get_ready_entities("service")
-        clients_ready = ws.get_ready_entities("client")
-        guards_ready = ws.get_ready_entities("guard_condition")
         # Waitables first, while the wait set still describes them.
-        for w in ready_waitables:
+        for w in [w for w in polled if w.is_ready(ws)]:
             data = w.take_data()
             for future in w._futures:
                 future._set_executor(self)
             self.create_task(w.execute, data)
-        if timers_ready:
-            for handle, tmr in ent.timer_handles:
-                if handle.pointer in timers_ready and handle.is_timer_ready():
-                    handle.call_timer()
-                    self._run(tmr.callback)
-        if subs_ready:
-            for handle, sub in ent.sub_handles:
-                if handle.pointer in subs_ready:
-                    self._drain(handle, sub)
-        if guards_ready:
-            for gc in ent.guards:
-                if gc.handle.pointer in guards_ready and gc.callback is not None:
-                    self._run(gc.callback)
-        if clients_ready:
-            for handle, client in ent.client_handles:
-                if handle.pointer in clients_ready:
-                    header, response = handle.take_response(client.srv_type.Response)
-                    if header is None:
-                        continue
-                    try:
-                        future = client.get_pending_request(header.request_id.sequence_number)
-                    except KeyError:
-                        continue
-                    future._set_executor(self)
-                    future.set_result(response)
-        if services_ready:
-            for handle, srv in ent.service_handles:
-                if handle.pointer in services_ready:
-                    request, header = handle.service_take_request(srv.srv_type.Request)
-                    if header is None:
-                        continue
-                    response = srv.callback(request, srv.srv_type.Response())
-                    if inspect.iscoroutine(response):
-                        self.create_task(self._respond(srv, response, header))
-                    else:
-                        srv.send_response(response, header)
+        for handle, tmr in _ready(ws, "timer", ent.timers):
+            if handle.is_timer_ready():
+                handle.call_timer()
+                self._run(tmr.callback)
+        for handle, sub in _ready(ws, "subscription", ent.subs):
+            self._drain(handle, sub)
+        for _h, gc in _ready(ws, "guard_condition", ent.guards):
+            if gc.callback is not None:
+                self._run(gc.callback)
+        for handle, client in _ready(ws, "client", ent.clients):
+            self._answer(handle, client)
+        for handle, srv in _ready(ws, "service", ent.services):
+            self._serve(handle, srv)
         self._run_tasks()
+
+    def _answer(self, handle: Any, client: Any) -> None:
+        """A response arrived: complete the future of its request."""
+        header, response = handle.take_response(client.srv_type.Response)
+        if header is None:
+            return
+        try:
+            future = client.get_pending_request(header.request_id.sequence_number)
+        except KeyError:
+            return  # the request was cancelled
+        future._set_executor(self)
+        future.set_result(response)
+
+    def _serve(self, handle: Any, srv: Any) -> None:
+        """A request arrived: call the service and send its response (later, for a coroutine)."""
+        request, header = handle.service_take_request(srv.srv_type.Request)
+        if header is None:
+            return
+        response = srv.callback(request, srv.srv_type.Response())
+        if inspect.iscoroutine(response):
+            self.create_task(self._respond(srv, response, header))
+        else:
+            srv.send_response(response, header)
 
     @staticmethod
     async def _respond(srv: Any, pending: Any, header: Any) -> None:

@@ -123,20 +123,23 @@ def run_node(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # rclpy reports bad --ros-args as RCLError
-        if nodes and not rclpy.ok():
-            return 0  # SIGINT shut the context down while a callback was publishing
         if type(exc).__name__ in ("RCLError", "ParameterException", "InvalidParameterValueException"):
             print(f"{exe}: error: {exc}".splitlines()[0], file=sys.stderr)
             return 2
         raise
     finally:
-        for node in reversed(nodes):
-            close = getattr(node, "close", None)
-            if close is not None:
-                close()
-            node.destroy_node()
+        close_nodes(nodes)
         rclpy.try_shutdown()
     return 0
+
+
+def close_nodes(nodes: Sequence[Any]) -> None:
+    """Last made, first gone: each node's own close() (if it has one), then destroy_node()."""
+    for node in reversed(nodes):
+        close = getattr(node, "close", None)
+        if close is not None:
+            close()
+        node.destroy_node()
 
 
 EXECUTORS = ("events", "lean", "single")

@@ -229,7 +229,7 @@ class QArmTwin:
             u = self.u
         data, dofs, motors = self.data, self._dofs, self.motors
         q0, qd0 = data.qpos[dofs], data.qvel[dofs]
-        delta = cfg.disturbance(self.time_ns / NS_PER_S)
+        delta = cfg.disturbance(self.time)
         if self.torque_enabled:
             duty = self.xi * u
             if self._any_position:

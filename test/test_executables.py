@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -82,41 +83,45 @@ def test_trajectory_outside_the_workspace_is_refused():
     one_line_error(out, "circle")
 
 
-def test_namespace_remap_runs_a_second_arm():
-    import rclpy
-    from rclpy.node import Node
-    from sensor_msgs.msg import JointState
-
-    proc = subprocess.Popen([str(resolve("qarm_sim")), "--ros-args", "-r", "__ns:=/arm2", "-p", "record:=false",
-                             "-p", "clock_mode:=wall"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    rclpy.init()
-    node = Node("ns_probe")
-    got: list[JointState] = []
-    node.create_subscription(JointState, "/arm2/joint_states", got.append, 10)
-    try:
-        import time
-
-        end = time.monotonic() + 30
-        while not got and time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        assert got, "no joint_states on /arm2/joint_states"
-        assert got[0].name[:4] == ["base_joint", "shoulder_joint", "arm_joint", "wrist_joint"]
-        assert node.count_publishers("/qarm/joint_states") == 0
-    finally:
-        proc.send_signal(2)
-        proc.wait(timeout=20)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    assert proc.returncode == 0
-
-
-def test_closed_loop_runs_the_three_nodes_in_one_process_and_stops_cleanly(tmp_path):
+@contextmanager
+def listening(topic: str, count: int, timeout: float):
+    """A probe node on `topic` (JointState): yields its node and the messages it got, at least
+    `count` unless `timeout` ran out first."""
     import time
 
     import rclpy
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
+    rclpy.init()
+    node = Node("exe_probe")
+    got: list[JointState] = []
+    node.create_subscription(JointState, topic, got.append, 100)
+    try:
+        end = time.monotonic() + timeout
+        while len(got) < count and time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        yield node, got
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_namespace_remap_runs_a_second_arm():
+    proc = subprocess.Popen([str(resolve("qarm_sim")), "--ros-args", "-r", "__ns:=/arm2", "-p", "record:=false",
+                             "-p", "clock_mode:=wall"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        with listening("/arm2/joint_states", 1, 30) as (node, got):
+            assert got, "no joint_states on /arm2/joint_states"
+            assert got[0].name[:4] == ["base_joint", "shoulder_joint", "arm_joint", "wrist_joint"]
+            assert node.count_publishers("/qarm/joint_states") == 0
+    finally:
+        proc.send_signal(2)
+        proc.wait(timeout=20)
+    assert proc.returncode == 0
+
+
+def test_closed_loop_runs_the_three_nodes_in_one_process_and_stops_cleanly(tmp_path):
     config = Path(__file__).resolve().parents[1] / "config"
     files = [config / "qarm_sim.yaml", config / "ehgo_tuned.yaml", config / "trajectory.yaml"]
     extra = tmp_path / "sim.yaml"
@@ -125,21 +130,13 @@ def test_closed_loop_runs_the_three_nodes_in_one_process_and_stops_cleanly(tmp_p
     for f in [*files, extra]:
         args += ["--params-file", str(f)]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    rclpy.init()
-    node = Node("composed_probe")
-    cmds: list[JointState] = []
-    node.create_subscription(JointState, "/arm3/joint_effort_cmd", cmds.append, 100)
     try:
-        end = time.monotonic() + 60
-        while len(cmds) < 50 and time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        assert len(cmds) >= 50, "the composed controller never answered"
-        assert cmds[-1].name == ["base_joint", "shoulder_joint", "arm_joint", "wrist_joint"]
+        with listening("/arm3/joint_effort_cmd", 50, 60) as (_node, cmds):
+            assert len(cmds) >= 50, "the composed controller never answered"
+            assert cmds[-1].name == ["base_joint", "shoulder_joint", "arm_joint", "wrist_joint"]
     finally:
         proc.send_signal(2)
         _out, err = proc.communicate(timeout=30)
-        node.destroy_node()
-        rclpy.try_shutdown()
     assert proc.returncode == 0, err
     assert "error" not in err.lower(), err
     assert list((tmp_path / "bag").glob("*.mcap")), "the composed run was not recorded"

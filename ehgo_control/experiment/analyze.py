@@ -26,7 +26,7 @@ PAPER_NOMINAL = {"joint_error_max_rad": 0.01, "ee_error_max_pct": 3.0}
 PAPER_DISTURBED = {"joint_error_max_rad": 0.01, "ee_error_max_m": 0.01}
 
 
-def _controller_params(run: RunData) -> dict[str, Any]:
+def controller_params(run: RunData) -> dict[str, Any]:
     for fqn, params in run.parameters.items():
         if fqn.endswith("/ehgo_controller") or "base_joint.mu" in params:
             return params
@@ -51,7 +51,7 @@ def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any
     span = float(run.t[-1] - run.t[0])
     if transient >= span:
         transient = 0.5 * span  # a run shorter than the transient: score its second half
-    ctl = _controller_params(run)
+    ctl = controller_params(run)
     mu = np.array([float(ctl.get(f"{j}.mu", 1.0)) for j in run.joints])
     sat = np.array([float(ctl.get(f"{j}.saturation", math.inf)) for j in run.joints])
     radius = float(_param(run, "trajectory", "circle_radius", 0.1))
@@ -80,7 +80,7 @@ def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any
         "missing_topics": sorted(run.missing),
         "sim_published": {k[len("published_"):]: int(v) for k, v in run.diagnostics.items()
                           if k.startswith("published_")},
-        "duration_s": float(run.t[-1] - run.t[0]),
+        "duration_s": span,
         "recovered": run.recovered,
         "run_info": run.run_info,
     }

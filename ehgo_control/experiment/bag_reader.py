@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from qarm_sim.ros_common import stamp_to_ns
+
 Vec = NDArray[np.float64]
 
 
@@ -149,10 +151,6 @@ class _RefPoint:
         return [self.point]
 
 
-def _stamp(msg: Any) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-
-
 def load_run(path: Path | str) -> RunData:
     """Read `path` (a run folder or an .mcap file) into arrays aligned on sim time."""
     from rosbags.highlevel import AnyReader
@@ -182,10 +180,10 @@ def load_run(path: Path | str) -> RunData:
                 if name == "reference":  # a window: every point is the reference at its own time
                     refs = series.setdefault(name, {})
                     for pt in msg.points:
-                        off = int(pt.time_from_start.sec) * 1_000_000_000 + int(pt.time_from_start.nanosec)
-                        refs[_stamp(msg) + off] = _RefPoint(list(msg.joint_names), pt)
+                        refs[stamp_to_ns(msg.header.stamp) + stamp_to_ns(pt.time_from_start)] = _RefPoint(
+                            list(msg.joint_names), pt)
                     continue
-                series.setdefault(name, {})[_stamp(msg)] = msg
+                series.setdefault(name, {})[stamp_to_ns(msg.header.stamp)] = msg
     except RunReadError:
         raise
     except Exception as exc:

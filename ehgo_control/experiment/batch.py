@@ -7,6 +7,7 @@ t_k = k T: the state measured at t_k and the command computed from it.
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -16,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ehgo_control.controller import EhgoController, Reference
-from ehgo_control.reference import JointReference
+from ehgo_control.reference import CartesianReference, CirclePath, JointReference, SampledReference, SmoothStart
 from qarm_sim.twin import QArmTwin
 
 Vec = NDArray[np.float64]
@@ -75,6 +76,12 @@ def run_batch(
     n = twin.q.shape[0]
     out = {k: np.array(v, dtype=float).reshape(steps, n) for k, v in rows.items()}
     return BatchResult(t=t, tool=tool, **out)
+
+
+@functools.lru_cache(maxsize=4)
+def sampled_circle(period_ns: int, steps: int) -> SampledReference:
+    """The paper's circle, blended in from home, sampled once per process for a sweep's runs."""
+    return SampledReference(SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0]), period_ns, steps)
 
 
 def run_parallel(fn: Callable[..., R], jobs: Sequence[tuple[Any, ...]], workers: int | None = None) -> list[R]:

@@ -7,7 +7,6 @@ measured in the same run, and ratios are what to compare.
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import os
 import sys
@@ -25,27 +24,25 @@ def _timeit(fn: Any, n: int) -> float:
     return (time.perf_counter() - t0) / n
 
 
-@functools.lru_cache(maxsize=2)
-def _circle(period_ns: int, steps: int) -> Any:
-    """The nominal circle sampled once per process, as a sweep shares it."""
-    from ehgo_control.reference import CartesianReference, CirclePath, SampledReference, SmoothStart
+def _default_gains() -> list[Any]:
+    from ehgo_control.ros_params import default_gain_params, gains_from
 
-    return SampledReference(SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0]), period_ns, steps)
+    return gains_from({k: v for k, (v, _d) in default_gain_params().items()})
 
 
 def _batch_job(seconds: float, sampled: bool) -> float:
     """One batch run of the nominal circle; its wall time in seconds (module level: pickled to workers)."""
     from ehgo_control.controller import EhgoController
-    from ehgo_control.experiment.batch import run_batch
+    from ehgo_control.experiment.batch import run_batch, sampled_circle
     from ehgo_control.reference import CartesianReference, CirclePath, SmoothStart
-    from ehgo_control.ros_params import default_gain_params, gains_from
     from qarm_sim.twin import QArmTwin
 
-    gains = gains_from({k: v for k, (v, _d) in default_gain_params().items()})
-    twin, ctl = QArmTwin(), EhgoController(gains, hold="foh")
-    path: Any = SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0])
+    twin, ctl = QArmTwin(), EhgoController(_default_gains(), hold="foh")
+    path: Any
     if sampled:
-        path = _circle(twin.config.period_ns, round(seconds * twin.config.control_rate_hz))
+        path = sampled_circle(twin.config.period_ns, round(seconds * twin.config.control_rate_hz))
+    else:
+        path = SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0])
     t0 = time.perf_counter()
     run_batch(twin, ctl, path, seconds)
     return time.perf_counter() - t0
@@ -55,11 +52,9 @@ def bench_cores() -> dict[str, float]:
     from ehgo_control.controller import EhgoController, Reference
     from ehgo_control.experiment.batch import run_parallel
     from ehgo_control.reference import CartesianReference, CirclePath
-    from ehgo_control.ros_params import default_gain_params, gains_from
     from qarm_sim.twin import QArmTwin
 
-    gains = gains_from({k: v for k, (v, _d) in default_gain_params().items()})
-    ctl = EhgoController(gains, hold="foh")
+    ctl = EhgoController(_default_gains(), hold="foh")
     ref = Reference.hold([0.1, 0.2, 0.3, 0.0])
     k = [0]
 
@@ -97,27 +92,38 @@ def bench_cores() -> dict[str, float]:
     return out
 
 
-def _latencies(folder: Path) -> dict[str, float]:
-    """Command latency: a state's send time to the send time of the command answering it.
+def _loop_timing(folder: Path) -> tuple[float, dict[str, float]]:
+    """One pass over a run's bag: the stepping span (s) and the command latency figures.
 
-    Both are DDS source timestamps (the bag's publish_time), so the recorder's own delays
-    do not enter; t = 0 is left out (answered while the sim was still paused).
+    Span: recorder receive times of the states after t = 0 (t = 0 goes out while paused).
+    Latency: a state's send time to the send time of the command answering it; both are
+    DDS source timestamps (the bag's publish_time), so the recorder's delays do not enter.
     """
     from mcap.reader import make_reader
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
 
+    from qarm_sim.ros_common import stamp_to_ns
+
+    received: list[int] = []
     sent: dict[int, int] = {}
     got: dict[int, int] = {}
     with open(next(folder.glob("*.mcap")), "rb") as f:
         for _s, ch, msg in make_reader(f).iter_messages(topics=["/qarm/joint_states", "/qarm/joint_effort_cmd"]):
-            stamp = _stamp_ns(deserialize_message(msg.data, JointState))
-            (sent if ch.topic.endswith("joint_states") else got).setdefault(stamp, msg.publish_time)
-    lat = np.array([got[s] - sent[s] for s in got if s in sent and s > 0], dtype=float) * 1e-6
+            stamp = stamp_to_ns(deserialize_message(msg.data, JointState).header.stamp)
+            if stamp == 0:
+                continue
+            if ch.topic.endswith("joint_states"):
+                received.append(msg.log_time)
+                sent.setdefault(stamp, msg.publish_time)
+            else:
+                got.setdefault(stamp, msg.publish_time)
+    span = (max(received) - min(received)) * 1e-9
+    lat = np.array([got[s] - sent[s] for s in got if s in sent], dtype=float) * 1e-6
     if lat.size == 0:
-        return {}
-    return {"latency_ms_median": float(np.median(lat)), "latency_ms_p99": float(np.percentile(lat, 99)),
-            "latency_ms_max": float(lat.max())}
+        return span, {}
+    return span, {"latency_ms_median": float(np.median(lat)), "latency_ms_p99": float(np.percentile(lat, 99)),
+                  "latency_ms_max": float(lat.max())}
 
 
 def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, executor: str) -> dict[str, Any]:
@@ -142,13 +148,14 @@ def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, ex
             os.environ["QARM_EXECUTOR"] = saved
     total = round(seconds * rate)
     steps = total - m["ticks_before_first_command"]  # the ticks the controller had to answer
-    per_step = _span_s(folder) / (total - 1)
+    span, latency = _loop_timing(folder)
+    per_step = span / (total - 1)
     cpu = json.loads((folder / "cpu.json").read_text())["cpu_share"]
     return {"steps_per_s": 1.0 / per_step, "real_time_factor": 1.0 / (rate * per_step),
             "wall_incl_startup_s": time.monotonic() - t0,
             "late_fraction": m["late_commands"] / steps, "late_commands": m["late_commands"],
             "ticks_before_first_command": m["ticks_before_first_command"],
-            **_latencies(folder), **{f"cpu_{k}": v for k, v in cpu.items()}}
+            **latency, **{f"cpu_{k}": v for k, v in cpu.items()}}
 
 
 LOOPS = {  # label: (clock, rate, composed, executor)
@@ -204,7 +211,9 @@ def bench_recorder(count: int = 5000) -> dict[str, float]:
         time.sleep(1.0)
         node.destroy_node()
         rclpy.try_shutdown()
-        cpu = _proc_cpu(proc.pid)
+        from ehgo_control.experiment.runner import cpu_seconds
+
+        cpu = cpu_seconds(proc.pid) or float("nan")
         proc.send_signal(2)
         proc.wait(timeout=30)
         from rosbags.highlevel import AnyReader
@@ -217,28 +226,6 @@ def bench_recorder(count: int = 5000) -> dict[str, float]:
         out["messages_recorded"] = float(got)
         out["recorder_cpu_s_total"] = cpu
     return out
-
-
-def _proc_cpu(pid: int) -> float:
-    from ehgo_control.experiment.runner import _cpu_seconds
-
-    return _cpu_seconds(pid) or float("nan")
-
-
-def _span_s(folder: Path) -> float:
-    """Wall seconds from the first state after t = 0 to the last (t = 0 goes out while paused)."""
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-
-    with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        con = [c for c in reader.connections if c.topic == "/qarm/joint_states"]
-        times = [t for c, t, raw in reader.messages(connections=con)
-                 if _stamp_ns(reader.deserialize(raw, c.msgtype)) > 0]
-    return (max(times) - min(times)) * 1e-9
-
-
-def _stamp_ns(msg: Any) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
 def bench_reading(folder: Path) -> dict[str, float]:

@@ -36,7 +36,7 @@ def _per_joint(joints: list[str], values: Vec) -> dict[str, float]:
     return {j: float(v) for j, v in zip(joints, values, strict=True)}
 
 
-def _rms(x: Vec, axis: int = 0) -> Vec:
+def rms(x: Vec, axis: int = 0) -> Vec:
     """RMS ignoring NaN; NaN where a column has no value (e.g. no observer in position mode)."""
     sq = x * x
     count = np.sum(np.isfinite(sq), axis=axis)
@@ -59,13 +59,13 @@ def tracking_metrics(
     sat = np.abs(u_raw[sel]) > saturation[None, :]
     return {
         "joint_error_max_rad": _per_joint(moving, np.max(np.abs(err[:, :arm_joints]), axis=0)),
-        "joint_error_rms_rad": _per_joint(moving, _rms(err[:, :arm_joints])),
+        "joint_error_rms_rad": _per_joint(moving, rms(err[:, :arm_joints])),
         "ee_error_max_m": float(np.max(ee)),
         "ee_error_rms_m": float(np.sqrt(np.mean(ee * ee))),
         "ee_error_max_pct": float(100.0 * np.max(ee) / radius) if radius > 0 else float("nan"),
-        "velocity_estimate_error_rms": _per_joint(joints, _rms((eta2 - qd)[sel])),
-        "sigma_estimate_error_rms": _per_joint(joints, _rms((sigma_hat - sigma)[sel])),
-        "sigma_rms": _per_joint(joints, _rms(sigma[sel])),
+        "velocity_estimate_error_rms": _per_joint(joints, rms((eta2 - qd)[sel])),
+        "sigma_estimate_error_rms": _per_joint(joints, rms((sigma_hat - sigma)[sel])),
+        "sigma_rms": _per_joint(joints, rms(sigma[sel])),
         "saturation_fraction": _per_joint(joints, sat.mean(axis=0)),
         "samples": int(sel.sum()),
     }

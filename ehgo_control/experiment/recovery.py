@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
-import functools
 import json
 import math
 from pathlib import Path
@@ -24,9 +23,8 @@ import numpy as np
 
 from ehgo_control.baselines import ComputedTorque
 from ehgo_control.controller import EhgoController
-from ehgo_control.experiment.batch import BatchResult, run_batch, run_parallel
+from ehgo_control.experiment.batch import BatchResult, run_batch, run_parallel, sampled_circle
 from ehgo_control.gains import JointGains
-from ehgo_control.reference import CartesianReference, CirclePath, SampledReference, SmoothStart
 from ehgo_control.ros_params import DEFAULT_MU
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.twin import QArmTwin, TwinConfig
@@ -52,13 +50,7 @@ def _run(controller: str, eps: float, alpha: float, seconds: float, quantised: b
         ctl = ComputedTorque(twin, gains, cfg.xi, dist)
     else:
         ctl = EhgoController(gains, hold="foh")
-    return run_batch(twin, ctl, _reference(cfg.period_ns, round(seconds * cfg.control_rate_hz)), seconds)
-
-
-@functools.lru_cache(maxsize=4)
-def _reference(period_ns: int, steps: int) -> SampledReference:
-    """The circle every run of the sweep follows, evaluated once per worker process."""
-    return SampledReference(SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0]), period_ns, steps)
+    return run_batch(twin, ctl, sampled_circle(cfg.period_ns, round(seconds * cfg.control_rate_hz)), seconds)
 
 
 def sweep(alpha: float = 10.0, seconds: float = 4.0, epsilons: tuple[float, ...] = EPSILONS,

@@ -132,14 +132,14 @@ def observer_only(path: Path, gains_file: Path | None = None) -> dict[str, Any]:
     """Re-run the EHGO offline on the recorded y and u; compare with recorded and true values."""
     import yaml
 
-    from ehgo_control.experiment.analyze import _controller_params
+    from ehgo_control.experiment.analyze import controller_params
     from ehgo_control.experiment.bag_reader import load_run
-    from ehgo_control.experiment.metrics import true_sigma
+    from ehgo_control.experiment.metrics import rms, true_sigma
     from ehgo_control.observer import Ehgo
     from ehgo_control.ros_params import gains_from
 
     run = load_run(path)
-    params = _controller_params(run)
+    params = controller_params(run)
     if gains_file is not None:
         data = yaml.safe_load(gains_file.read_text()) or {}
         for value in data.values():
@@ -160,19 +160,11 @@ def observer_only(path: Path, gains_file: Path | None = None) -> dict[str, Any]:
     mu = np.array([g.mu for g in gains])
     sigma = true_sigma(run.qdd_prev, run.u, mu)
 
-    def rms(a: np.ndarray) -> list[float]:
-        return [float(v) for v in np.sqrt(np.nanmean(a * a, axis=0))]
-
-    result = {
-        "gains": "recorded" if gains_file is None else str(gains_file),
-        "eta2_vs_recorded_rms": rms(est[:, 1] - run.eta2),
-        "sigma_vs_recorded_rms": rms(est[:, 2] - run.sigma_hat),
-        "eta2_vs_truth_rms": rms(est[:, 1] - run.qd),
-        "sigma_vs_truth_rms": rms(est[:, 2] - sigma),
-        "recorded_sigma_vs_truth_rms": rms(run.sigma_hat - sigma),
-        "joints": run.joints,
-    }
-    return result
+    pairs = {"eta2_vs_recorded_rms": est[:, 1] - run.eta2, "sigma_vs_recorded_rms": est[:, 2] - run.sigma_hat,
+             "eta2_vs_truth_rms": est[:, 1] - run.qd, "sigma_vs_truth_rms": est[:, 2] - sigma,
+             "recorded_sigma_vs_truth_rms": run.sigma_hat - sigma}
+    result: dict[str, Any] = {k: rms(v).tolist() for k, v in pairs.items()}
+    return {"gains": "recorded" if gains_file is None else str(gains_file), **result, "joints": run.joints}
 
 
 def main(argv: list[str] | None = None) -> int:

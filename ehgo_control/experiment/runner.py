@@ -348,7 +348,8 @@ def _wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float 
     sys.stderr.write("warning: the recorder's counts did not reach the sim's before the timeout\n")
 
 
-def _cpu_seconds(pid: int) -> float | None:
+def cpu_seconds(pid: int) -> float | None:
+    """User + system CPU seconds of process `pid` so far, from /proc; None if it is gone."""
     try:
         fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
         return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
@@ -360,7 +361,7 @@ def cpu_by_node(procs: list[NodeProc]) -> dict[str, float]:
     """CPU seconds used so far by each node process, and by the recorder the sim started."""
     out: dict[str, float] = {}
     for p in procs:
-        cpu = _cpu_seconds(p.proc.pid)
+        cpu = cpu_seconds(p.proc.pid)
         if cpu is not None:
             out[p.name] = cpu
         try:
@@ -368,7 +369,7 @@ def cpu_by_node(procs: list[NodeProc]) -> dict[str, float]:
         except OSError:
             children = []
         for child in children:
-            cpu = _cpu_seconds(int(child))
+            cpu = cpu_seconds(int(child))
             if cpu is not None:
                 out[f"{p.name}/recorder"] = cpu
     return out
