@@ -3,20 +3,25 @@
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Generic, NamedTuple, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+F = TypeVar("F", float, NDArray[np.float64])
 
 
-class LawOutput(NamedTuple):
-    u: float  # Gamma_k before saturation
-    e1: float
-    e2: float
+class LawOutput(NamedTuple, Generic[F]):
+    u: F  # Gamma_k before saturation
+    e1: F
+    e2: F
 
 
-def backstepping(
-    eta1: float, eta2: float, sigma: float, r1: float, r1_dot: float, r1_ddot: float,
-    alpha1: float, alpha2: float, mu: float,
-) -> LawOutput:
+def backstepping(eta1: F, eta2: F, sigma: F, r1: F, r1_dot: F, r1_ddot: F, alpha1: F, alpha2: F, mu: F) -> LawOutput[F]:
     """Gamma_k of eq. (11), evaluated on the estimates (eta1_hat, eta2_hat, sigma_hat).
+
+    Plain arithmetic: on floats for one joint, or elementwise on arrays of many
+    (the batch sweep's (runs, joints) arrays).
 
     e1 = eta1 - r1, r2 = -alpha1 e1 + r1_dot, e2 = eta2 - r2,
     r2_dot = -alpha1 (eta2 - r1_dot) + r1_ddot, u = mu (-alpha2 e2 - e1 + r2_dot - sigma).
@@ -33,3 +38,8 @@ def saturate(u: float, limit: float) -> float:
     if math.isinf(limit):
         return u
     return max(-limit, min(limit, u))
+
+
+def saturate_array(u: NDArray[np.float64], limit: NDArray[np.float64]) -> NDArray[np.float64]:
+    """saturate() elementwise: S sat(u / S) of eq. (19), with S = inf passing u through."""
+    return np.maximum(-limit, np.minimum(limit, u))

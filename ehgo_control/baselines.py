@@ -118,7 +118,7 @@ class ComputedTorque:
         self.gains = list(gains)
         self.xi = np.asarray(xi, dtype=float)
         self.disturbance = disturbance
-        self.dofs = twin._dofs
+        self.dofs = twin.dofs
         self.coulomb = self.model.dof_frictionloss[self.dofs].copy()
         self.damping = self.model.dof_damping[self.dofs].copy()
         self._last: ControlStep | None = None

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ehgo_control.backstepping import backstepping, saturate
+from ehgo_control.backstepping import backstepping, saturate, saturate_array
 from ehgo_control.gains import JointGains
-from ehgo_control.observer import Ehgo
+from ehgo_control.observer import Ehgo, discretise
 
 Vec = NDArray[np.float64]
 MODES = ("ehgo", "no_sigma")
@@ -104,3 +104,62 @@ class EhgoController:
         self._u_prev = u.tolist()
         self._last = ControlStep(stamp_ns, u, u_raw, e1, e2, eta1, eta2, sigma, restart)
         return self._last
+
+
+@dataclass(frozen=True)
+class BankStep:
+    """One sample of every run of an EhgoBank: (runs, joints) arrays, as in ControlStep."""
+
+    u: Vec
+    u_raw: Vec
+    e1: Vec
+    e2: Vec
+    eta1: Vec
+    eta2: Vec
+    sigma: Vec
+
+
+class EhgoBank:
+    """EhgoController for many runs at once, at a fixed sample period (the batch sweep).
+
+    Run i has its own gains[i] (one JointGains per joint) and mode. The maths is that of
+    EhgoController, term for term on (runs, joints) arrays: the observer starts at the first
+    sample (Ehgo.reset), then follows the exact discretisation of eqs. (16)-(18) over the
+    period; the law is eq. (11) (backstepping) and the saturation eq. (19).
+    """
+
+    def __init__(self, gains: Sequence[Sequence[JointGains]], period_ns: int, hold: str = "zoh",
+                 modes: Sequence[str] | None = None) -> None:
+        modes = list(modes) if modes is not None else ["ehgo"] * len(gains)
+        bad = [m for m in modes if m not in MODES]
+        if bad or len(modes) != len(gains):
+            raise ValueError(f"modes must be one of {MODES} per run, got {modes}")
+        if len({len(g) for g in gains}) != 1:
+            raise ValueError("every run needs gains for the same joints")
+        discs = [[discretise(g, period_ns * 1e-9, hold) for g in run] for run in gains]
+        # Axes (row, [column,] run, joint): one array operation updates every estimate of every run.
+        self._ad = np.array([[d.ad for d in run] for run in discs]).transpose(2, 3, 0, 1)
+        self._gu, self._gy, self._g1 = (np.array([[getattr(d, f) for d in run] for run in discs]).transpose(2, 0, 1)
+                                        for f in ("gu", "gy", "g1"))
+        self.alpha1, self.alpha2, self.mu, self.saturation = (
+            np.array([[getattr(g, f) for g in run] for run in gains]) for f in ("alpha1", "alpha2", "mu", "saturation"))
+        self._no_sigma = np.array([[m != "ehgo"] for m in modes])
+        self._x: Vec | None = None  # (eta1_hat, eta2_hat, sigma_hat) x run x joint
+        self._y_prev = np.zeros(0)
+        self._u_prev = np.zeros(0)
+
+    def step(self, y: Vec, ref: Reference) -> BankStep:
+        """One sample of every run: y is (runs, joints); the reference is shared."""
+        if self._x is None:
+            x = np.stack([y, np.zeros_like(y), np.zeros_like(y)])
+        else:
+            a, p, y0 = self._ad, self._x, self._y_prev
+            # Term by term as Ehgo.propagate sums them, so each run matches EhgoController exactly.
+            x = (a[:, 0] * p[0] + a[:, 1] * p[1] + a[:, 2] * p[2] + self._gu * self._u_prev + self._gy * y0
+                 + self._g1 * (y - y0))
+        self._x = x
+        law = backstepping(x[0], x[1], np.where(self._no_sigma, 0.0, x[2]), ref.position, ref.velocity,
+                           ref.acceleration, self.alpha1, self.alpha2, self.mu)
+        u_sat = saturate_array(law.u, self.saturation)
+        self._y_prev, self._u_prev = y, u_sat
+        return BankStep(u_sat, law.u, law.e1, law.e2, x[0], x[1], x[2])

@@ -39,6 +39,14 @@ class Disturbance:
         self._phase = np.asarray(self.phase, dtype=float)
         self._active = bool(np.any(self._amp != 0.0))
 
+    @property
+    def active(self) -> bool:
+        return self._active
+
+    def coefficients(self) -> tuple[Vec, Vec, Vec]:
+        """(enabled * amplitude, 2 pi frequency, phase): delta(t) = a * sin(w t + p), per joint."""
+        return self._amp, self._omega, self._phase
+
     def __call__(self, t: float) -> Vec:
         if not self._active:
             return np.zeros(N_ARM)

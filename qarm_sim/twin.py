@@ -129,17 +129,17 @@ class QArmTwin:
         self.model.opt.timestep = 1.0 / self.config.physics_rate_hz
         self.motors = MotorArray.from_specs()
         self._joint_ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in ARM_JOINTS]
-        self._dofs = np.array([self.model.jnt_dofadr[j] for j in self._joint_ids])
-        self.viscous = self.model.dof_damping[self._dofs].copy()
-        self.model.dof_damping[self._dofs] = self.viscous + self.motors.back_emf
+        self.dofs = np.array([self.model.jnt_dofadr[j] for j in self._joint_ids])
+        self.viscous = self.model.dof_damping[self.dofs].copy()
+        self.model.dof_damping[self.dofs] = self.viscous + self.motors.back_emf
         self._apply_mass_changes()
         self.data = mujoco.MjData(self.model)
         self.encoder = Encoder(self.config.encoder_noise_std, self.config.seed, self.config.encoder_resolution)
         self.servo = PositionServo(N_ARM)
         self.xi = np.asarray(self.config.xi, dtype=float)
         self.position_mask = np.array([m == "position" for m in self.config.modes])
-        self._any_position = bool(self.position_mask.any())
-        self._period = self.config.period_ns / NS_PER_S
+        self.any_position = bool(self.position_mask.any())
+        self.period_s = self.config.period_ns / NS_PER_S
         self.reset(np.asarray(self.config.initial_pose, dtype=float))
 
     def _apply_mass_changes(self) -> None:
@@ -159,7 +159,7 @@ class QArmTwin:
         """Put the arm at rest at `pose` (default home), time 0, commands cleared."""
         mujoco.mj_resetData(self.model, self.data)
         if pose is not None:
-            self.data.qpos[self._dofs] = pose
+            self.data.qpos[self.dofs] = pose
         mujoco.mj_forward(self.model, self.data)
         self.time_ns = 0
         self.u = np.zeros(N_ARM)
@@ -169,17 +169,17 @@ class QArmTwin:
 
     def set_state(self, q: Vec, qd: Vec) -> None:
         """Put the model in a given state (for model-based oracles; the sim never does this)."""
-        self.data.qpos[self._dofs] = q
-        self.data.qvel[self._dofs] = qd
+        self.data.qpos[self.dofs] = q
+        self.data.qvel[self.dofs] = qd
         mujoco.mj_forward(self.model, self.data)
 
     @property
     def q(self) -> Vec:
-        return self.data.qpos[self._dofs].copy()
+        return self.data.qpos[self.dofs].copy()
 
     @property
     def qd(self) -> Vec:
-        return self.data.qvel[self._dofs].copy()
+        return self.data.qvel[self.dofs].copy()
 
     @property
     def time(self) -> float:
@@ -191,7 +191,7 @@ class QArmTwin:
     def mass_matrix(self) -> Vec:
         full = np.zeros((self.model.nv, self.model.nv))
         mujoco.mj_fullM(self.model, self.data, full)
-        return full[np.ix_(self._dofs, self._dofs)]
+        return full[np.ix_(self.dofs, self.dofs)]
 
     def measure(self) -> Reading:
         qd = self.qd
@@ -218,21 +218,29 @@ class QArmTwin:
 
     _last_duty: Vec = np.zeros(N_ARM)
 
+    def delay_command(self, u: Vec) -> Vec:
+        """The command the servos apply this period: u, or the one sent command_delay_steps ago."""
+        if not self.config.command_delay_steps:
+            return u
+        self._pending.append(u.copy())
+        return self._pending.popleft()
+
+    def end_period(self, duty: Vec, periods: int = 1) -> None:
+        """Book-keeping once MuJoCo has stepped `periods` control periods, the last with `duty` applied."""
+        self.time_ns += periods * self.config.period_ns
+        self._last_duty = duty
+
     def step(self) -> StepTruth:
         """Advance one control period; return the ground truth at its end."""
         cfg = self.config
-        period = self._period
-        if cfg.command_delay_steps:
-            self._pending.append(self.u.copy())
-            u = self._pending.popleft()
-        else:
-            u = self.u
-        data, dofs, motors = self.data, self._dofs, self.motors
+        period = self.period_s
+        u = self.delay_command(self.u)
+        data, dofs, motors = self.data, self.dofs, self.motors
         q0, qd0 = data.qpos[dofs], data.qvel[dofs]
         delta = cfg.disturbance(self.time)
         if self.torque_enabled:
             duty = self.xi * u
-            if self._any_position:
+            if self.any_position:
                 servo = self.servo.duty(q0, qd0, period)
                 duty = np.where(self.position_mask, servo, duty)
             duty = duty + self.xi * delta
@@ -240,12 +248,11 @@ class QArmTwin:
             self.servo.reset(q0)
             duty = np.zeros(N_ARM)
         duty, clipped = motors.clip_duty(duty)
-        self._last_duty = duty
         torque = motors.torque_per_duty * duty
         data.ctrl[:] = torque
         mujoco.mj_step(self.model, data, cfg.substeps)
+        self.end_period(duty)
         q1, qd1 = data.qpos[dofs], data.qvel[dofs]
-        self.time_ns += cfg.period_ns
         return StepTruth(
             stamp_ns=self.time_ns,
             position=q1,
@@ -265,7 +272,7 @@ class QArmTwin:
         The paper's mu_k (M_o = diag(mu)) is the inverse of this gain.
         """
         saved = self.data.qpos.copy(), self.data.qvel.copy()
-        self.data.qpos[self._dofs] = pose
+        self.data.qpos[self.dofs] = pose
         self.data.qvel[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
         minv = np.linalg.inv(self.mass_matrix())
@@ -276,6 +283,6 @@ class QArmTwin:
     def gravity_torque(self, pose: Vec) -> Vec:
         """Joint torques that hold `pose` against gravity (MuJoCo's bias force at rest)."""
         data = mujoco.MjData(self.model)
-        data.qpos[self._dofs] = pose
+        data.qpos[self.dofs] = pose
         mujoco.mj_forward(self.model, data)
-        return data.qfrc_bias[self._dofs].copy()
+        return data.qfrc_bias[self.dofs].copy()

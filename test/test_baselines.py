@@ -7,7 +7,7 @@ import pytest
 
 from ehgo_control.baselines import ComputedTorque, PidController, PidGains
 from ehgo_control.controller import EhgoController
-from ehgo_control.experiment.batch import run_batch, run_parallel
+from ehgo_control.experiment.batch import run_batch
 from ehgo_control.experiment.loop_figures import figures
 from ehgo_control.experiment.recovery import _slopes, sweep
 from ehgo_control.gains import GainError, JointGains
@@ -76,11 +76,6 @@ def test_recovery_error_falls_like_epsilon():
     for s in res["slopes"]["exact_encoder"][:2]:
         assert 0.6 < s["slope"] < 1.6
     assert res["peaking"]["without_saturation"]["max_abs_u"] >= res["peaking"]["with_saturation"]["max_abs_u"]
-
-
-def test_run_parallel_keeps_the_order_of_the_jobs():
-    jobs = [(3.0, 4.0), (5.0, 12.0), (8.0, 15.0)]
-    assert run_parallel(math.hypot, jobs, workers=2) == run_parallel(math.hypot, jobs, workers=1) == [5.0, 13.0, 17.0]
 
 
 def test_slope_fit_stops_where_the_error_turns():

@@ -8,20 +8,19 @@ t_k = k T: the state measured at t_k and the command computed from it.
 from __future__ import annotations
 
 import functools
-import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ehgo_control.controller import EhgoController, Reference
+from ehgo_control.controller import EhgoBank, EhgoController, Reference
+from ehgo_control.gains import JointGains
 from ehgo_control.reference import CartesianReference, CirclePath, JointReference, SampledReference, SmoothStart
 from qarm_sim.twin import QArmTwin
+from qarm_sim.twin_bank import TwinBank
 
 Vec = NDArray[np.float64]
-R = TypeVar("R")
 
 
 @dataclass
@@ -84,17 +83,43 @@ def sampled_circle(period_ns: int, steps: int) -> SampledReference:
     return SampledReference(SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0]), period_ns, steps)
 
 
-def run_parallel(fn: Callable[..., R], jobs: Sequence[tuple[Any, ...]], workers: int | None = None) -> list[R]:
-    """fn(*job) for every job, in `workers` processes (default: one per core), in job order.
+def run_sweep(
+    twins: Sequence[QArmTwin], gains: Sequence[Sequence[JointGains]], reference: JointReference, duration: float,
+    hold: str = "zoh", modes: Sequence[str] | None = None,
+) -> list[BatchResult]:
+    """run_batch for many runs at once: run i is twins[i] under EhgoController(gains[i], hold, modes[i]).
 
-    Batch runs are independent and CPU-bound, so a sweep scales with the cores; `fn` must
-    be a module-level function (it is pickled to the workers).
+    The runs share the reference and the start time, and are stepped as one (TwinBank and
+    EhgoBank): the array maths is done once per step for every run, so a sweep of N runs
+    costs little more than N MuJoCo steps per period. Each result equals, bit for bit, that
+    of run_batch on the same run.
     """
-    workers = workers or os.cpu_count() or 1
-    if workers <= 1 or len(jobs) <= 1:
-        return [fn(*job) for job in jobs]
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn")) as pool:
-        return list(pool.map(fn, *zip(*jobs, strict=True)))
+    n_runs = len(twins)
+    modes = list(modes) if modes is not None else ["ehgo"] * n_runs
+    if not (len(gains) == len(modes) == n_runs):
+        raise ValueError(f"run_sweep needs one gains list and one mode per twin ({n_runs})")
+    period_ns = twins[0].config.period_ns
+    steps = round(duration * twins[0].config.control_rate_hz)
+    controller = EhgoBank(gains, period_ns, hold, modes)
+    n = twins[0].q.shape[0]
+    keys = ("y", "q", "qd", "qdd", "u", "u_raw", "eta1", "eta2", "sigma_hat", "duty")
+    rows = {k: np.zeros((steps, n_runs, n)) for k in keys}
+    r, r_dot = np.zeros((steps, n)), np.zeros((steps, n))
+    tool = np.zeros((steps, n_runs, 3))
+    with TwinBank(twins) as bank:
+        t0 = bank.time_ns
+        t = (np.arange(steps) * period_ns) * 1e-9
+        q, qd = bank.q(), bank.qd()
+        for k in range(steps):
+            y = bank.read_encoders(q)
+            ref: Reference = reference((bank.time_ns - t0) * 1e-9)
+            tool[k] = bank.tool_positions()
+            ctl = controller.step(y, ref)
+            q1, qd1, qdd, duty = bank.step(ctl.u)
+            for key, val in (("y", y), ("q", q), ("qd", qd), ("qdd", qdd), ("u", ctl.u), ("u_raw", ctl.u_raw),
+                             ("eta1", ctl.eta1), ("eta2", ctl.eta2), ("sigma_hat", ctl.sigma), ("duty", duty)):
+                rows[key][k] = val
+            r[k], r_dot[k] = ref.position, ref.velocity
+            q, qd = q1, qd1
+    return [BatchResult(t=t, r=r, r_dot=r_dot, tool=tool[:, i], **{k: v[:, i] for k, v in rows.items()})
+            for i in range(n_runs)]

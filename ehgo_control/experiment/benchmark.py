@@ -31,7 +31,7 @@ def _default_gains() -> list[Any]:
 
 
 def _batch_job(seconds: float, sampled: bool) -> float:
-    """One batch run of the nominal circle; its wall time in seconds (module level: pickled to workers)."""
+    """One batch run of the nominal circle; its wall time in seconds."""
     from ehgo_control.controller import EhgoController
     from ehgo_control.experiment.batch import run_batch, sampled_circle
     from ehgo_control.reference import CartesianReference, CirclePath, SmoothStart
@@ -48,9 +48,20 @@ def _batch_job(seconds: float, sampled: bool) -> float:
     return time.perf_counter() - t0
 
 
+def _sweep_job(runs: int, seconds: float) -> float:
+    """`runs` nominal circles with different epsilons stepped as one (run_sweep), timed whole."""
+    from ehgo_control.experiment.batch import run_sweep, sampled_circle
+    from qarm_sim.twin import QArmTwin
+
+    t0 = time.perf_counter()
+    twins = [QArmTwin() for _ in range(runs)]
+    gains = [[g.with_values(epsilon=g.epsilon * (1.0 + 0.1 * i)) for g in _default_gains()] for i in range(runs)]
+    run_sweep(twins, gains, sampled_circle(twins[0].config.period_ns, round(seconds * 500)), seconds, hold="foh")
+    return time.perf_counter() - t0
+
+
 def bench_cores() -> dict[str, float]:
     from ehgo_control.controller import EhgoController, Reference
-    from ehgo_control.experiment.batch import run_parallel
     from ehgo_control.reference import CartesianReference, CirclePath
     from qarm_sim.twin import QArmTwin
 
@@ -80,15 +91,14 @@ def bench_cores() -> dict[str, float]:
     seconds = 4.0
     out["batch_real_time_factor"] = seconds / _batch_job(seconds, False)
     out["batch_sampled_reference_real_time_factor"] = seconds / _batch_job(seconds, True)
-    # A sweep the size of --recovery's (17 runs of 4 s), timed whole: start-up and sampling included.
-    jobs = [(seconds, True)] * 16
+    # A sweep the size of --recovery's (16 EHGO runs of 4 s), timed whole: start-up included.
+    runs = 16
     t0 = time.perf_counter()
-    run_parallel(_batch_job, jobs, workers=1)
-    out["sweep_serial_real_time_factor"] = len(jobs) * seconds / (time.perf_counter() - t0)
-    t0 = time.perf_counter()
-    run_parallel(_batch_job, jobs)
-    out["sweep_parallel_real_time_factor"] = len(jobs) * seconds / (time.perf_counter() - t0)
-    out["sweep_workers"] = float(os.cpu_count() or 1)
+    for _ in range(runs):
+        _batch_job(seconds, True)
+    out["sweep_one_by_one_real_time_factor"] = runs * seconds / (time.perf_counter() - t0)
+    out["sweep_real_time_factor"] = runs * seconds / _sweep_job(runs, seconds)
+    out["sweep_32_real_time_factor"] = 32 * seconds / _sweep_job(32, seconds)
     return out
 
 
@@ -265,7 +275,6 @@ def readme_table(b: dict[str, Any]) -> str:
     pl, ps, cl = lp["processes_lockstep"], lp["processes_lockstep_single"], lp["composed_lockstep"]
     p5, p5s, c5 = lp["processes_wall_500hz"], lp["processes_wall_500hz_single"], lp["composed_wall_500hz"]
     p1, c1 = lp["processes_wall_1000hz"], lp["composed_wall_1000hz"]
-    workers = int(c["sweep_workers"])
     rows = [
         ("controller compute, 4 joints (EHGO + law)", f"{c['controller_step_us']:.1f} us/step", "", "< 20 us"),
         ("sim step (4 MuJoCo substeps + sensors)", f"{c['sim_step_us']:.1f} us/step", "", ""),
@@ -273,9 +282,9 @@ def readme_table(b: dict[str, Any]) -> str:
         ("batch mode, one run (sim + controller, reference sampled once)",
          f"x{c['batch_sampled_reference_real_time_factor']:.1f} real time",
          f"reference evaluated every step: x{c['batch_real_time_factor']:.1f}", "x100"),
-        (f"batch sweep, 16 runs of 4 s on {workers} worker processes (run_parallel)",
-         f"x{c['sweep_parallel_real_time_factor']:.1f} real time in total",
-         f"the same 16 runs in one process: x{c['sweep_serial_real_time_factor']:.1f}", "x100"),
+        ("batch sweep, 16 runs of 4 s stepped as one (run_sweep, one process)",
+         f"x{c['sweep_real_time_factor']:.1f} real time in total (32 runs: x{c['sweep_32_real_time_factor']:.1f})",
+         f"the same 16 runs one by one (run_batch): x{c['sweep_one_by_one_real_time_factor']:.1f}", "x100"),
         ("lockstep, 3 node processes (+ recorder), EventsExecutor",
          f"{pl['steps_per_s']:.0f} steps/s, x{pl['real_time_factor']:.2f} real time",
          f"SingleThreadedExecutor: {ps['steps_per_s']:.0f} steps/s, x{ps['real_time_factor']:.2f}", "x5"),

@@ -7,7 +7,8 @@ sigma (the computed-torque oracle, ehgo_control/baselines.py), on the same refer
 disturbance. The figure is max_t |e_k1(t, eps) - e_kd1(t)| against epsilon, log-log, per
 joint, with and without the 12-bit quantisation, plus a run without the saturation of
 eq. 19 at the smallest epsilon to show the peaking it tames. Runs in batch mode (the same
-cores as the nodes, stepped in one loop), so the sweep takes seconds, not minutes.
+cores as the nodes, no DDS; the EHGO runs stepped together by run_sweep), so the sweep
+takes seconds, not minutes.
 """
 
 from __future__ import annotations
@@ -22,8 +23,7 @@ from typing import Any
 import numpy as np
 
 from ehgo_control.baselines import ComputedTorque
-from ehgo_control.controller import EhgoController
-from ehgo_control.experiment.batch import BatchResult, run_batch, run_parallel, sampled_circle
+from ehgo_control.experiment.batch import BatchResult, run_batch, run_sweep, sampled_circle
 from ehgo_control.gains import JointGains
 from ehgo_control.ros_params import DEFAULT_MU
 from qarm_sim.disturbance import Disturbance
@@ -38,32 +38,31 @@ def _errors(res: BatchResult) -> np.ndarray:
     return res.q - res.r
 
 
-def _run(controller: str, eps: float, alpha: float, seconds: float, quantised: bool, saturated: bool,
-         disturbed: bool) -> BatchResult:
+def _twin_config(quantised: bool, disturbed: bool) -> TwinConfig:
     dist = Disturbance(amplitude=[1.0, 1.0, 1.0, 0.0], enabled=[disturbed] * 3 + [False])
-    cfg = TwinConfig(disturbance=dist, encoder_resolution=(2 * math.pi / 4096) if quantised else 0.0)
-    twin = QArmTwin(cfg)
-    gains = [JointGains(alpha, alpha, eps, 3.0, 3.0, 1.0, mu, s if saturated else math.inf)
-             for mu, s in zip(DEFAULT_MU, SATURATION, strict=True)]
-    ctl: Any
-    if controller == "state_feedback":
-        ctl = ComputedTorque(twin, gains, cfg.xi, dist)
-    else:
-        ctl = EhgoController(gains, hold="foh")
-    return run_batch(twin, ctl, sampled_circle(cfg.period_ns, round(seconds * cfg.control_rate_hz)), seconds)
+    return TwinConfig(disturbance=dist, encoder_resolution=(2 * math.pi / 4096) if quantised else 0.0)
+
+
+def _gains(eps: float, alpha: float, saturated: bool) -> list[JointGains]:
+    return [JointGains(alpha, alpha, eps, 3.0, 3.0, 1.0, mu, s if saturated else math.inf)
+            for mu, s in zip(DEFAULT_MU, SATURATION, strict=True)]
 
 
 def sweep(alpha: float = 10.0, seconds: float = 4.0, epsilons: tuple[float, ...] = EPSILONS,
-          disturbed: bool = True, workers: int | None = None) -> dict[str, Any]:
-    """Every run of the sweep, spread over `workers` processes (default: one per core)."""
+          disturbed: bool = True) -> dict[str, Any]:
+    """The state-feedback run, then every EHGO run of the sweep stepped as one (batch.run_sweep)."""
     labels = (("quantised", True), ("exact_encoder", False))
     small = epsilons[-1]
-    jobs = [("state_feedback", 0.01, alpha, seconds, True, True, disturbed)]
-    jobs += [("ehgo", eps, alpha, seconds, quantised, True, disturbed) for _l, quantised in labels for eps in epsilons]
-    jobs += [("ehgo", small, alpha, seconds, True, False, disturbed), ("ehgo", small, alpha, seconds, True, True,
-                                                                        disturbed)]
-    results = iter(run_parallel(_run, jobs, workers))
-    e_d = _errors(next(results))
+    cfg = _twin_config(True, disturbed)
+    reference = sampled_circle(cfg.period_ns, round(seconds * cfg.control_rate_hz))
+    twin = QArmTwin(cfg)
+    oracle = ComputedTorque(twin, _gains(0.01, alpha, True), cfg.xi, cfg.disturbance)
+    e_d = _errors(run_batch(twin, oracle, reference, seconds))
+    runs = [(eps, quantised, True) for _l, quantised in labels for eps in epsilons]
+    runs += [(small, True, False), (small, True, True)]
+    results = iter(run_sweep([QArmTwin(_twin_config(quantised, disturbed)) for _e, quantised, _s in runs],
+                             [_gains(eps, alpha, saturated) for eps, _q, saturated in runs], reference, seconds,
+                             hold="foh"))
     out: dict[str, Any] = {"alpha": alpha, "seconds": seconds, "epsilons": list(epsilons), "curves": {}}
     for label, _quantised in labels:
         dev, peak = [], []
