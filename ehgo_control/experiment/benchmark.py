@@ -185,6 +185,81 @@ def bench_loops(tmp: Path) -> dict[str, Any]:
     return {label: _loop_run(tmp, label, *cfg) for label, cfg in LOOPS.items()}
 
 
+def _echo_server() -> None:
+    """The far end of bench_echo: send every JointState on `ping` straight back on `pong`."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from qarm_sim.ros_common import make_executor, reliable_qos, spin
+
+    rclpy.init()
+    node = Node("bench_echo_server")
+    pub = node.create_publisher(JointState, "pong", reliable_qos())
+    node.create_subscription(JointState, "ping", pub.publish, reliable_qos())
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        spin(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):  # SIGINT: the end of the benchmark
+        pass
+    finally:
+        rclpy.try_shutdown()
+
+
+def bench_echo(round_trips: int = 3000) -> dict[str, float]:
+    """The floor under any lockstep loop of two processes: a bare JointState echo, no work, no recorder.
+
+    One lockstep step is at least one such round trip (state out, command back).
+    """
+    import subprocess
+
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from qarm_sim.ros_common import make_executor, reliable_qos
+
+    proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.experiment.benchmark", "--echo-server"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    rclpy.init()
+    try:
+        node = Node("bench_echo_client")
+        pub = node.create_publisher(JointState, "ping", reliable_qos())
+        got = [0]
+        node.create_subscription(JointState, "pong", lambda _m: got.__setitem__(0, got[0] + 1), reliable_qos())
+        executor = make_executor()
+        executor.add_node(node)
+        msg = JointState(name=["a", "b", "c", "d", "e"], position=[0.1] * 5, velocity=[0.0] * 5, effort=[0.0] * 5)
+        end = time.monotonic() + 30
+        while time.monotonic() < end and got[0] == 0:  # matched both ways once an echo comes back
+            pub.publish(msg)
+            executor.spin_once(timeout_sec=0.1)
+        if got[0] == 0:
+            raise RuntimeError("bench_echo: the echo server did not answer within 30 s")
+        while True:  # let the echoes of the warm-up pings come in before counting
+            before = got[0]
+            executor.spin_once(timeout_sec=0.3)
+            if got[0] == before:
+                break
+        got[0] = 0
+        t0, c0 = time.perf_counter(), time.process_time()
+        for k in range(round_trips):
+            pub.publish(msg)
+            while got[0] <= k:
+                executor.spin_once(timeout_sec=1.0)
+        wall = time.perf_counter() - t0
+        cpu = time.process_time() - c0
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+        proc.send_signal(2)
+        proc.wait(timeout=30)
+    return {"round_trips_per_s": round_trips / wall, "round_trip_us": 1e6 * wall / round_trips,
+            "client_cpu_share": cpu / wall}
+
+
 def bench_recorder(count: int = 5000) -> dict[str, float]:
     """Messages per second the recorder takes without loss, from a publisher in another process."""
     import subprocess
@@ -270,8 +345,13 @@ def _cpu(run: dict[str, Any]) -> str:
     return ", ".join(f"{k[4:]} {v:.2f}" for k, v in run.items() if k.startswith("cpu_"))
 
 
+def _cpu_per_step(run: dict[str, Any]) -> float:
+    """Microseconds of CPU per control step, all of a loop's processes together."""
+    return 1e6 * sum(v for k, v in run.items() if k.startswith("cpu_")) / run["steps_per_s"]
+
+
 def readme_table(b: dict[str, Any]) -> str:
-    c, lp, rec, rd = b["cores"], b["loops"], b["recorder"], b["reading"]
+    c, lp, rec, rd, ec = b["cores"], b["loops"], b["recorder"], b["reading"], b["echo"]
     pl, ps, cl = lp["processes_lockstep"], lp["processes_lockstep_single"], lp["composed_lockstep"]
     p5, p5s, c5 = lp["processes_wall_500hz"], lp["processes_wall_500hz_single"], lp["composed_wall_500hz"]
     p1, c1 = lp["processes_wall_1000hz"], lp["composed_wall_1000hz"]
@@ -288,6 +368,12 @@ def readme_table(b: dict[str, Any]) -> str:
         ("lockstep, 3 node processes (+ recorder), EventsExecutor",
          f"{pl['steps_per_s']:.0f} steps/s, x{pl['real_time_factor']:.2f} real time",
          f"SingleThreadedExecutor: {ps['steps_per_s']:.0f} steps/s, x{ps['real_time_factor']:.2f}", "x5"),
+        ("floor: a bare JointState echo between two processes (no work, no recorder)",
+         f"{ec['round_trips_per_s']:.0f} round trips/s: at most x{ec['round_trips_per_s'] / 500:.1f} at 500 Hz",
+         "one lockstep step needs at least one such round trip", ""),
+        ("CPU per lockstep step, summed over the processes",
+         f"{_cpu_per_step(pl):.0f} us (3 processes), {_cpu_per_step(cl):.0f} us (composed)",
+         "x5 at 500 Hz leaves 2 cores x 400 us = 800 us per step", ""),
         ("lockstep, composed (`closed_loop`, one EventsExecutor, + recorder)",
          f"{cl['steps_per_s']:.0f} steps/s, x{cl['real_time_factor']:.2f} real time", "", "x5"),
         ("lockstep command latency (state sent to its command sent)",
@@ -330,10 +416,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("runs/benchmark"))
     ap.add_argument("--quick", action="store_true", help="cores only, no process runs")
     ap.add_argument("--update-readme", action="store_true", help="rewrite the README's performance table")
+    ap.add_argument("--echo-server", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.echo_server:
+        _echo_server()
+        return 0
     args.out.mkdir(parents=True, exist_ok=True)
+    from ehgo_control.experiment.runner import isolate_env
+
+    os.environ.update(isolate_env(dict(os.environ)))  # every process of the benchmark on a private domain
     res: dict[str, Any] = {"cores": bench_cores()}
     if not args.quick:
+        res["echo"] = bench_echo()
         res["loops"] = bench_loops(args.out)
         res["recorder"] = bench_recorder()
         res["reading"] = bench_reading(args.out / "processes_lockstep")

@@ -212,7 +212,8 @@ class GraphWatcher:
         self.rclpy.try_shutdown()
 
 
-def _isolate_env(env: dict[str, str]) -> dict[str, str]:
+def isolate_env(env: dict[str, str]) -> dict[str, str]:
+    """`env` with a private ROS_DOMAIN_ID (unless one is set) and localhost-only discovery."""
     env = dict(env)
     if "ROS_DOMAIN_ID" not in env:
         env["ROS_DOMAIN_ID"] = str(random.Random(os.getpid() ^ time.time_ns()).randint(110, 200))
@@ -247,7 +248,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
                                         **spec.extra_controller, "wait_for_reference": True}),
         "trajectory": node_params(cfg / "trajectory.yaml", "trajectory", dict(scen.trajectory)),
     }
-    env = _isolate_env(os.environ.copy())
+    env = isolate_env(os.environ.copy())
     env["QARM_EHGO_RUN_INFO"] = json.dumps(run_info)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     procs: list[NodeProc] = []
