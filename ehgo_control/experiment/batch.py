@@ -1,8 +1,9 @@
 """Batch mode: the twin and a controller in one Python loop, no DDS.
 
 The same cores the nodes wrap (QArmTwin, EhgoController, references), stepped in
-lockstep, for parameter sweeps, tuning and tests. Result arrays are per sample k at
-t_k = k T: the state measured at t_k and the command computed from it.
+lockstep, for parameter sweeps, tuning and tests: run_batch runs one, run_sweep many at
+once. Result arrays are per sample k at t_k = k T: the state measured at t_k and the
+command computed from it.
 """
 
 from __future__ import annotations

@@ -56,7 +56,8 @@ def _sweep_job(runs: int, seconds: float) -> float:
     t0 = time.perf_counter()
     twins = [QArmTwin() for _ in range(runs)]
     gains = [[g.with_values(epsilon=g.epsilon * (1.0 + 0.1 * i)) for g in _default_gains()] for i in range(runs)]
-    run_sweep(twins, gains, sampled_circle(twins[0].config.period_ns, round(seconds * 500)), seconds, hold="foh")
+    cfg = twins[0].config
+    run_sweep(twins, gains, sampled_circle(cfg.period_ns, round(seconds * cfg.control_rate_hz)), seconds, hold="foh")
     return time.perf_counter() - t0
 
 
