@@ -86,3 +86,5 @@ def test_banks_refuse_what_they_cannot_step():
         EhgoBank([gains(0.01, True)], 2_000_000, modes=["pid"])
     with pytest.raises(ValueError, match="one gains list and one mode per twin"):
         run_sweep([QArmTwin()], [gains(0.01, True)] * 2, reference(), SECONDS)
+    with pytest.raises(ValueError, match="one gains list and one mode per twin"):
+        run_sweep([], [], reference(), SECONDS)

@@ -97,7 +97,7 @@ def run_sweep(
     """
     n_runs = len(twins)
     modes = list(modes) if modes is not None else ["ehgo"] * n_runs
-    if not (len(gains) == len(modes) == n_runs):
+    if not n_runs or not (len(gains) == len(modes) == n_runs):
         raise ValueError(f"run_sweep needs one gains list and one mode per twin ({n_runs})")
     period_ns = twins[0].config.period_ns
     steps = round(duration * twins[0].config.control_rate_hz)
