@@ -51,6 +51,11 @@ def pid_gains_from(values: dict[str, Any]) -> list[Any]:
     return out
 
 
+def default_gains() -> list[JointGains]:
+    """Every joint's gains at their defaults (those of config/ehgo_tuned.yaml)."""
+    return gains_from({k: v for k, (v, _d) in default_gain_params().items()})
+
+
 def gains_from(values: dict[str, Any]) -> list[JointGains]:
     """Build and validate every joint's gains from flat `<joint>.<gain>` values."""
     result = []

@@ -83,7 +83,7 @@ class TrajectoryNode(Node):
         self.period_ns = round(1e9 / float(self.p["control_rate_hz"]))
         self.horizon = int(self.p["horizon"])
         self.every = int(self.p["publish_every"])
-        if self.horizon < 1 or not 1 <= self.every < self.horizon + 1:
+        if not 1 <= self.every <= self.horizon:
             raise UserError("trajectory: horizon must be >= 1 and 1 <= publish_every <= horizon")
         self.since = 0
         self.ref: JointReference | None = None

@@ -45,6 +45,15 @@ class MotorArray:
         clipped = np.minimum(np.maximum(duty, -1.0), 1.0)  # np.clip, at a third of the cost
         return clipped, clipped != duty
 
+    def drive(self, duty: Vec) -> tuple[Vec, NDArray[np.bool_], Vec]:
+        """The duty the servos apply (clipped), which joints were clipped, and the torque it gives.
+
+        The torque is the duty term only; the back-EMF term is MuJoCo's joint damping
+        (see qarm_sim/twin.py). `duty` may hold several runs, one per row.
+        """
+        applied, clipped = self.clip_duty(duty)
+        return applied, clipped, self.torque_per_duty * applied
+
     def torque(self, duty: Vec, omega: Vec) -> Vec:
         """Joint torque in N m for a duty already within [-1, 1] and joint speed omega."""
         return self.torque_per_duty * duty - self.back_emf * omega

@@ -27,9 +27,21 @@ class Encoder:
     def read(self, angle: Vec) -> Vec:
         if self.noise_std > 0.0:
             angle = angle + self._rng.normal(0.0, self.noise_std, size=angle.shape)
-        if self.resolution <= 0.0:
+        return quantise(angle, self.resolution)
+
+
+def quantise(angle: Vec, resolution: float | Vec) -> Vec:
+    """`angle` in whole counts of `resolution` rad; a resolution <= 0 reads the exact angle.
+
+    `resolution` may be an array that broadcasts against `angle` (one per run of a sweep).
+    """
+    if np.ndim(resolution) == 0:
+        if float(resolution) <= 0.0:
             return np.asarray(angle, dtype=float).copy()
-        return np.round(angle / self.resolution) * self.resolution
+        return np.round(angle / resolution) * resolution
+    exact = np.asarray(resolution) <= 0.0
+    step = np.where(exact, 1.0, resolution)
+    return np.where(exact, angle, np.round(angle / step) * step)
 
 
 def dynamixel_velocity(omega: Vec) -> Vec:

@@ -247,8 +247,7 @@ class QArmTwin:
         else:
             self.servo.reset(q0)
             duty = np.zeros(N_ARM)
-        duty, clipped = motors.clip_duty(duty)
-        torque = motors.torque_per_duty * duty
+        duty, clipped, torque = motors.drive(duty)
         data.ctrl[:] = torque
         mujoco.mj_step(self.model, data, cfg.substeps)
         self.end_period(duty)

@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from qarm_sim.motor import MotorArray
+from qarm_sim.sensors import quantise
 from qarm_sim.twin import NS_PER_S, QArmTwin
 
 Arr = NDArray[np.float64]
@@ -42,13 +42,13 @@ class TwinBank:
         self.twins = list(twins)
         self.n_runs = len(self.twins)
         self.xi = np.stack([tw.xi for tw in self.twins])
-        self.torque_per_duty = np.stack([tw.motors.torque_per_duty for tw in self.twins])
+        self.motors = self.twins[0].motors
+        if any(not np.array_equal(tw.motors.torque_per_duty, self.motors.torque_per_duty) for tw in self.twins):
+            raise ValueError("every twin must have the same motors")
         dist = [tw.config.disturbance for tw in self.twins]
         self._amp, self._omega, self._phase = (np.stack(c) for c in zip(*(d.coefficients() for d in dist), strict=True))
         self._disturbed = any(d.active for d in dist)
-        res = np.array([tw.encoder.resolution for tw in self.twins])[:, None]
-        self._quantised = res > 0.0
-        self._resolution = np.where(self._quantised, res, 1.0)
+        self._resolution = np.array([tw.encoder.resolution for tw in self.twins])[:, None]
         self._noisy = [i for i, tw in enumerate(self.twins) if tw.encoder.noise_std > 0.0]
         self._delayed = [i for i, tw in enumerate(self.twins) if tw.config.command_delay_steps]
         self._period = self.twins[0].period_s
@@ -94,7 +94,7 @@ class TwinBank:
 
     def read_encoders(self, q: Arr) -> Arr:
         """QArmTwin.read_encoders for every run: q is (runs, joints)."""
-        y = np.where(self._quantised, np.round(q / self._resolution) * self._resolution, q)
+        y = quantise(q, self._resolution)
         for i in self._noisy:
             y[i] = self.twins[i].read_encoders(q[i])
         return y
@@ -113,8 +113,7 @@ class TwinBank:
         if self._disturbed:
             delta = self._amp * np.sin(self._omega * (self.time_ns / NS_PER_S) + self._phase)
             duty = duty + self.xi * delta
-        duty = MotorArray.clip_duty(duty)[0]
-        torque = self.torque_per_duty * duty
+        duty, _clipped, torque = self.motors.drive(duty)
         substeps = self._substeps
         for (model, data, ctrl), tq in zip(self._physics, torque, strict=True):
             ctrl[:] = tq

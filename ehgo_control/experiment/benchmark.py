@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 from typing import Any
+from unittest import mock
 
 import numpy as np
 
@@ -24,20 +25,15 @@ def _timeit(fn: Any, n: int) -> float:
     return (time.perf_counter() - t0) / n
 
 
-def _default_gains() -> list[Any]:
-    from ehgo_control.ros_params import default_gain_params, gains_from
-
-    return gains_from({k: v for k, (v, _d) in default_gain_params().items()})
-
-
 def _batch_job(seconds: float, sampled: bool) -> float:
     """One batch run of the nominal circle; its wall time in seconds."""
     from ehgo_control.controller import EhgoController
     from ehgo_control.experiment.batch import run_batch, sampled_circle
     from ehgo_control.reference import CartesianReference, CirclePath, SmoothStart
+    from ehgo_control.ros_params import default_gains
     from qarm_sim.twin import QArmTwin
 
-    twin, ctl = QArmTwin(), EhgoController(_default_gains(), hold="foh")
+    twin, ctl = QArmTwin(), EhgoController(default_gains(), hold="foh")
     path: Any
     if sampled:
         path = sampled_circle(twin.config.period_ns, round(seconds * twin.config.control_rate_hz))
@@ -51,11 +47,12 @@ def _batch_job(seconds: float, sampled: bool) -> float:
 def _sweep_job(runs: int, seconds: float) -> float:
     """`runs` nominal circles with different epsilons stepped as one (run_sweep), timed whole."""
     from ehgo_control.experiment.batch import run_sweep, sampled_circle
+    from ehgo_control.ros_params import default_gains
     from qarm_sim.twin import QArmTwin
 
     t0 = time.perf_counter()
     twins = [QArmTwin() for _ in range(runs)]
-    gains = [[g.with_values(epsilon=g.epsilon * (1.0 + 0.1 * i)) for g in _default_gains()] for i in range(runs)]
+    gains = [[g.with_values(epsilon=g.epsilon * (1.0 + 0.1 * i)) for g in default_gains()] for i in range(runs)]
     cfg = twins[0].config
     run_sweep(twins, gains, sampled_circle(cfg.period_ns, round(seconds * cfg.control_rate_hz)), seconds, hold="foh")
     return time.perf_counter() - t0
@@ -64,9 +61,10 @@ def _sweep_job(runs: int, seconds: float) -> float:
 def bench_cores() -> dict[str, float]:
     from ehgo_control.controller import EhgoController, Reference
     from ehgo_control.reference import CartesianReference, CirclePath
+    from ehgo_control.ros_params import default_gains
     from qarm_sim.twin import QArmTwin
 
-    ctl = EhgoController(_default_gains(), hold="foh")
+    ctl = EhgoController(default_gains(), hold="foh")
     ref = Reference.hold([0.1, 0.2, 0.3, 0.0])
     k = [0]
 
@@ -147,16 +145,9 @@ def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, ex
     extra = {"control_rate_hz": rate, "physics_rate_hz": 4 * rate}
     spec = RunSpec(scen, "tuned", seconds, clock, out=tmp / label, progress=False, extra_sim=extra, composed=composed)
     spec.scenario = scenarios.Scenario(**{**scen.__dict__, "trajectory": {"control_rate_hz": rate}})
-    saved = os.environ.get("QARM_EXECUTOR")
-    os.environ["QARM_EXECUTOR"] = executor
-    try:
+    with mock.patch.dict(os.environ, {"QARM_EXECUTOR": executor}):
         t0 = time.monotonic()
         folder, m = run_one(spec)
-    finally:
-        if saved is None:
-            os.environ.pop("QARM_EXECUTOR", None)
-        else:
-            os.environ["QARM_EXECUTOR"] = saved
     total = round(seconds * rate)
     steps = total - m["ticks_before_first_command"]  # the ticks the controller had to answer
     span, latency = _loop_timing(folder)
