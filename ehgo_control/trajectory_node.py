@@ -35,7 +35,6 @@ from qarm_sim.ros_common import (
     ThrottledLog,
     UserError,
     declare_all,
-    finite_list,
     refuse_runtime_changes,
     reliable_qos,
     run_node,
@@ -43,6 +42,7 @@ from qarm_sim.ros_common import (
     stamp_to_ns,
 )
 from qarm_sim.specs import ARM_JOINTS, JOINT_LOWER, JOINT_UPPER, N_ARM
+from qarm_sim.validation import finite_list
 
 PARAMS: dict[str, tuple[Any, str]] = {
     "path": ("circle", "circle (the paper's tool-point circle), joint_sine or joint_steps"),

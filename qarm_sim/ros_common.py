@@ -7,6 +7,7 @@ and hand values to the pure-Python cores.
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from collections import Counter
@@ -15,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 DEFAULT_NAMESPACE = "qarm"
+PACKAGE = "qarm_ehgo"
 
 
 class UserError(Exception):
@@ -133,6 +135,18 @@ def run_node(
     return 0
 
 
+def package_executable(exe: str) -> Path | None:
+    """`exe` of this package resolved as `ros2 run` does (the ament index, then lib/<package>/<exe>)."""
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if not prefix:
+            continue
+        marker = Path(prefix) / "share" / "ament_index" / "resource_index" / "packages" / PACKAGE
+        path = Path(prefix) / "lib" / PACKAGE / exe
+        if marker.is_file() and path.is_file() and os.access(path, os.X_OK):
+            return path
+    return None
+
+
 def close_nodes(nodes: Sequence[Any]) -> None:
     """Last made, first gone: each node's own close() (if it has one), then destroy_node()."""
     for node in reversed(nodes):
@@ -153,8 +167,6 @@ def make_executor(kind: str | None = None, raw: bool = False) -> Any:
     A node with raw (serialized) subscriptions, `raw=True`, gets "lean" instead of
     "events": rclpy 7.1.6's EventsExecutor fails on them ("null argument to internal routine").
     """
-    import os
-
     kind = kind or os.environ.get("QARM_EXECUTOR", "") or "events"
     if kind not in EXECUTORS:
         raise UserError(f"QARM_EXECUTOR must be one of {EXECUTORS}, got {kind!r}")
@@ -184,15 +196,6 @@ def spin(executor: Any, period: float = 0.1, stop: Callable[[], bool] = lambda: 
     context = executor.context
     while rclpy.ok(context=context) and not stop():
         executor.spin_once(timeout_sec=period)
-
-
-def finite_list(values: Sequence[float], n: int, name: str) -> str | None:
-    """Reason a list parameter is bad, or None."""
-    if len(values) != n:
-        return f"{name} needs {n} values, got {len(values)}"
-    if not all(math.isfinite(float(v)) for v in values):
-        return f"{name} must be finite, got {list(values)}"
-    return None
 
 
 class ThrottledLog:

@@ -1,5 +1,9 @@
 """ROS 2 node `qarm_sim`: the twin behind the QArm's hardware interface.
 
+This module holds the node's parameters, its state publishers and their messages; the
+parts have a home each: `sim_clock` (lockstep / wall pacing), `sim_commands` (command
+topics, validation, counters, watchdog), `sim_services` and `recorder_supervisor`.
+
 Publishes (relative to the namespace, default /qarm):
   joint_states   sensor_msgs/JointState   encoder angles (rad), Dynamixel speed (rad/s),
                                           motor current (A) in effort, as Quanser's driver
@@ -21,11 +25,7 @@ Services (std_srvs): reset (Trigger, to `reset_pose`), pause (SetBool), step (Tr
 
 from __future__ import annotations
 
-import math
-import os
-import subprocess
 import sys
-import time
 from typing import Any
 
 import numpy as np
@@ -36,25 +36,25 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray
-from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from qarm_sim.disturbance import Disturbance
+from qarm_sim.recorder_supervisor import RecorderSupervisor
 from qarm_sim.ros_common import (
     DEFAULT_NAMESPACE,
-    ThrottledLog,
     UserError,
     declare_all,
-    finite_list,
     ns_to_stamp,
     reliable_qos,
     run_node,
     set_stamp,
-    stamp_to_ns,
 )
-from qarm_sim.specs import ARM_JOINTS, GRIPPER_JOINT, JOINT_LOWER, JOINT_UPPER, N_ARM, PAPER_XI
+from qarm_sim.sim_clock import SimClock
+from qarm_sim.sim_commands import CommandInterface
+from qarm_sim.sim_services import SimServices
+from qarm_sim.specs import ARM_JOINTS, GRIPPER_JOINT, N_ARM, PAPER_XI
 from qarm_sim.twin import QArmTwin, StepTruth, TwinConfig
+from qarm_sim.validation import finite_list
 
 PARAMS: dict[str, tuple[Any, str]] = {
     "control_rate_hz": (500.0, "joint_states rate; one control period per step"),
@@ -98,7 +98,6 @@ class QArmSimNode(Node):
         super().__init__("qarm_sim", namespace=namespace, parameter_overrides=overrides or [])
         declare_all(self, PARAMS)
         p = {name: self.get_parameter(name).value for name in PARAMS}
-        self.problems = ThrottledLog(self.get_logger())
         try:
             self.twin = QArmTwin(self._twin_config(p))
         except ValueError as exc:
@@ -108,8 +107,8 @@ class QArmSimNode(Node):
         if p["clock_mode"] not in ("lockstep", "wall"):
             raise UserError(f"qarm_sim: clock_mode must be lockstep or wall, got {p['clock_mode']!r}")
         self.p = p
-        self.lockstep = p["clock_mode"] == "lockstep"
         self.paused = bool(p["start_paused"])
+        self.ready = False  # the first state is out (after the recorder matched)
         self.add_on_set_parameters_callback(self._on_set)
 
         qos = reliable_qos(100)
@@ -117,46 +116,24 @@ class QArmSimNode(Node):
         self.pub_truth = self.create_publisher(JointTrajectory, "ground_truth", qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", qos)
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", qos)
-        self.sub_effort = self.create_subscription(JointState, "joint_effort_cmd", self._on_effort, qos)
-        self.create_subscription(Float64MultiArray, "joint_position_cmd", self._on_position, qos)
-        self.create_subscription(Float64, "gripper_cmd", self._on_gripper, qos)
-        self.create_subscription(Float64MultiArray, "led_cmd", self._on_led, qos)
-        self.create_subscription(JointState, "disturbance_cmd", self._on_disturbance, qos)
-        self.create_service(Trigger, "reset", self._srv_reset)
-        self.create_service(SetBool, "pause", self._srv_pause)
-        self.create_service(Trigger, "step", self._srv_step)
+        self.counters = {"commands": 0, "late_commands": 0, "ticks_before_first_command": 0,
+                         "missed_commands": 0, "watchdog_trips": 0,
+                         "duty_clipped_steps": 0, "steps": 0, "overrun_ticks": 0}
+        self.commands = CommandInterface(self, qos)
+        self.sim_services = SimServices(self)
 
         # Reused for every publish (publish() serializes at once); only values change.
         self._js = JointState(name=[*ARM_JOINTS, GRIPPER_JOINT])
         self._clock_msg = ClockMsg()
         self._truth = JointTrajectory(joint_names=list(ARM_JOINTS), points=[JointTrajectoryPoint()])
         self.published = {"joint_states": 0, "ground_truth": 0, "diagnostics": 0, "/clock": 0}
-        self.counters = {"commands": 0, "late_commands": 0, "ticks_before_first_command": 0,
-                         "missed_commands": 0, "watchdog_trips": 0,
-                         "duty_clipped_steps": 0, "steps": 0, "overrun_ticks": 0}
         self.clip_steps = np.zeros(N_ARM, dtype=int)
-        self.gripper = 0.0
-        self.gripper_goal = 0.0
-        self.led = [0.0, 0.0, 0.0]
-        self.last_cmd_stamp: int | None = None
-        self.last_valid_cmd_time = 0  # sim ns
-        self.torque_off_reported = False
-        self.got_first_command = False
-        self.waiting_since = time.monotonic()
         self.last_truth: StepTruth | None = None
         self.diag_every = max(1, round(p["control_rate_hz"] / max(p["diagnostics_rate_hz"], 1e-9)))
-        self.recorder: subprocess.Popen[bytes] | None = None
+        self.recorder = RecorderSupervisor(self, p["scenario"], p["record_dir"], int(p["recorder_nice"]))
         self._recorder_due = bool(p["record"])  # started by the first timer tick, once the node is accepted
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._ready = False
-        self._end_reported = False
-        self.create_timer(0.05, self._wait_ready, clock=steady)
-        if self.lockstep:
-            self.create_timer(0.1, self._lockstep_watch, clock=steady)
-        else:
-            self.tick_period = 1.0 / (p["control_rate_hz"] * p["real_time_factor"])
-            self.last_tick = math.nan
-            self.wall_timer = self.create_timer(self.tick_period, self._wall_tick, clock=steady)
+        self.create_timer(0.05, self._wait_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.sim_clock = SimClock(self)
         self.get_logger().info(
             f"QArm twin up: {p['clock_mode']} clock, {p['control_rate_hz']:g} Hz, "
             f"physics x{self.twin.config.substeps}, modes {p['joint_modes']}"
@@ -218,256 +195,40 @@ class QArmSimNode(Node):
             self.twin.xi = np.asarray(new["xi"], dtype=float)
         return SetParametersResult(successful=True)
 
-    # -- recorder --------------------------------------------------------------------------
-    def _start_recorder(self) -> None:
-        ns = self.get_namespace()
-        cmd = [
-            sys.executable, "-m", "ehgo_control.experiment.recorder_node", "--ros-args",
-            "-r", f"__ns:={ns}", "-p", f"scenario:={self.p['scenario']}", "-p", f"parent_pid:={os.getpid()}",
-        ]
-        if self.p["record_dir"]:
-            cmd += ["-p", f"output_dir:={self.p['record_dir']}"]
-        nice = int(self.p["recorder_nice"])
-        lower = (lambda: os.nice(nice)) if nice else None  # runs in the child, before exec
-        self.recorder = subprocess.Popen(cmd, start_new_session=False, preexec_fn=lower)
-        self.get_logger().info(f"recorder started (pid {self.recorder.pid})")
-
-    def _recorder_ready(self) -> bool:
-        if self.recorder is None:
-            return True
-        if self.recorder.poll() is not None:
-            self.get_logger().error(f"recorder exited with code {self.recorder.returncode}; running unrecorded")
-            self.recorder = None
-            return True
-        # Every topic the sim publishes, or its first messages could go unrecorded.
-        for pub in (self.pub_js, self.pub_truth, self.pub_diag, self.pub_clock):
-            infos = self.get_subscriptions_info_by_topic(pub.topic_name)
-            if not any(i.node_name == "recorder" for i in infos):
-                return False
-        return True
-
+    # -- start-up ---------------------------------------------------------------------------
     def _wait_ready(self) -> None:
-        if self._ready:
+        if self.ready:
             return
         if self._recorder_due:
             self._recorder_due = False
-            self._start_recorder()
+            self.recorder.start()
             return
-        if self._recorder_ready():
-            self._ready = True
+        if self.recorder.ready((self.pub_js, self.pub_truth, self.pub_diag, self.pub_clock)):
+            self.ready = True
             # The state at t = 0 even while paused: the trajectory and the controller start on
             # it, so the first command is already there when the clock starts.
-            self._publish_state()
+            self.publish_state()
 
     def close(self) -> None:
-        if self.recorder is not None and self.recorder.poll() is None:
-            self.recorder.send_signal(2)
-            try:
-                self.recorder.wait(timeout=10.0)
-            except subprocess.TimeoutExpired:
-                self.recorder.kill()
+        self.recorder.close()
 
-    # -- commands --------------------------------------------------------------------------
-    def _on_effort(self, msg: JointState) -> None:
-        if len(msg.effort) != len(msg.name):
-            self.problems("bad_length", f"joint_effort_cmd: {len(msg.name)} names but {len(msg.effort)} efforts")
-            return
-        if not all(math.isfinite(v) for v in msg.effort):
-            self.problems("not_finite", f"joint_effort_cmd: non-finite effort {list(msg.effort)}")
-            return
-        u = np.full(N_ARM, np.nan)
-        for name, value in zip(msg.name, msg.effort, strict=True):
-            if name not in ARM_JOINTS:
-                self.problems("unknown_joint", f"joint_effort_cmd: unknown joint {name!r}")
-                return
-            u[ARM_JOINTS.index(name)] = value
-        pwm = ~self.twin.position_mask
-        if np.isnan(u[pwm]).any():
-            missing = [j for j, m, v in zip(ARM_JOINTS, pwm, u, strict=True) if m and math.isnan(v)]
-            self.problems("missing_joint", f"joint_effort_cmd: no value for {missing}")
-            return
-        u = np.where(pwm, u, 0.0)
-        stamp = stamp_to_ns(msg.header.stamp)
-        if self.lockstep and stamp != self.twin.time_ns:
-            self.problems("stale_command", "joint_effort_cmd answers an older state; ignored")
-            return
-        self._accept(stamp)
-        self.twin.set_u(u)
-        if self.lockstep and stamp == self.twin.time_ns:
-            self._advance()
-
-    def _on_position(self, msg: Float64MultiArray) -> None:
-        reason = finite_list(msg.data, N_ARM, "joint_position_cmd")
-        if reason:
-            self.problems("bad_position_cmd", reason)
-            return
-        goal = np.clip(np.asarray(msg.data, dtype=float), JOINT_LOWER, JOINT_UPPER)
-        if not np.array_equal(goal, np.asarray(msg.data)):
-            self.problems("position_clipped", "joint_position_cmd: goal clipped to the joint limits")
-        self._accept(self.twin.time_ns)
-        self.twin.set_position_goal(goal)
-        if self.lockstep and all(m == "position" for m in self.twin.config.modes):
-            self._advance()
-
-    def _accept(self, stamp: int) -> None:
-        self.counters["commands"] += 1
-        self.last_cmd_stamp = stamp
-        self.last_valid_cmd_time = self.twin.time_ns
-        self.got_first_command = True
-        if self.torque_off_reported:
-            self.get_logger().info("valid commands again: torque on")
-            self.torque_off_reported = False
-
-    def _on_gripper(self, msg: Float64) -> None:
-        if not math.isfinite(msg.data):
-            self.problems("bad_gripper_cmd", f"gripper_cmd: {msg.data}")
-            return
-        self.gripper_goal = min(1.0, max(0.0, msg.data)) * math.radians(175.0)
-
-    def _on_led(self, msg: Float64MultiArray) -> None:
-        reason = finite_list(msg.data, 3, "led_cmd")
-        if reason:
-            self.problems("bad_led_cmd", reason)
-            return
-        self.led = [min(1.0, max(0.0, v)) for v in msg.data]
-
-    def _on_disturbance(self, msg: JointState) -> None:
-        p = dict(self.p)
-        lists = {k: list(p[k]) for k in ("disturbance_amplitude", "disturbance_frequency", "disturbance_phase")}
-        enabled = list(p["disturbance_enabled"])
-        for i, name in enumerate(msg.name):
-            if name not in ARM_JOINTS:
-                self.problems("unknown_joint", f"disturbance_cmd: unknown joint {name!r}")
-                return
-            k = ARM_JOINTS.index(name)
-            for key, arr in (("disturbance_amplitude", msg.position), ("disturbance_frequency", msg.velocity),
-                             ("disturbance_phase", msg.effort)):
-                if i < len(arr):
-                    lists[key][k] = float(arr[i])
-            enabled[k] = True
-        params = [Parameter(k, value=v) for k, v in lists.items()] + [Parameter("disturbance_enabled", value=enabled)]
-        result = self.set_parameters_atomically(params)
-        if not result.successful:
-            self.problems("bad_disturbance_cmd", f"disturbance_cmd refused: {result.reason}")
-
-    # -- services --------------------------------------------------------------------------
-    def _srv_reset(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        pose = np.asarray(self.p["reset_pose"], dtype=float)
-        self.twin.reset(pose)
-        self.last_valid_cmd_time = 0
-        res.success, res.message = True, f"reset to {pose.tolist()} at t = 0"
-        self._publish_state()
-        return res
-
-    def _srv_pause(self, req: SetBool.Request, res: SetBool.Response) -> SetBool.Response:
-        self.paused = bool(req.data)
-        res.success, res.message = True, "paused" if self.paused else "running"
-        if not self.paused and self.lockstep:
-            self._publish_state()
-        return res
-
-    def _srv_step(self, _req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        if not self.paused:
-            res.success, res.message = False, "step works only while paused"
-            return res
-        for _ in range(int(self.p["step_count"])):
-            self._step_physics()
-        self._publish_state()
-        res.success, res.message = True, f"t = {self.twin.time:.3f} s"
-        return res
-
-    # -- stepping --------------------------------------------------------------------------
-    def _at_end(self) -> bool:
-        end = float(self.p["max_sim_time"])
-        return end > 0.0 and self.twin.time >= end - 1e-12
-
-    def _step_physics(self) -> None:
-        timeout_ns = int(float(self.p["command_timeout_s"]) * 1e9)
-        if self.twin.time_ns - self.last_valid_cmd_time > timeout_ns and self.twin.torque_enabled:
-            self.twin.torque_off()
-            self.counters["watchdog_trips"] += 1
-            if not self.torque_off_reported:
-                self.get_logger().warning(
-                    f"no valid command for {self.p['command_timeout_s']} s of sim time: torque off (zero duty)"
-                )
-                self.torque_off_reported = True
+    # -- one control period ------------------------------------------------------------------
+    def step_physics(self) -> None:
+        self.commands.before_step()
         self.last_truth = self.twin.step()
         self.counters["steps"] += 1
         clipped = self.last_truth.duty_clipped
         self.clip_steps += clipped
         self.counters["duty_clipped_steps"] += int(clipped.any())
-        rate = math.radians(175.0) * 2.0 / self.twin.config.control_rate_hz
-        self.gripper += max(-rate, min(rate, self.gripper_goal - self.gripper))
-
-    def _advance(self) -> None:
-        if self.paused or self._at_end() or not self._ready:
-            return
-        self._step_physics()
-        self._publish_state()
-        self.waiting_since = time.monotonic()
-
-    def _report_end(self) -> bool:
-        """At max_sim_time: publish final diagnostics once (the counts a recorder must match)."""
-        if not self._at_end():
-            return False
-        if not self._end_reported:
-            self._end_reported = True
-            self._publish_diagnostics(ns_to_stamp(self.twin.time_ns))
-            self.get_logger().info(f"reached max_sim_time = {self.p['max_sim_time']} s: paused")
-        return True
-
-    def _lockstep_watch(self) -> None:
-        """Republish a state nobody answered; after the timeout, step torque-off."""
-        if self._report_end() or not self._ready or self.paused:
-            return
-        waited = time.monotonic() - self.waiting_since
-        if self.got_first_command and waited > float(self.p["lockstep_timeout_s"]):
-            self.counters["missed_commands"] += 1
-            self.problems("lockstep_timeout", "no command for the last state within lockstep_timeout_s")
-            self.twin.torque_off()
-            self._step_physics()
-            self._publish_state()
-            self.waiting_since = time.monotonic()
-        elif waited > 0.2:
-            self._publish_state(republish=True)
-
-    def _take_waiting_commands(self) -> None:
-        """Handle commands already received but not yet dispatched.
-
-        rclpy's executor runs a ready timer before a ready subscription, so a command that
-        arrived in time would otherwise be applied one period late.
-        """
-        sub = self.sub_effort
-        with sub.handle:
-            while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
-                self._on_effort(taken[0])
-
-    def _wall_tick(self) -> None:
-        if self._report_end() or not self._ready or self.paused:
-            return
-        now = time.monotonic()
-        if now - self.last_tick > 1.5 * self.tick_period:
-            # This tick is late (the sim itself was not scheduled): restart the period from now
-            # rather than catch up, so the controller still gets a whole period to answer, as
-            # on the hardware's clocked loop. Sim time stays exact; wall time slips.
-            self.counters["overrun_ticks"] += 1
-            self.wall_timer.reset()
-        self.last_tick = now
-        if self.last_cmd_stamp != self.twin.time_ns:
-            self._take_waiting_commands()
-        if self.last_cmd_stamp != self.twin.time_ns:
-            # Before the first command the controller is not running yet: counted apart.
-            self.counters["late_commands" if self.got_first_command else "ticks_before_first_command"] += 1
-        self._step_physics()
-        self._publish_state()
+        self.commands.after_step()
 
     # -- publishing ------------------------------------------------------------------------
-    def _publish_state(self, republish: bool = False) -> None:
+    def publish_state(self, republish: bool = False) -> None:
         now = self.twin.time_ns
         reading = self.twin.measure()
         js = self._js
         set_stamp(js.header.stamp, now)
-        js.position = [*reading.position.tolist(), self.gripper]
+        js.position = [*reading.position.tolist(), self.commands.gripper]
         js.velocity = [*reading.velocity.tolist(), 0.0]
         js.effort = [*reading.current.tolist(), 0.0]
         self.pub_js.publish(js)  # first: it is what the controller waits for
@@ -479,7 +240,7 @@ class QArmSimNode(Node):
             return
         self._publish_truth(now)
         if self.counters["steps"] % self.diag_every == 0:
-            self._publish_diagnostics(ns_to_stamp(now))
+            self.publish_diagnostics(ns_to_stamp(now))
 
     def _publish_truth(self, now: int) -> None:
         tr = self.last_truth
@@ -495,7 +256,7 @@ class QArmSimNode(Node):
         self.pub_truth.publish(msg)
         self.published["ground_truth"] += 1
 
-    def _publish_diagnostics(self, stamp: Any) -> None:
+    def publish_diagnostics(self, stamp: Any) -> None:
         tr = self.last_truth
         arr = DiagnosticArray()
         arr.header.stamp = stamp
@@ -518,9 +279,9 @@ class QArmSimNode(Node):
         summary = DiagnosticStatus(name="qarm_sim: interface", hardware_id="qarm_twin", level=DiagnosticStatus.OK)
         summary.message = "torque on" if self.twin.torque_enabled else "torque off (watchdog)"
         values = {**self.counters, **{f"published_{k}": v for k, v in self.published.items()}}
-        values.update({f"rejected_{k}": v for k, v in self.problems.counts.items()})
+        values.update({f"rejected_{k}": v for k, v in self.commands.problems.counts.items()})
         values["sim_time"] = f"{self.twin.time:.6f}"
-        values["led_rgb"] = ",".join(f"{v:.3f}" for v in self.led)
+        values["led_rgb"] = ",".join(f"{v:.3f}" for v in self.commands.led)
         summary.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         arr.status.append(summary)
         self.pub_diag.publish(arr)

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
+from ehgo_control.analysis.loop_figures import figures
 from ehgo_control.baselines import ComputedTorque, PidController, PidGains
 from ehgo_control.controller import EhgoController
 from ehgo_control.experiment.batch import run_batch
-from ehgo_control.experiment.loop_figures import figures
 from ehgo_control.experiment.recovery import _slopes, sweep
 from ehgo_control.gains import GainError, JointGains
 from ehgo_control.reference import CartesianReference, CirclePath, SmoothStart

@@ -92,7 +92,7 @@ def test_sim_rejects_bad_commands_and_keeps_running(ros, names, effort, kind):
     spin_until(executor, lambda: sim.counters["commands"] >= 1, 10, "the good command")
     before = sim.twin.u.copy()
     pub.publish(JointState(name=names, effort=effort))
-    spin_until(executor, lambda: sim.problems.counts[kind] >= 1, 10, f"the {kind} count")
+    spin_until(executor, lambda: sim.commands.problems.counts[kind] >= 1, 10, f"the {kind} count")
     assert np.array_equal(sim.twin.u, before)
     steps = sim.counters["steps"]
     spin_until(executor, lambda: sim.counters["steps"] > steps + 10, 10, "the sim to keep stepping")
@@ -225,10 +225,10 @@ def test_the_recorder_runs_at_a_lower_priority_than_the_loop(ros, tmp_path):
     sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=True, record_dir=str(tmp_path / "bag"),
                                     clock_mode="lockstep", recorder_nice=7)))
     try:
-        spin_until(executor, lambda: sim.recorder is not None, 10, "the recorder to start")
-        assert sim.recorder is not None
+        spin_until(executor, lambda: sim.recorder.process is not None, 10, "the recorder to start")
+        assert sim.recorder.process is not None
         mine = os.getpriority(os.PRIO_PROCESS, 0)
-        assert os.getpriority(os.PRIO_PROCESS, sim.recorder.pid) == min(19, mine + 7)
+        assert os.getpriority(os.PRIO_PROCESS, sim.recorder.process.pid) == min(19, mine + 7)
     finally:
         sim.close()
     with pytest.raises(UserError, match="recorder_nice"):
@@ -241,14 +241,14 @@ def test_a_late_wall_tick_restarts_the_period_instead_of_catching_up(ros, monkey
     spin_until(executor, lambda: sim.counters["steps"] > 3, 10, "steps")
     executor.remove_node(sim)  # tick by hand from here on
     resets: list[bool] = []
-    monkeypatch.setattr(sim.wall_timer, "reset", lambda: resets.append(True))
+    monkeypatch.setattr(sim.sim_clock.wall_timer, "reset", lambda: resets.append(True))
     clock = [1000.0]
-    monkeypatch.setattr("qarm_sim.sim_node.time.monotonic", lambda: clock[0])
-    sim.last_tick = clock[0]
+    monkeypatch.setattr("qarm_sim.sim_clock.time.monotonic", lambda: clock[0])
+    sim.sim_clock.last_tick = clock[0]
     before = sim.counters["overrun_ticks"]
-    clock[0] += 1.2 * sim.tick_period  # on time, give or take
-    sim._wall_tick()
+    clock[0] += 1.2 * sim.sim_clock.tick_period  # on time, give or take
+    sim.sim_clock.wall_tick()
     assert resets == [] and sim.counters["overrun_ticks"] == before
-    clock[0] += 10 * sim.tick_period  # the sim was not scheduled for 10 periods
-    sim._wall_tick()
+    clock[0] += 10 * sim.sim_clock.tick_period  # the sim was not scheduled for 10 periods
+    sim.sim_clock.wall_tick()
     assert resets == [True] and sim.counters["overrun_ticks"] == before + 1

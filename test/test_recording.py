@@ -21,8 +21,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
-from ehgo_control.experiment.bag_reader import has_summary, recover
-from ehgo_control.experiment.recorder_node import RecorderNode
+from ehgo_control.recording.bag_reader import has_summary, recover
+from ehgo_control.recording.recorder_node import RecorderNode
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -104,7 +104,7 @@ def test_sigkill_loses_at_most_about_a_second(tmp_path):
     rclpy.init()
     node = Node("source", namespace="qarm")
     pub = node.create_publisher(JointState, "joint_states", 1000)
-    proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.experiment.recorder_node", "--ros-args",
+    proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.recording.recorder_node", "--ros-args",
                              "-p", f"output_dir:={folder}"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         end = time.monotonic() + 30
@@ -162,7 +162,7 @@ def test_a_full_disk_stops_the_recording_loudly_and_nothing_else(ros, tmp_path):
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_sigint_and_sigterm_finish_the_bag(tmp_path, sig):
     folder = tmp_path / "bag"
-    proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.experiment.recorder_node", "--ros-args",
+    proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.recording.recorder_node", "--ros-args",
                              "-p", f"output_dir:={folder}"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     from diagnostic_msgs.msg import DiagnosticArray
 

@@ -16,10 +16,10 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from ehgo_control.experiment.bag_reader import RunReadError, load_run
-from ehgo_control.experiment.bag_writer import BagWriter
-from ehgo_control.experiment.metrics import check_claims, tracking_metrics, true_sigma
-from ehgo_control.experiment.replay import replay
+from ehgo_control.analysis.metrics import check_claims, tracking_metrics, true_sigma
+from ehgo_control.analysis.replay import replay
+from ehgo_control.recording.bag_reader import RunReadError, load_run
+from ehgo_control.recording.bag_writer import BagWriter
 
 JOINTS = ["base_joint", "shoulder_joint", "arm_joint", "wrist_joint"]
 
@@ -57,7 +57,7 @@ def test_replay_delivers_every_message_in_order(tmp_path):
     th = threading.Thread(target=spin)
     th.start()
     try:
-        proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.experiment.replay", str(folder), "--rate", "2"],
+        proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.analysis.replay", str(folder), "--rate", "2"],
                                 stdout=subprocess.PIPE, text=True)
         out, _ = proc.communicate(timeout=60)
         end = time.monotonic() + 10
@@ -76,7 +76,7 @@ def test_replay_delivers_every_message_in_order(tmp_path):
 
 
 def test_fast_joint_state_reader_matches_deserialisation(tmp_path):
-    from ehgo_control.experiment.bag_reader import joint_state_arrays
+    from ehgo_control.recording.bag_reader import joint_state_arrays
 
     folder = tmp_path / "syn"
     synthetic_bag(folder, n=1200, chunk_size=4096)  # many chunks
@@ -146,6 +146,6 @@ def test_not_mcap_and_missing_topics_are_clear_errors(tmp_path):
     synthetic_bag(folder, n=10)
     with pytest.raises(RunReadError, match="missing topic"):
         load_run(folder)
-    out = subprocess.run([sys.executable, "-m", "ehgo_control.experiment.analyze", str(bad)],
+    out = subprocess.run([sys.executable, "-m", "ehgo_control.analysis.analyze", str(bad)],
                          capture_output=True, text=True)
     assert out.returncode == 1 and "Traceback" not in out.stderr and "not an MCAP file" in out.stderr

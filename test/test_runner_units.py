@@ -5,8 +5,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from ehgo_control.experiment import scenarios
-from ehgo_control.experiment.runner import ExperimentError, controller_overrides, find_executable, node_params
+from ehgo_control import scenarios
+from ehgo_control.experiment.nodes import ExperimentError, find_executable
+from ehgo_control.experiment.runner import controller_overrides, node_params
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 

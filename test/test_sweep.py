@@ -91,15 +91,15 @@ def test_banks_refuse_what_they_cannot_step():
         run_sweep([], [], reference(), SECONDS)
 
 
-def test_the_readme_batch_example_runs(monkeypatch, capsys):
+def test_the_documented_batch_example_runs(monkeypatch, capsys):
     root = Path(__file__).resolve().parents[1]
-    text = (root / "README.md").read_text()
-    section = text[text.index("### Batch mode and sweeps"):]
+    text = (root / "docs" / "reference.md").read_text()
+    section = text[text.index("## Batch mode and sweeps"):]
     start = section.index("```python\n") + len("```python\n")
     code = section[start:section.index("\n```", start)]
     monkeypatch.chdir(root)
     scope: dict = {}
-    exec(compile(code, "README.md", "exec"), scope)
+    exec(compile(code, "docs/reference.md", "exec"), scope)
     assert len(scope["many"]) == 3
     errors = eval(capsys.readouterr().out)
     assert all(e < 0.01 for e in errors)  # every mass case tracks the circle within 10 mrad

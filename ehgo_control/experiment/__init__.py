@@ -1,1 +1,1 @@
-"""Experiment tooling: recording, metrics, figures, replay and the experiment runner."""
+"""Experiments: the runner, the results matrix, batch mode and sweeps, Theorem 1's recovery, benchmarks."""

@@ -17,6 +17,8 @@ from unittest import mock
 
 import numpy as np
 
+from ehgo_control.experiment.benchmark_report import update_docs
+
 
 def _timeit(fn: Any, n: int) -> float:
     t0 = time.perf_counter()
@@ -137,7 +139,7 @@ def _loop_timing(folder: Path) -> tuple[float, dict[str, float]]:
 
 def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, executor: str) -> dict[str, Any]:
     """One closed loop through DDS (nominal scenario), as run_experiment runs it; its figures."""
-    from ehgo_control.experiment import scenarios
+    from ehgo_control import scenarios
     from ehgo_control.experiment.runner import RunSpec, run_one
 
     scen = scenarios.load("nominal")
@@ -264,7 +266,7 @@ def bench_recorder(count: int = 5000) -> dict[str, float]:
     out: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / "rec"
-        proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.experiment.recorder_node", "--ros-args",
+        proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.recording.recorder_node", "--ros-args",
                                  "-p", f"output_dir:={folder}"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         rclpy.init()
         node = Node("bench_source", namespace="qarm")
@@ -288,7 +290,7 @@ def bench_recorder(count: int = 5000) -> dict[str, float]:
         time.sleep(1.0)
         node.destroy_node()
         rclpy.try_shutdown()
-        from ehgo_control.experiment.runner import cpu_seconds
+        from ehgo_control.experiment.nodes import cpu_seconds
 
         cpu = cpu_seconds(proc.pid) or float("nan")
         proc.send_signal(2)
@@ -318,7 +320,7 @@ def bench_reading(folder: Path) -> dict[str, float]:
         for c, _t, raw in reader.messages(connections=con):
             rows.append(reader.deserialize(raw, c.msgtype).position)
     deser = len(rows) / (time.perf_counter() - t0)
-    from ehgo_control.experiment.bag_reader import joint_state_arrays
+    from ehgo_control.recording.bag_reader import joint_state_arrays
 
     file = next(folder.glob("*.mcap"))
     joint_state_arrays(file)  # warm the page cache and imports, as rosbags' run did above
@@ -329,92 +331,19 @@ def bench_reading(folder: Path) -> dict[str, float]:
     return {"rosbags_msgs_per_s": deser, "raw_view_msgs_per_s": raw}
 
 
-def _pct(x: float) -> str:
-    return f"{100 * x:.1f} %"
-
-
-def _cpu(run: dict[str, Any]) -> str:
-    return ", ".join(f"{k[4:]} {v:.2f}" for k, v in run.items() if k.startswith("cpu_"))
-
-
-def _cpu_per_step(run: dict[str, Any]) -> float:
-    """Microseconds of CPU per control step, all of a loop's processes together."""
-    return 1e6 * sum(v for k, v in run.items() if k.startswith("cpu_")) / run["steps_per_s"]
-
-
-def readme_table(b: dict[str, Any]) -> str:
-    c, lp, rec, rd, ec = b["cores"], b["loops"], b["recorder"], b["reading"], b["echo"]
-    pl, ps, cl = lp["processes_lockstep"], lp["processes_lockstep_single"], lp["composed_lockstep"]
-    p5, p5s, c5 = lp["processes_wall_500hz"], lp["processes_wall_500hz_single"], lp["composed_wall_500hz"]
-    p1, c1 = lp["processes_wall_1000hz"], lp["composed_wall_1000hz"]
-    rows = [
-        ("controller compute, 4 joints (EHGO + law)", f"{c['controller_step_us']:.1f} us/step", "", "< 20 us"),
-        ("sim step (4 MuJoCo substeps + sensors)", f"{c['sim_step_us']:.1f} us/step", "", ""),
-        ("circle reference point (IK, Jacobian solves)", f"{c['circle_reference_us']:.1f} us", "", ""),
-        ("batch mode, one run (sim + controller, reference sampled once)",
-         f"x{c['batch_sampled_reference_real_time_factor']:.1f} real time",
-         f"reference evaluated every step: x{c['batch_real_time_factor']:.1f}", "x100"),
-        ("batch sweep, 16 runs of 4 s stepped as one (run_sweep, one process)",
-         f"x{c['sweep_real_time_factor']:.1f} real time in total (32 runs: x{c['sweep_32_real_time_factor']:.1f})",
-         f"the same 16 runs one by one (run_batch): x{c['sweep_one_by_one_real_time_factor']:.1f}", "x100"),
-        ("lockstep, 3 node processes (+ recorder), EventsExecutor",
-         f"{pl['steps_per_s']:.0f} steps/s, x{pl['real_time_factor']:.2f} real time",
-         f"SingleThreadedExecutor: {ps['steps_per_s']:.0f} steps/s, x{ps['real_time_factor']:.2f}", "x5"),
-        ("floor: a bare JointState echo between two processes (no work, no recorder)",
-         f"{ec['round_trips_per_s']:.0f} round trips/s: at most x{ec['round_trips_per_s'] / 500:.1f} at 500 Hz",
-         "one lockstep step needs at least one such round trip", ""),
-        ("CPU per lockstep step, summed over the processes",
-         f"{_cpu_per_step(pl):.0f} us (3 processes), {_cpu_per_step(cl):.0f} us (composed)",
-         "x5 at 500 Hz leaves 2 cores x 400 us = 800 us per step", ""),
-        ("lockstep, composed (`closed_loop`, one EventsExecutor, + recorder)",
-         f"{cl['steps_per_s']:.0f} steps/s, x{cl['real_time_factor']:.2f} real time", "", "x5"),
-        ("lockstep command latency (state sent to its command sent)",
-         f"processes: median {pl['latency_ms_median']:.2f} ms, p99 {pl['latency_ms_p99']:.1f} ms",
-         f"composed: median {cl['latency_ms_median']:.2f} ms, p99 {cl['latency_ms_p99']:.1f} ms", ""),
-        ("CPU per process in lockstep (share of a core)", _cpu(pl), f"composed: {_cpu(cl)}", ""),
-        ("wall clock 500 Hz, 3 processes: late commands",
-         f"{_pct(p5['late_fraction'])} (latency median {p5['latency_ms_median']:.2f} ms, "
-         f"p99 {p5['latency_ms_p99']:.1f} ms)", f"SingleThreadedExecutor: {_pct(p5s['late_fraction'])}", "< 1 %"),
-        ("wall clock 500 Hz, composed: late commands",
-         f"{_pct(c5['late_fraction'])} (latency median {c5['latency_ms_median']:.2f} ms, "
-         f"p99 {c5['latency_ms_p99']:.1f} ms)", "", "< 1 %"),
-        ("wall clock 1 kHz: late commands", f"composed {_pct(c1['late_fraction'])}",
-         f"3 processes: {_pct(p1['late_fraction'])}", ""),
-        ("recorder without loss", f"{rec['messages_recorded']:.0f} of {rec['messages_sent']:.0f} recorded "
-         "(offered at 500, 2000 and 5000 msg/s)",
-         f"its CPU in the 500 Hz wall-clock run (all topics): {p5.get('cpu_qarm_sim/recorder', float('nan')):.2f} "
-         "of a core", "every message at 500 Hz"),
-        ("reading JointState from MCAP into numpy", f"{rd['raw_view_msgs_per_s'] / 1000:.0f}k msg/s (raw view)",
-         f"rosbags deserialisation: {rd['rosbags_msgs_per_s'] / 1000:.0f}k msg/s", "200k/s"),
-    ]
-    lines = ["| what | measured | baseline in the same run | target |", "|---|---|---|---|"]
-    lines += [f"| {a} | {m} | {bl} | {t} |" for a, m, bl, t in rows]
-    return "\n".join(lines)
-
-
-def update_readme(b: dict[str, Any]) -> None:
-    readme = Path(__file__).resolve().parents[2] / "README.md"
-    text = readme.read_text()
-    begin, end = "<!-- perf:begin -->", "<!-- perf:end -->"
-    if begin in text and end in text:
-        head, rest = text.split(begin, 1)
-        _old, tail = rest.split(end, 1)
-        readme.write_text(f"{head}{begin}\n{readme_table(b)}\n{end}{tail}")
-        print(f"README performance table updated ({readme})")
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="benchmark", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("runs/benchmark"))
     ap.add_argument("--quick", action="store_true", help="cores only, no process runs")
-    ap.add_argument("--update-readme", action="store_true", help="rewrite the README's performance table")
+    ap.add_argument("--update-docs", action="store_true",
+                    help="write docs/benchmarks/latest.json and docs/performance.md's table from it")
     ap.add_argument("--echo-server", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.echo_server:
         _echo_server()
         return 0
     args.out.mkdir(parents=True, exist_ok=True)
-    from ehgo_control.experiment.runner import isolate_env
+    from ehgo_control.experiment.nodes import isolate_env
 
     os.environ.update(isolate_env(dict(os.environ)))  # every process of the benchmark on a private domain
     res: dict[str, Any] = {"cores": bench_cores()}
@@ -433,8 +362,8 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 print(f"| {group}.{key} | {val:.4g} |")
     print(f"written: {args.out / 'benchmark.json'}")
-    if args.update_readme and not args.quick:
-        update_readme(res)
+    if args.update_docs and not args.quick:
+        update_docs(res)
     return 0
 
 

@@ -1,7 +1,7 @@
 """`run_experiment --all`: every scenario x gains, one summary table (Markdown and JSON).
 
-With --update-readme it also rewrites the README's results section and copies its key
-figures to docs/figures/, so the README shows what this command measured.
+With --update-docs it also rewrites docs/results.md's generated block and copies its key
+figures to docs/figures/, so the docs show what this command measured.
 """
 
 from __future__ import annotations
@@ -14,12 +14,15 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ehgo_control.experiment import scenarios
-from ehgo_control.experiment.analyze import markdown_table, summary_row
-from ehgo_control.experiment.runner import ExperimentError, RunSpec, run_one
+from ehgo_control import scenarios
+from ehgo_control.analysis.analyze import markdown_table, summary_row
+from ehgo_control.experiment.docs_blocks import replace_block
+from ehgo_control.experiment.nodes import ExperimentError
+from ehgo_control.experiment.runner import RunSpec, run_one
 
 REPO = Path(__file__).resolve().parents[2]
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
+HEADLINE_BEGIN, HEADLINE_END = "<!-- headline:begin -->", "<!-- headline:end -->"
 # (controller, gains): the EHGO with both gain sets, then the baselines on the tuned mu and S.
 RUNS = (("ehgo", "tuned"), ("ehgo", "paper"), ("no_sigma", "tuned"), ("pid", "tuned"),
         ("computed_torque", "tuned"), ("position", "tuned"))
@@ -55,13 +58,13 @@ def run_matrix(args: argparse.Namespace) -> int:
     add_ratios(rows)
     loop = loop_table()
     table = markdown_table(rows) + "\n\nBandwidth and noise sensitivity of each feedback design (shoulder joint's " \
-        "nominal model; see ehgo_control/experiment/loop_figures.py):\n\n" + markdown_table(loop)
+        "nominal model; see ehgo_control/analysis/loop_figures.py):\n\n" + markdown_table(loop)
     (root / "summary.md").write_text(table + "\n")
     (root / "summary.json").write_text(json.dumps({"rows": rows, "runs": runs}, indent=2))
     print(table)
     print(f"summary: {root / 'summary.md'} and {root / 'summary.json'}")
-    if getattr(args, "update_readme", False):
-        update_readme(root, table, runs, rows)
+    if getattr(args, "update_docs", False):
+        update_docs(root, table, runs, rows)
     return 1 if failures else 0
 
 
@@ -74,9 +77,9 @@ def add_ratios(rows: list[dict[str, Any]]) -> None:
 
 
 def loop_table() -> list[dict[str, Any]]:
+    from ehgo_control.analysis.loop_figures import figures
     from ehgo_control.baselines import PidController, PidGains
     from ehgo_control.controller import EhgoController
-    from ehgo_control.experiment.loop_figures import figures
     from ehgo_control.gains import JointGains
     from ehgo_control.ros_params import DEFAULT_MU, default_pid_params
 
@@ -115,12 +118,42 @@ def verdicts(rows: list[dict[str, Any]]) -> list[str]:
     return out
 
 
-def update_readme(root: Path, table: str, runs: dict[str, str], rows: list[dict[str, Any]]) -> None:
-    figures = REPO / "docs" / "figures"
+def headline(rows: list[dict[str, Any]]) -> str:
+    """The front page's summary of the matrix: the paper's two experiments, the PID, the paper's gains."""
+    by = {(r["scenario"], r["controller"], r["gains"]): r for r in rows}
+    dist, nom = by.get(("disturbance", "ehgo", "tuned")), by.get(("nominal", "ehgo", "tuned"))
+    lines = []
+    if dist and nom:
+        lines.append(f"- Paper III-B, disturbance on joints 1-3: every joint within "
+                     f"{dist['joint_err_max_rad'] * 1000:.1f} mrad, the tool within {dist['ee_err_max_mm']:.2f} mm "
+                     f"(the paper, on hardware: < 0.01 rad and < 10 mm). Without disturbance: "
+                     f"{nom['ee_err_max_mm']:.2f} mm (< 3 mm).")
+    pairs = [(by[k], by.get((k[0], "pid", "tuned"))) for k in by if k[1:] == ("ehgo", "tuned")]
+    pairs = [(e, p) for e, p in pairs if p is not None]
+    if pairs:
+        wins = [p["ee_err_max_mm"] / e["ee_err_max_mm"] for e, p in pairs if e["ee_err_max_mm"] < p["ee_err_max_mm"]]
+        losses = [(e, p) for e, p in pairs if e["ee_err_max_mm"] >= p["ee_err_max_mm"]]
+        text = (f"- Against a PID with the same bandwidth and noise sensitivity: a smaller tool error in "
+                f"{len(wins)} of {len(pairs)} scenarios")
+        if wins:
+            text += f" (x{min(wins):.1f} to x{max(wins):.1f})"
+        if losses:
+            text += "; the PID wins in " + ", ".join(
+                f"{e['scenario']} ({p['ee_err_max_mm']:.1f} against {e['ee_err_max_mm']:.1f} mm)" for e, p in losses)
+        lines.append(text + ".")
+    paper = [r["ee_err_max_mm"] for r in rows if r["controller"] == "ehgo" and r["gains"] == "paper"]
+    if paper:
+        lines.append(f"- The paper's own gains give {min(paper):.0f}-{max(paper):.0f} mm on the twin; "
+                     "[docs/design.md](docs/design.md) explains why.")
+    return "\n".join(lines)
+
+
+def update_docs(root: Path, table: str, runs: dict[str, str], rows: list[dict[str, Any]], repo: Path = REPO) -> None:
+    figures = repo / "docs" / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     picks = {"disturbance_ehgo_tuned": ("fig3_path", "fig5_estimates", "fig6_xy", "fig8_control"),
              "nominal_ehgo_tuned": ("fig4_joints",), "disturbance_ehgo_paper": ("fig3_path", "fig4_joints")}
-    lines = [BEGIN, "", f"Generated by `./scripts/run_experiment --all --update-readme` ({root.name}).", "", table, "",
+    lines = ["", f"Generated by `./scripts/run_experiment --all --update-docs` ({root.name}).", "", table, "",
              "Verdict per scenario (max tool error after the transient; the PID has the EHGO's bandwidth "
              "and noise sensitivity):", "", *verdicts(rows), ""]
     for label, figs in picks.items():
@@ -131,12 +164,8 @@ def update_readme(root: Path, table: str, runs: dict[str, str], rows: list[dict[
             if src.is_file():
                 dst = figures / f"{label}_{fig}.png"
                 shutil.copyfile(src, dst)
-                lines.append(f"![{label} {fig}](docs/figures/{dst.name})")
-    lines += ["", END]
-    readme = REPO / "README.md"
-    text = readme.read_text()
-    if BEGIN in text and END in text:
-        head, rest = text.split(BEGIN, 1)
-        _old, tail = rest.split(END, 1)
-        readme.write_text(head + "\n".join(lines) + tail)
-        print(f"README results section updated ({readme})")
+                lines.append(f"![{label} {fig}](figures/{dst.name})")
+    page = repo / "docs" / "results.md"
+    replace_block(page, BEGIN, END, "\n".join(lines) + "\n")
+    replace_block(repo / "README.md", HEADLINE_BEGIN, HEADLINE_END, headline(rows))
+    print(f"results updated ({page}, and the README's headline)")

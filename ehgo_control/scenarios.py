@@ -29,7 +29,7 @@ class Scenario:
 
 def config_dir() -> Path:
     """The repo's config/ when run from a checkout, else the installed share/qarm_ehgo/config."""
-    here = Path(__file__).resolve().parents[2] / "config"
+    here = Path(__file__).resolve().parents[1] / "config"
     if here.is_dir():
         return here
     try:

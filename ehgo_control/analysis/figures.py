@@ -10,8 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ehgo_control.experiment.bag_reader import RunData
-from ehgo_control.experiment.metrics import tool_points
+from ehgo_control.analysis.metrics import tool_points
+from ehgo_control.recording.bag_reader import RunData
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from ehgo_control.experiment.bag_reader import RunReadError, readable_bag
-from ehgo_control.experiment.recorder_node import msg_class
+from ehgo_control.recording.bag_reader import RunReadError, readable_bag
+from ehgo_control.recording.recorder_node import msg_class
 
 
 def _wait_for_subscribers(node: Any, pubs: dict[str, Any], wait_s: float, settle_s: float = 0.3) -> None:
@@ -132,10 +132,10 @@ def observer_only(path: Path, gains_file: Path | None = None) -> dict[str, Any]:
     """Re-run the EHGO offline on the recorded y and u; compare with recorded and true values."""
     import yaml
 
-    from ehgo_control.experiment.analyze import controller_params
-    from ehgo_control.experiment.bag_reader import load_run
-    from ehgo_control.experiment.metrics import rms, true_sigma
+    from ehgo_control.analysis.analyze import controller_params
+    from ehgo_control.analysis.metrics import rms, true_sigma
     from ehgo_control.observer import Ehgo
+    from ehgo_control.recording.bag_reader import load_run
     from ehgo_control.ros_params import gains_from
 
     run = load_run(path)

@@ -17,7 +17,7 @@ from typing import IO, Any
 import yaml
 from mcap.writer import CompressionType, Writer
 
-from ehgo_control.experiment.ros2_schema import message_definition, type_hash
+from ehgo_control.recording.ros2_schema import message_definition, type_hash
 
 BAG_VERSION = 9
 

@@ -96,7 +96,7 @@ def recover(file: Path) -> Path:
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
 
-    from ehgo_control.experiment.bag_writer import BagWriter
+    from ehgo_control.recording.bag_writer import BagWriter
 
     out = file.parent / "recovered"
     writer = BagWriter(out)

@@ -28,7 +28,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from ehgo_control.experiment.bag_writer import BagWriter
+from ehgo_control.recording.bag_writer import BagWriter
 from qarm_sim.ros_common import DEFAULT_NAMESPACE, declare_all, refuse_runtime_changes, reliable_qos, run_node
 
 PARAMS: dict[str, tuple[Any, str]] = {

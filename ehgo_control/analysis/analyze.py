@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from ehgo_control.experiment import scenarios
-from ehgo_control.experiment.bag_reader import RunData, RunReadError, load_run
-from ehgo_control.experiment.metrics import check_claims, tracking_metrics, true_sigma
+from ehgo_control import scenarios
+from ehgo_control.analysis.metrics import check_claims, tracking_metrics, true_sigma
+from ehgo_control.recording.bag_reader import RunData, RunReadError, load_run
 from ehgo_control.ros_params import default_gain_params
 
 PAPER_NOMINAL = {"joint_error_max_rad": 0.01, "ee_error_max_pct": 3.0}
@@ -133,7 +133,7 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False) -> dict[str, 
     metrics = run_metrics(run)
     folder = path if path.is_dir() else path.parent
     if figures:
-        from ehgo_control.experiment.figures import draw_all
+        from ehgo_control.analysis.figures import draw_all
 
         mu = np.array([metrics["gain_values"][j]["mu"] or 1.0 for j in run.joints], dtype=float)
         metrics["figures"] = draw_all(run, true_sigma(run.qdd_prev, run.u, mu), folder / "figures",
@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = [summary_row(m) for _p, m in results]
         print(markdown_table(rows))
         if not args.no_figures:
-            from ehgo_control.experiment.figures import draw_comparison
+            from ehgo_control.analysis.figures import draw_comparison
 
             out = args.out or Path(results[0][0]).parent
             runs = [(f"{m['scenario']}/{m['gains']}", load_run(p)) for p, m in results]

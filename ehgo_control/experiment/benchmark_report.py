@@ -1,0 +1,115 @@
+"""The benchmark's report: docs/benchmarks/latest.json (figures, commit, machine, date) and the
+performance table of docs/performance.md generated from that file alone."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from ehgo_control.experiment.docs_blocks import replace_block
+
+REPO = Path(__file__).resolve().parents[2]
+DOCS = REPO / "docs"
+BEGIN, END = "<!-- perf:begin -->", "<!-- perf:end -->"
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
+def _cpu(run: dict[str, Any]) -> str:
+    return ", ".join(f"{k[4:]} {v:.2f}" for k, v in run.items() if k.startswith("cpu_"))
+
+
+def _cpu_per_step(run: dict[str, Any]) -> float:
+    """Microseconds of CPU per control step, all of a loop's processes together."""
+    return 1e6 * sum(v for k, v in run.items() if k.startswith("cpu_")) / run["steps_per_s"]
+
+
+def performance_table(b: dict[str, Any]) -> str:
+    c, lp, rec, rd, ec = b["cores"], b["loops"], b["recorder"], b["reading"], b["echo"]
+    pl, ps, cl = lp["processes_lockstep"], lp["processes_lockstep_single"], lp["composed_lockstep"]
+    p5, p5s, c5 = lp["processes_wall_500hz"], lp["processes_wall_500hz_single"], lp["composed_wall_500hz"]
+    p1, c1 = lp["processes_wall_1000hz"], lp["composed_wall_1000hz"]
+    rows = [
+        ("controller compute, 4 joints (EHGO + law)", f"{c['controller_step_us']:.1f} us/step", "", "< 20 us"),
+        ("sim step (4 MuJoCo substeps + sensors)", f"{c['sim_step_us']:.1f} us/step", "", ""),
+        ("circle reference point (IK, Jacobian solves)", f"{c['circle_reference_us']:.1f} us", "", ""),
+        ("batch mode, one run (sim + controller, reference sampled once)",
+         f"x{c['batch_sampled_reference_real_time_factor']:.1f} real time",
+         f"reference evaluated every step: x{c['batch_real_time_factor']:.1f}", "x100"),
+        ("batch sweep, 16 runs of 4 s stepped as one (run_sweep, one process)",
+         f"x{c['sweep_real_time_factor']:.1f} real time in total (32 runs: x{c['sweep_32_real_time_factor']:.1f})",
+         f"the same 16 runs one by one (run_batch): x{c['sweep_one_by_one_real_time_factor']:.1f}", "x100"),
+        ("lockstep, 3 node processes (+ recorder), EventsExecutor",
+         f"{pl['steps_per_s']:.0f} steps/s, x{pl['real_time_factor']:.2f} real time",
+         f"SingleThreadedExecutor: {ps['steps_per_s']:.0f} steps/s, x{ps['real_time_factor']:.2f}", "x5"),
+        ("floor: a bare JointState echo between two processes (no work, no recorder)",
+         f"{ec['round_trips_per_s']:.0f} round trips/s: at most x{ec['round_trips_per_s'] / 500:.1f} at 500 Hz",
+         "one lockstep step needs at least one such round trip", ""),
+        ("CPU per lockstep step, summed over the processes",
+         f"{_cpu_per_step(pl):.0f} us (3 processes), {_cpu_per_step(cl):.0f} us (composed)",
+         "x5 at 500 Hz leaves 2 cores x 400 us = 800 us per step", ""),
+        ("lockstep, composed (`closed_loop`, one EventsExecutor, + recorder)",
+         f"{cl['steps_per_s']:.0f} steps/s, x{cl['real_time_factor']:.2f} real time", "", "x5"),
+        ("lockstep command latency (state sent to its command sent)",
+         f"processes: median {pl['latency_ms_median']:.2f} ms, p99 {pl['latency_ms_p99']:.1f} ms",
+         f"composed: median {cl['latency_ms_median']:.2f} ms, p99 {cl['latency_ms_p99']:.1f} ms", ""),
+        ("CPU per process in lockstep (share of a core)", _cpu(pl), f"composed: {_cpu(cl)}", ""),
+        ("wall clock 500 Hz, 3 processes: late commands",
+         f"{_pct(p5['late_fraction'])} (latency median {p5['latency_ms_median']:.2f} ms, "
+         f"p99 {p5['latency_ms_p99']:.1f} ms)", f"SingleThreadedExecutor: {_pct(p5s['late_fraction'])}", "< 1 %"),
+        ("wall clock 500 Hz, composed: late commands",
+         f"{_pct(c5['late_fraction'])} (latency median {c5['latency_ms_median']:.2f} ms, "
+         f"p99 {c5['latency_ms_p99']:.1f} ms)", "", "< 1 %"),
+        ("wall clock 1 kHz: late commands", f"composed {_pct(c1['late_fraction'])}",
+         f"3 processes: {_pct(p1['late_fraction'])}", ""),
+        ("recorder without loss", f"{rec['messages_recorded']:.0f} of {rec['messages_sent']:.0f} recorded "
+         "(offered at 500, 2000 and 5000 msg/s)",
+         f"its CPU in the 500 Hz wall-clock run (all topics): {p5.get('cpu_qarm_sim/recorder', float('nan')):.2f} "
+         "of a core", "every message at 500 Hz"),
+        ("reading JointState from MCAP into numpy", f"{rd['raw_view_msgs_per_s'] / 1000:.0f}k msg/s (raw view)",
+         f"rosbags deserialisation: {rd['rosbags_msgs_per_s'] / 1000:.0f}k msg/s", "200k/s"),
+    ]
+    lines = ["| what | measured | baseline in the same run | target |", "|---|---|---|---|"]
+    lines += [f"| {a} | {m} | {bl} | {t} |" for a, m, bl, t in rows]
+    return "\n".join(lines)
+
+
+def update_docs(b: dict[str, Any], docs: Path = DOCS) -> None:
+    """Store `b` with its provenance in docs/benchmarks/latest.json, then regenerate the table from that file."""
+    record = {"provenance": provenance(), "results": b}
+    store = docs / "benchmarks" / "latest.json"
+    store.parent.mkdir(parents=True, exist_ok=True)
+    store.write_text(json.dumps(record, indent=2) + "\n")
+    write_table(docs)
+
+
+def write_table(docs: Path = DOCS) -> None:
+    """docs/performance.md's table, from docs/benchmarks/latest.json alone."""
+    record = json.loads((docs / "benchmarks" / "latest.json").read_text())
+    page = docs / "performance.md"
+    prov = record["provenance"]
+    stamp = (f"From `docs/benchmarks/latest.json`: commit {prov['git_commit'][:12]}, {prov['date']}, "
+             f"{prov['cores']} cores ({prov['cpu']}).")
+    replace_block(page, BEGIN, END, f"{stamp}\n\n{performance_table(record['results'])}")
+    print(f"performance table updated ({page})")
+
+
+def provenance() -> dict[str, Any]:
+    import datetime as dt
+    import platform
+
+    from ehgo_control.recording.recorder_node import git_commit
+
+    cpu = platform.processor() or "unknown"
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    return {"git_commit": git_commit(REPO), "date": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+            "cores": os.cpu_count(), "cpu": cpu, "python": platform.python_version()}

@@ -1,0 +1,80 @@
+"""`scripts/run_experiment`: the command line of the experiments.
+
+One run (`runner.run_one`), every scenario x controller (`--all`, `matrix.run_matrix`)
+or Theorem 1's recovery sweep (`--recovery`, `recovery.main`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from ehgo_control import scenarios
+from ehgo_control.experiment.nodes import ExperimentError
+from ehgo_control.experiment.runner import CONTROLLERS, RunSpec, run_one
+from ehgo_control.scenarios import ScenarioError
+
+
+def print_result(folder: Path, metrics: dict[str, Any]) -> None:
+    from ehgo_control.analysis.analyze import claims_table
+
+    print(claims_table(metrics))
+    bag = next(folder.glob("*.mcap"), folder)
+    print(f"recording: {bag}")
+    print(f"metrics:   {folder / 'metrics.json'}")
+    print(f"figures:   {folder / 'figures'}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="run_experiment", description="Reproduce the paper's experiments on the twin.")
+    ap.add_argument("--scenario", default="disturbance",
+                    help="scenario name or YAML file (default disturbance; available: "
+                    f"{', '.join(scenarios.available())})")
+    ap.add_argument("--gains", default="tuned", help="paper, tuned or a params YAML file (default tuned)")
+    ap.add_argument("--controller", default="ehgo", choices=CONTROLLERS,
+                    help="ehgo (default) or a baseline: no_sigma, pid, computed_torque (oracle), position")
+    ap.add_argument("--duration", type=float, default=None, help="sim seconds (default: the scenario's, 16)")
+    ap.add_argument("--clock", choices=("lockstep", "wall"), default="lockstep")
+    ap.add_argument("--real-time-factor", type=float, default=1.0, help="wall clock only")
+    ap.add_argument("--composed", action="store_true",
+                    help="run sim, controller and trajectory in one process (closed_loop) instead of three")
+    ap.add_argument("--out", type=Path, default=None, help="run folder (default runs/<UTC>_<scenario>_...)")
+    ap.add_argument("--all", action="store_true", help="every scenario x gains, with a summary table")
+    ap.add_argument("--scenarios", nargs="*", default=None, help="with --all: only these scenarios")
+    ap.add_argument("--controllers", nargs="*", default=None, help="with --all: only these controllers")
+    ap.add_argument("--update-docs", action="store_true", help="with --all: rewrite docs/results.md's results")
+    ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--recovery", action="store_true",
+                    help="Theorem 1 (iii): sweep epsilon against the state-feedback reference (batch mode)")
+    ap.add_argument("--alpha", type=float, default=10.0, help="with --recovery: alpha1 = alpha2")
+    args = ap.parse_args(argv)
+    try:
+        if args.recovery:
+            from ehgo_control.experiment import recovery
+
+            rec_args = ["--alpha", str(args.alpha), "--duration", str(args.duration or 4.0)]
+            return recovery.main(rec_args + (["--out", str(args.out)] if args.out else []))
+        if args.all:
+            from ehgo_control.experiment.matrix import run_matrix
+
+            return run_matrix(args)
+        scen = scenarios.load(args.scenario)
+        spec = RunSpec(scen, args.gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,
+                       args.out, controller=args.controller, progress=not args.no_progress, composed=args.composed)
+        print(f"run_experiment: {scen.name} ({scen.description}), {args.controller} with {args.gains} gains, "
+              f"{spec.duration:g} s, {args.clock} clock{', composed' if args.composed else ''}")
+        folder, metrics = run_one(spec)
+        print_result(folder, metrics)
+        return 0
+    except (ExperimentError, ScenarioError) as exc:
+        print(f"run_experiment: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("run_experiment: interrupted; what was recorded is kept", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,51 @@
+"""The generated parts of the docs: current, and written where they say they are."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from ehgo_control.experiment import matrix
+from ehgo_control.experiment.docs_blocks import PARAMS_BEGIN, PARAMS_END, parameter_tables
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_reference_lists_every_parameter_as_the_nodes_declare_it():
+    text = (ROOT / "docs" / "reference.md").read_text()
+    block = text.split(PARAMS_BEGIN, 1)[1].split(PARAMS_END, 1)[0].strip()
+    assert block == parameter_tables().strip(), "run: python -m ehgo_control.experiment.docs_blocks"
+
+
+def test_the_readme_is_a_front_page_that_links_the_docs():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.encode()) < 10_500
+    for page in ("reference", "results", "design", "performance"):
+        assert f"docs/{page}.md" in text and (ROOT / "docs" / f"{page}.md").is_file()
+
+
+def _row(scenario, controller, gains, ee_mm, joint_rad=0.002):
+    return {"scenario": scenario, "controller": controller, "gains": gains, "ee_err_max_mm": ee_mm,
+            "joint_err_max_rad": joint_rad}
+
+
+def test_update_docs_writes_the_results_block_and_the_readme_headline(tmp_path):
+    (tmp_path / "docs").mkdir()
+    shutil.copy(ROOT / "README.md", tmp_path / "README.md")
+    shutil.copy(ROOT / "docs" / "results.md", tmp_path / "docs" / "results.md")
+    rows = [_row("disturbance", "ehgo", "tuned", 1.5, 0.0031), _row("disturbance", "pid", "tuned", 3.0),
+            _row("nominal", "ehgo", "tuned", 0.5), _row("nominal", "pid", "tuned", 0.4),
+            _row("nominal", "ehgo", "paper", 40.0), _row("disturbance", "ehgo", "paper", 60.0)]
+    matrix.add_ratios(rows)
+    table = matrix.markdown_table(rows)
+    matrix.update_docs(tmp_path / "matrix_x", table, {}, rows, repo=tmp_path)
+    results = (tmp_path / "docs" / "results.md").read_text()
+    assert "matrix_x" in results and "| disturbance | pid | tuned |" in results
+    assert "- nominal: EHGO 0.50 mm, PID 0.40 mm (PID better, x1.2)" in results
+    readme = (tmp_path / "README.md").read_text()
+    assert "every joint within 3.1 mrad, the tool within 1.50 mm" in readme
+    assert "a smaller tool error in 1 of 2 scenarios (x2.0 to x2.0); the PID wins in nominal" in readme
+    assert "The paper's own gains give 40-60 mm" in readme
+    # Everything outside the markers is kept.
+    assert readme.split("<!-- headline:begin -->")[0] == (ROOT / "README.md").read_text().split(
+        "<!-- headline:begin -->")[0]
