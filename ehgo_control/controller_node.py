@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -42,11 +43,13 @@ from ehgo_control.ros_params import (
 )
 from qarm_sim.ros_common import (
     DEFAULT_NAMESPACE,
+    REALTIME_HELP,
     ThrottledLog,
     UserError,
     declare_all,
     reliable_qos,
     run_node,
+    set_realtime_priority,
     set_stamp,
     stamp_to_ns,
 )
@@ -58,9 +61,11 @@ PARAMS: dict[str, tuple[Any, str]] = {
                      "computed_torque (oracle: exact model and true state from ground_truth), position "
                      "(Dynamixel position mode: publishes joint_position_cmd)"),
     "observer_hold": ("foh", "y between samples in the exact discretisation: foh (linear) or zoh (held)"),
-    "wait_for_reference": (False, "defer a sample until a reference covering its stamp arrives (lockstep)"),
+    "wait_for_reference": (False, "always defer a sample until a reference covering its stamp arrives; the "
+                                  "controller also does so whenever it learns that the sim runs in lockstep"),
     "reference_wait_s": (0.5, "wall seconds to wait for the reference before holding"),
     "diagnostics_rate_hz": (10.0, "rate (in sample time) of controller_status"),
+    "realtime_priority": (0, REALTIME_HELP),
     **default_gain_params(),
     **default_pid_params(),
     "oracle_mass_scale": (1.0, "computed_torque: the twin's mass_scale (the oracle knows it)"),
@@ -95,7 +100,7 @@ def window_from_msg(msg: JointTrajectory, order: list[int]) -> Window:
 class EhgoControllerNode(Node):
     def __init__(self, overrides: list[Parameter] | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
         super().__init__("ehgo_controller", namespace=namespace, parameter_overrides=overrides or [])
-        declare_all(self, PARAMS)
+        declare_all(self, PARAMS, read_only=("mode", "observer_hold", "realtime_priority"))
         set_sim_time_default(self)
         self.values = {n: self.get_parameter(n).value for n in PARAMS}
         self.mode = self.values["mode"]
@@ -113,6 +118,10 @@ class EhgoControllerNode(Node):
         self.hold_ref: Reference | None = None
         self.pending: tuple[int, np.ndarray, float] | None = None
         self.wait_disabled = False
+        self.sim_clock_mode: str | None = None  # the sim's clock_mode once asked ("lockstep" or "wall")
+        self.samples_before_first_reference = 0
+        self._said: set[str] = set()
+        self._status_counts = 0
         self.last_out: ControlStep | None = None
         qos = reliable_qos(100)
         if self.mode == "position":
@@ -133,7 +142,10 @@ class EhgoControllerNode(Node):
         else:
             self.create_subscription(JointState, "joint_states", self._on_joint_states, qos)
         self.create_subscription(JointTrajectory, "reference", self._on_reference, qos)
+        self._sim_params = self.create_client(GetParameters, "qarm_sim/get_parameters")
+        self._sim_query: Any = None
         self.create_timer(0.05, self._check_pending, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        set_realtime_priority(int(self.values["realtime_priority"]))
         self.get_logger().info(f"controller up, mode {self.mode}")
 
     def _make_core(self) -> Any:
@@ -160,8 +172,6 @@ class EhgoControllerNode(Node):
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         new = dict(self.values)
         for prm in params:
-            if prm.name in ("mode", "observer_hold"):
-                return SetParametersResult(successful=False, reason=f"{prm.name} can only be set at start-up")
             new[prm.name] = prm.value
         if float(new["reference_wait_s"]) < 0.0:
             return SetParametersResult(successful=False, reason="reference_wait_s must be >= 0")
@@ -233,14 +243,45 @@ class EhgoControllerNode(Node):
             self.pending = (stamp, y, time.monotonic())
 
     def _should_wait(self) -> bool:
-        return bool(self.values["wait_for_reference"]) and not self.wait_disabled
+        """Wait when told to, and in lockstep (or until the sim's clock mode is known)."""
+        if self.wait_disabled:
+            return False
+        return bool(self.values["wait_for_reference"]) or self.sim_clock_mode != "wall"
+
+    def _say_once(self, key: str, text: str) -> None:
+        if key not in self._said:
+            self._said.add(key)
+            self.get_logger().info(text)
+
+    def _ask_sim_clock(self) -> None:
+        """Learn the sim's clock_mode from its parameter service (once)."""
+        if self.sim_clock_mode is not None:
+            return
+        if self._sim_query is None:
+            if self._sim_params.service_is_ready():
+                self._sim_query = self._sim_params.call_async(GetParameters.Request(names=["clock_mode"]))
+            return
+        if self._sim_query.done():
+            result = self._sim_query.result()
+            values = [v.string_value for v in result.values] if result is not None else []
+            self.sim_clock_mode = "lockstep" if values == ["lockstep"] else "wall"
+            if self.sim_clock_mode == "lockstep":
+                self._say_once("lockstep", "the sim runs in lockstep: each sample waits for its reference")
 
     def _check_pending(self) -> None:
+        self._ask_sim_clock()
         if self.pending is None:
             return
         stamp, y, since = self.pending
+        if self.refs.empty:
+            topic = self.resolve_topic_name("reference")
+            self._say_once("first_reference", f"waiting for the first reference on {topic}")
+            if self.sim_clock_mode == "lockstep":
+                return  # lockstep time stands still until the loop is whole: nothing is lost by waiting
         if time.monotonic() - since > float(self.values["reference_wait_s"]):
             self.pending = None
+            if self.sim_clock_mode is None:
+                self.sim_clock_mode = "wall"  # no sim answered: do not wait on every sample
             if self.refs.empty:
                 self.wait_disabled = True
                 self.get_logger().warning("no reference arrived: holding the present pose until one does")
@@ -267,11 +308,13 @@ class EhgoControllerNode(Node):
         if ref is not None:
             self.wait_disabled = False
             return ref
-        if not self.refs.empty:
+        if not self.refs.starts_after(stamp):
             self.problems("stale_reference", "no reference covers this sample; holding the last reference point")
             latest = self.refs.latest()
             assert latest is not None
             return latest
+        self.samples_before_first_reference += 1
+        self._say_once("holding", "no reference yet: holding the present pose (samples_before_first_reference)")
         if self.hold_ref is None:
             self.hold_ref = Reference.hold(y)
         return self.hold_ref
@@ -324,10 +367,13 @@ class EhgoControllerNode(Node):
         arr = DiagnosticArray()
         set_stamp(arr.header.stamp, stamp_ns)
         st = DiagnosticStatus(name="ehgo_controller: loop", hardware_id="qarm_ehgo", level=DiagnosticStatus.OK)
-        st.message = f"mode {self.mode}"
-        if self.problems.counts:
+        st.message = f"mode {self.mode}" + ("" if not self.refs.empty else "; waiting for the first reference")
+        rejected = self.problems.counts.total()
+        if rejected > self._status_counts:  # WARN while inputs are being rejected, not for ever after
             st.level, st.message = DiagnosticStatus.WARN, f"mode {self.mode}; rejected inputs, see values"
+        self._status_counts = rejected
         values = {"samples": self.samples, "sim_time": f"{stamp_ns * 1e-9:.6f}",
+                  "samples_before_first_reference": self.samples_before_first_reference,
                   "e1_max_abs_rad": f"{float(np.max(np.abs(out.e1[:3]))):.9f}",
                   **{f"rejected_{k}": v for k, v in self.problems.counts.items()}}
         st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]

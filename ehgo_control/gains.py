@@ -35,8 +35,12 @@ class JointGains:
     def gamma(self) -> tuple[float, float, float]:
         return (self.gamma1, self.gamma2, self.gamma3)
 
-    def validated(self, joint: str) -> JointGains:
-        """Return self, or raise GainError naming `joint` and the offending parameter."""
+    def validated(self, joint: str, changed: tuple[str, ...] = ()) -> JointGains:
+        """Return self, or raise GainError naming `joint` and the offending parameter.
+
+        A condition on several gains (Hurwitz: gamma1 gamma2 > gamma3) names the one of
+        `changed` (the gains just set) that it involves, else gamma2.
+        """
         for f in fields(self):
             value = getattr(self, f.name)
             if not isinstance(value, (int, float)) or math.isnan(value):
@@ -52,8 +56,9 @@ class JointGains:
         if g3 <= 0.0:
             raise GainError(f"{joint}.gamma3 must be > 0 for a Hurwitz observer polynomial, got {g3}")
         if g1 * g2 <= g3:
+            name = next((n for n in changed if n in ("gamma1", "gamma2", "gamma3")), "gamma2")
             raise GainError(
-                f"{joint}.gamma2: s^3 + {g1} s^2 + {g2} s + {g3} is not Hurwitz (needs gamma1*gamma2 > gamma3)"
+                f"{joint}.{name}: s^3 + {g1} s^2 + {g2} s + {g3} is not Hurwitz (needs gamma1*gamma2 > gamma3)"
             )
         return self
 
@@ -64,7 +69,7 @@ class JointGains:
         return asdict(self)
 
     @classmethod
-    def from_mapping(cls, joint: str, values: dict[str, Any]) -> JointGains:
+    def from_mapping(cls, joint: str, values: dict[str, Any], changed: tuple[str, ...] = ()) -> JointGains:
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - names)
         if unknown:
@@ -76,7 +81,7 @@ class JointGains:
             converted = {k: float(v) for k, v in values.items()}
         except (TypeError, ValueError) as exc:
             raise GainError(f"{joint}: gains must be numbers ({exc})") from None
-        return cls(**converted).validated(joint)
+        return cls(**converted).validated(joint, changed)
 
 
 GAIN_NAMES: tuple[str, ...] = tuple(f.name for f in fields(JointGains))

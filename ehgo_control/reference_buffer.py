@@ -45,6 +45,10 @@ class ReferenceBuffer:
     def empty(self) -> bool:
         return not self.windows
 
+    def starts_after(self, t_ns: int) -> bool:
+        """No reference yet at t: every window begins later (or there is none)."""
+        return all(w.stamp_ns > t_ns for w in self.windows)
+
     def covers(self, t_ns: int) -> bool:
         return any(w.stamp_ns <= t_ns <= w.end_ns for w in self.windows)
 

@@ -68,8 +68,9 @@ def changed_joints(values: dict[str, Any], names: list[str]) -> dict[int, JointG
     """Validated new gains for each joint that a parameter change touches."""
     out: dict[int, JointGains] = {}
     for k, joint in enumerate(ARM_JOINTS):
-        if any(n.startswith(f"{joint}.") for n in names):
-            out[k] = JointGains.from_mapping(joint, {g: values[f"{joint}.{g}"] for g in GAIN_NAMES})
+        changed = tuple(n.split(".", 1)[1] for n in names if n.startswith(f"{joint}."))
+        if changed:
+            out[k] = JointGains.from_mapping(joint, {g: values[f"{joint}.{g}"] for g in GAIN_NAMES}, changed)
     return out
 
 

@@ -35,7 +35,6 @@ from qarm_sim.ros_common import (
     ThrottledLog,
     UserError,
     declare_all,
-    refuse_runtime_changes,
     reliable_qos,
     run_node,
     set_stamp,
@@ -71,10 +70,9 @@ SUMMARY = "Reference generator: the paper's tool-point circle through QArm IK, o
 class TrajectoryNode(Node):
     def __init__(self, overrides: list[Parameter] | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
         super().__init__("trajectory", namespace=namespace, parameter_overrides=overrides or [])
-        declare_all(self, PARAMS)
+        declare_all(self, PARAMS, read_only=PARAMS)
         set_sim_time_default(self)
         self.p = {n: self.get_parameter(n).value for n in PARAMS}
-        refuse_runtime_changes(self, PARAMS)
         self.problems = ThrottledLog(self.get_logger())
         try:
             self.target = self._build_target(self.p)

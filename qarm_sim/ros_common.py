@@ -147,6 +147,34 @@ def package_executable(exe: str) -> Path | None:
     return None
 
 
+REALTIME_HELP = ("realtime_priority: 0 (off) or 1..99, SCHED_FIFO for the thread that runs the loop "
+                 "(not the DDS threads), with memory locked; ros2_control's convention is 50")
+
+
+def set_realtime_priority(priority: int) -> None:
+    """Run the calling thread as SCHED_FIFO at `priority` and lock the process's memory (0: nothing).
+
+    ros2_control's convention for a control loop. Called from a node's constructor, i.e. by the
+    thread that then spins the executor; threads started earlier (DDS) keep their policy.
+    Raises UserError, naming the parameter, when the value is bad or the OS refuses.
+    """
+    if priority == 0:
+        return
+    if not 1 <= priority <= 99:
+        raise UserError(f"realtime_priority must be 0 (off) or within 1..99, got {priority}")
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (PermissionError, OSError) as exc:
+        raise UserError(f"realtime_priority {priority}: the OS refused SCHED_FIFO ({exc.strerror}); it needs "
+                        "root, CAP_SYS_NICE or an rtprio limit (ulimit -r)") from None
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    mcl_current, mcl_future = 1, 2
+    if libc.mlockall(mcl_current | mcl_future) != 0:
+        sys.stderr.write(f"realtime_priority: memory not locked ({os.strerror(ctypes.get_errno())})\n")
+
+
 def close_nodes(nodes: Sequence[Any]) -> None:
     """Last made, first gone: each node's own close() (if it has one), then destroy_node()."""
     for node in reversed(nodes):
@@ -215,27 +243,17 @@ class ThrottledLog:
             self.logger.warning(f"{message} [{kind}: {self.counts[kind]} so far]")
 
 
-def declare_all(node: Any, params: dict[str, tuple[Any, str]]) -> None:
-    """Declare every parameter with a descriptor carrying its description."""
+def declare_all(node: Any, params: dict[str, tuple[Any, str]], read_only: Any = ()) -> None:
+    """Declare every parameter with a descriptor carrying its description.
+
+    Names in `read_only` take effect at start-up only: their descriptors say so, and
+    `ros2 param set` on them is refused with the parameter's name.
+    """
     from rcl_interfaces.msg import ParameterDescriptor
 
+    fixed = set(read_only)
     for name, (default, desc) in params.items():
-        node.declare_parameter(name, default, ParameterDescriptor(description=desc))
-
-
-def refuse_runtime_changes(node: Any, names: Any) -> None:
-    """Reject `ros2 param set` on parameters that only take effect at start-up, naming them."""
-    from rcl_interfaces.msg import SetParametersResult
-
-    fixed = set(names)
-
-    def check(params: list[Any]) -> Any:
-        for p in params:
-            if p.name in fixed:
-                return SetParametersResult(successful=False, reason=f"{p.name} can only be set at start-up")
-        return SetParametersResult(successful=True)
-
-    node.add_on_set_parameters_callback(check)
+        node.declare_parameter(name, default, ParameterDescriptor(description=desc, read_only=name in fixed))
 
 
 def stamp_to_ns(stamp: Any) -> int:

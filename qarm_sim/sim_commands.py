@@ -61,9 +61,19 @@ class CommandInterface:
             self._reject(exc)
             return
         stamp = stamp_to_ns(msg.header.stamp)
+        now = self.twin.time_ns
         lockstep = self.node.sim_clock.lockstep
-        if lockstep and stamp != self.twin.time_ns:
-            self.problems("stale_command", "joint_effort_cmd answers an older state; ignored")
+        if stamp > now:
+            self.problems("future_command", f"joint_effort_cmd stamped {stamp * 1e-9:.3f} s, after the latest "
+                                            f"state ({now * 1e-9:.3f} s); ignored")
+            return
+        # Both clocks: a command answers a state the sim published. Lockstep steps on the answer
+        # to the latest state, so only that one counts; on the wall clock a late answer (one
+        # period or a few) is applied, as the hardware would, but not one older than the watchdog.
+        too_old = stamp != now if lockstep else now - stamp > int(float(self.node.p["command_timeout_s"]) * 1e9)
+        if too_old:
+            self.problems("stale_command", f"joint_effort_cmd answers the state of {stamp * 1e-9:.3f} s, "
+                                           f"not the latest ({now * 1e-9:.3f} s); ignored")
             return
         self._accept(stamp)
         self.twin.set_u(u)
@@ -128,16 +138,31 @@ class CommandInterface:
                 self.on_effort(taken[0])
 
     def before_step(self) -> None:
-        """The watchdog, checked before every physics step."""
+        """The watchdog, checked before every physics step: it guards the PWM joints only.
+
+        A joint in position mode holds its latest goal (from the start: the pose at start-up or
+        reset) until the next one, as Quanser's driver rewrites its latest command every tick
+        and a Dynamixel in position mode holds its goal. With PWM joints beside them, the
+        watchdog zeroes only the PWM joints' u.
+        """
+        twin = self.twin
+        if twin.position_mask.all() or not twin.torque_enabled:
+            return
         timeout_s = self.node.p["command_timeout_s"]
-        if self.watchdog.expired(self.twin.time_ns, int(float(timeout_s) * 1e9)) and self.twin.torque_enabled:
-            self.twin.torque_off()
-            self.node.counters["watchdog_trips"] += 1
-            if not self.torque_off_reported:
-                self.node.get_logger().warning(
-                    f"no valid command for {timeout_s} s of sim time: torque off (zero duty)"
-                )
-                self.torque_off_reported = True
+        if not self.watchdog.expired(twin.time_ns, int(float(timeout_s) * 1e9)):
+            return
+        if twin.any_position:
+            if not twin.u.any():
+                return
+            twin.pwm_off()
+            what = "PWM joints at zero duty; position-mode joints hold their goal"
+        else:
+            twin.torque_off()
+            what = "torque off (zero duty)"
+        self.node.counters["watchdog_trips"] += 1
+        if not self.torque_off_reported:
+            self.node.get_logger().warning(f"no valid command for {timeout_s} s of sim time: {what}")
+            self.torque_off_reported = True
 
     def after_step(self) -> None:
         """The gripper moves towards its goal at its rated speed."""

@@ -42,11 +42,13 @@ from qarm_sim.disturbance import Disturbance
 from qarm_sim.recorder_supervisor import RecorderSupervisor
 from qarm_sim.ros_common import (
     DEFAULT_NAMESPACE,
+    REALTIME_HELP,
     UserError,
     declare_all,
     ns_to_stamp,
     reliable_qos,
     run_node,
+    set_realtime_priority,
     set_stamp,
 )
 from qarm_sim.sim_clock import SimClock
@@ -80,15 +82,18 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "max_sim_time": (0.0, "pause when sim time reaches this (s); 0 runs forever"),
     "start_paused": (False, "start paused (use the pause/step services)"),
     "diagnostics_rate_hz": (50.0, "diagnostics rate, sim time"),
+    "publish_clock": (True, "publish sim time on /clock; false for a second arm in the same domain (one clock)"),
     "record": (True, "start a recorder for this namespace (every run is recorded)"),
     "record_dir": ("", "recording folder; empty: runs/<UTC time>_<scenario>/"),
     "recorder_nice": (10, "niceness added to the recorder process (0-19): it buffers, the loop does not"),
     "scenario": ("manual", "scenario name, recorded with the run"),
     "step_count": (1, "periods the step service advances"),
+    "realtime_priority": (0, REALTIME_HELP),
 }
 RESTART_ONLY = {
     "control_rate_hz", "physics_rate_hz", "clock_mode", "mass_scale", "payload_mass", "encoder_noise_std",
     "seed", "command_delay_steps", "initial_pose", "record", "record_dir", "recorder_nice", "scenario", "joint_modes",
+    "publish_clock", "realtime_priority",
 }
 SUMMARY = "MuJoCo twin of the Quanser QArm with the hardware's topics (PWM and position modes)."
 
@@ -96,7 +101,7 @@ SUMMARY = "MuJoCo twin of the Quanser QArm with the hardware's topics (PWM and p
 class QArmSimNode(Node):
     def __init__(self, overrides: list[Parameter] | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
         super().__init__("qarm_sim", namespace=namespace, parameter_overrides=overrides or [])
-        declare_all(self, PARAMS)
+        declare_all(self, PARAMS, read_only=RESTART_ONLY)
         p = {name: self.get_parameter(name).value for name in PARAMS}
         try:
             self.twin = QArmTwin(self._twin_config(p))
@@ -115,7 +120,7 @@ class QArmSimNode(Node):
         self.pub_js = self.create_publisher(JointState, "joint_states", qos)
         self.pub_truth = self.create_publisher(JointTrajectory, "ground_truth", qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", qos)
-        self.pub_clock = self.create_publisher(ClockMsg, "/clock", qos)
+        self.pub_clock = self.create_publisher(ClockMsg, "/clock", qos) if p["publish_clock"] else None
         self.counters = {"commands": 0, "late_commands": 0, "ticks_before_first_command": 0,
                          "missed_commands": 0, "watchdog_trips": 0,
                          "duty_clipped_steps": 0, "steps": 0, "overrun_ticks": 0}
@@ -134,6 +139,7 @@ class QArmSimNode(Node):
         self._recorder_due = bool(p["record"])  # started by the first timer tick, once the node is accepted
         self.create_timer(0.05, self._wait_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.sim_clock = SimClock(self)
+        set_realtime_priority(int(p["realtime_priority"]))
         self.get_logger().info(
             f"QArm twin up: {p['clock_mode']} clock, {p['control_rate_hz']:g} Hz, "
             f"physics x{self.twin.config.substeps}, modes {p['joint_modes']}"
@@ -167,8 +173,6 @@ class QArmSimNode(Node):
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         new = dict(self.p) if hasattr(self, "p") else {}
         for prm in params:
-            if prm.name in RESTART_ONLY and hasattr(self, "p"):
-                return SetParametersResult(successful=False, reason=f"{prm.name} can only be set at start-up")
             new[prm.name] = prm.value
         for name in ("xi", "reset_pose", "disturbance_amplitude", "disturbance_frequency", "disturbance_phase"):
             if name in new:
@@ -203,7 +207,8 @@ class QArmSimNode(Node):
             self._recorder_due = False
             self.recorder.start()
             return
-        if self.recorder.ready((self.pub_js, self.pub_truth, self.pub_diag, self.pub_clock)):
+        pubs = [self.pub_js, self.pub_truth, self.pub_diag] + ([self.pub_clock] if self.pub_clock else [])
+        if self.recorder.ready(pubs):
             self.ready = True
             # The state at t = 0 even while paused: the trajectory and the controller start on
             # it, so the first command is already there when the clock starts.
@@ -232,9 +237,10 @@ class QArmSimNode(Node):
         js.velocity = [*reading.velocity.tolist(), 0.0]
         js.effort = [*reading.current.tolist(), 0.0]
         self.pub_js.publish(js)  # first: it is what the controller waits for
-        set_stamp(self._clock_msg.clock, now)
-        self.pub_clock.publish(self._clock_msg)
-        self.published["/clock"] += 1
+        if self.pub_clock is not None:
+            set_stamp(self._clock_msg.clock, now)
+            self.pub_clock.publish(self._clock_msg)
+            self.published["/clock"] += 1
         self.published["joint_states"] += 1
         if republish:
             return

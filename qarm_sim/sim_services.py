@@ -25,6 +25,7 @@ class SimServices:
         node.twin.reset(pose)
         node.commands.reset()
         res.success, res.message = True, f"reset to {pose.tolist()} at t = 0"
+        node.get_logger().info(f"reset service: {res.message}")
         node.publish_state()
         return res
 
@@ -32,6 +33,7 @@ class SimServices:
         node = self.node
         node.paused = bool(req.data)
         res.success, res.message = True, "paused" if node.paused else "running"
+        node.get_logger().info(f"pause service: {res.message} at t = {node.twin.time:.3f} s")
         if not node.paused and node.sim_clock.lockstep:
             node.publish_state()
         return res
@@ -40,9 +42,11 @@ class SimServices:
         node = self.node
         if not node.paused:
             res.success, res.message = False, "step works only while paused"
+            node.get_logger().warning(f"step service refused: {res.message}")
             return res
         for _ in range(int(node.p["step_count"])):
             node.step_physics()
         node.publish_state()
         res.success, res.message = True, f"t = {node.twin.time:.3f} s"
+        node.get_logger().info(f"step service: {node.p['step_count']} period(s), now {res.message}")
         return res

@@ -216,6 +216,10 @@ class QArmTwin:
         self.u = np.zeros(N_ARM)
         self.torque_enabled = False
 
+    def pwm_off(self) -> None:
+        """Zero u on the PWM joints; joints in position mode keep holding their goal (a Dynamixel does)."""
+        self.u = np.zeros(N_ARM)
+
     _last_duty: Vec = np.zeros(N_ARM)
 
     def delay_command(self, u: Vec) -> Vec:

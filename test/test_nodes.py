@@ -12,7 +12,7 @@ from sensor_msgs.msg import JointState
 
 from ehgo_control.controller_node import EhgoControllerNode
 from ehgo_control.trajectory_node import TrajectoryNode
-from qarm_sim.ros_common import UserError
+from qarm_sim.ros_common import UserError, set_stamp
 from qarm_sim.sim_node import QArmSimNode
 from qarm_sim.specs import ARM_JOINTS
 
@@ -64,7 +64,7 @@ def test_watchdog_turns_the_torque_off_once(ros):
     # No controller yet: those ticks are counted apart, not as late commands.
     assert sim.counters["late_commands"] == 0 and sim.counters["ticks_before_first_command"] >= 5
     msg = JointState(name=list(ARM_JOINTS), effort=[0.0, -1.0, -1.0, 0.0])
-    msg.header.stamp = sim.get_clock().now().to_msg()
+    set_stamp(msg.header.stamp, sim.twin.time_ns)  # answers the latest state
     pub.publish(msg)
     spin_until(executor, lambda: sim.counters["commands"] >= 1, 10, "the command")
     assert sim.twin.torque_enabled
@@ -83,11 +83,14 @@ def test_watchdog_turns_the_torque_off_once(ros):
 )
 def test_sim_rejects_bad_commands_and_keeps_running(ros, names, effort, kind):
     executor, add = ros
-    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall")))
+    # A long watchdog: only the bad command may leave u as it was, not a torque-off in between.
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
+                                    command_timeout_s=1000.0)))
     probe = add(Probe())
     pub = probe.create_publisher(JointState, "joint_effort_cmd", 10)
     wait_matched(executor, pub, 1)
     good = JointState(name=list(ARM_JOINTS), effort=[0.5, 0.5, 0.5, 0.0])
+    set_stamp(good.header.stamp, sim.twin.time_ns)  # answers the latest state
     pub.publish(good)
     spin_until(executor, lambda: sim.counters["commands"] >= 1, 10, "the good command")
     before = sim.twin.u.copy()

@@ -33,6 +33,25 @@ def controller_params(run: RunData) -> dict[str, Any]:
     return {k: v for k, (v, _d) in default_gain_params().items()}
 
 
+def recorded_gains_name(params: dict[str, Any]) -> str:
+    """A run's gains by the name of the config file they match (the recorder stores every node's
+    parameters at start), else "recorded"."""
+    import yaml
+
+    from ehgo_control.scenarios import config_dir
+
+    for name in ("tuned", "paper"):
+        try:
+            data = yaml.safe_load((config_dir() / f"ehgo_{name}.yaml").read_text())
+        except OSError:
+            continue
+        values = data["/**/ehgo_controller"]["ros__parameters"]
+        if all(k in params and float(params[k]) == float(v) for k, v in values.items()
+               if isinstance(v, int | float) and not isinstance(v, bool)):
+            return name
+    return "recorded"
+
+
 def _param(run: RunData, node: str, name: str, default: Any) -> Any:
     for fqn, params in run.parameters.items():
         if fqn.endswith(f"/{node}") and name in params:
@@ -61,7 +80,7 @@ def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any
     whole = tracking_metrics(*args, from_t=0.0, radius=radius)
     disturbed = any(bool(v) for v in _param(run, "qarm_sim", "disturbance_enabled", [False]))
     claims = (scen.claims if scen and scen.claims else (PAPER_DISTURBED if disturbed else PAPER_NOMINAL))
-    gains_name = info.get("gains", "unknown")
+    gains_name = info.get("gains") or recorded_gains_name(ctl)
     metrics: dict[str, Any] = {
         "scenario": scenario_name,
         "gains": gains_name,
@@ -82,6 +101,10 @@ def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any
                           if k.startswith("published_")},
         "duration_s": span,
         "recovered": run.recovered,
+        "segments": run.segments,
+        "analysed_segment": ("the whole run" if run.segments == 1 else
+                             f"the last of {run.segments} (the sim was reset {run.segments - 1} time(s))"),
+        "parameter_changes": run.parameter_changes,
         "run_info": run.run_info,
     }
     metrics["claims"] = check_claims(after, claims)
@@ -144,6 +167,10 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False) -> dict[str, 
     if not quiet:
         if run.recovered:
             print(f"note: {path} was not finished (killed?); read the recovered copy in {folder / 'recovered'}")
+        if run.segments > 1:
+            print(f"note: the sim was reset during this run; analysed {metrics['analysed_segment']}")
+        for c in run.parameter_changes:
+            print(f"note: at sim time {c['sim_time']:.3f} s {c['node']} set {c['name']} = {c['value']}")
         print(claims_table(metrics))
         print(f"metrics: {out}")
     return metrics

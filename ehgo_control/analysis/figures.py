@@ -21,6 +21,18 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
+def _mark_parameter_changes(axes: list, run: RunData) -> None:
+    """A dotted line, labelled once, at the sim time of each runtime parameter change."""
+    t0 = float(run.t[0]) if len(run.t) else 0.0
+    for i, c in enumerate(run.parameter_changes):
+        for a in axes:
+            a.axvline(c["sim_time"] - t0, color="C3", ls=":", lw=1.0)
+        axes[0].annotate(f"{c['name']} = {c['value']}", (c["sim_time"] - t0, 1.0), xycoords=("data", "axes fraction"),
+                         fontsize=7, color="C3", rotation=90, va="top", ha="right")
+        if i > 20:
+            break
+
+
 def draw_all(run: RunData, sigma: np.ndarray, out: Path, title: str) -> dict[str, str]:
     """Fig. 3 (path and its error), 4 (joints), 5 (estimates), 6 (x and y), 8 (control)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -50,6 +62,7 @@ def draw_all(run: RunData, sigma: np.ndarray, out: Path, title: str) -> dict[str
     ax[n].set(xlabel="t (s)", ylabel="q - r (rad)")
     ax[n].legend(loc="upper right")
     ax[0].set_title(f"Fig. 4: joint tracking - {title}")
+    _mark_parameter_changes(list(ax), run)
     files["fig4_joints"] = str(_save(fig, out / "fig4_joints.png"))
 
     fig, ax = plt.subplots(2, n, figsize=(4 * n, 6), sharex=True, squeeze=False)

@@ -137,7 +137,8 @@ def _loop_timing(folder: Path) -> tuple[float, dict[str, float]]:
                   "latency_ms_max": float(lat.max())}
 
 
-def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, executor: str) -> dict[str, Any]:
+def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, executor: str,
+              realtime: int = 0) -> dict[str, Any]:
     """One closed loop through DDS (nominal scenario), as run_experiment runs it; its figures."""
     from ehgo_control import scenarios
     from ehgo_control.experiment.runner import RunSpec, run_one
@@ -145,7 +146,9 @@ def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, ex
     scen = scenarios.load("nominal")
     seconds = 4.0 if clock == "lockstep" else 3.0
     extra = {"control_rate_hz": rate, "physics_rate_hz": 4 * rate}
-    spec = RunSpec(scen, "tuned", seconds, clock, out=tmp / label, progress=False, extra_sim=extra, composed=composed)
+    spec = RunSpec(scen, "tuned", seconds, clock, out=tmp / label, progress=False, composed=composed,
+                   extra_sim={**extra, "realtime_priority": realtime},
+                   extra_controller={"realtime_priority": realtime})
     spec.scenario = scenarios.Scenario(**{**scen.__dict__, "trajectory": {"control_rate_hz": rate}})
     with mock.patch.dict(os.environ, {"QARM_EXECUTOR": executor}):
         t0 = time.monotonic()
@@ -162,12 +165,13 @@ def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, ex
             **latency, **{f"cpu_{k}": v for k, v in cpu.items()}}
 
 
-LOOPS = {  # label: (clock, rate, composed, executor)
+LOOPS: dict[str, tuple[Any, ...]] = {  # label: (clock, rate, composed, executor[, realtime priority])
     "processes_lockstep": ("lockstep", 500.0, False, "events"),
     "processes_lockstep_single": ("lockstep", 500.0, False, "single"),
     "composed_lockstep": ("lockstep", 500.0, True, "events"),
     "processes_wall_500hz": ("wall", 500.0, False, "events"),
     "processes_wall_500hz_single": ("wall", 500.0, False, "single"),
+    "processes_wall_500hz_fifo50": ("wall", 500.0, False, "events", 50),
     "composed_wall_500hz": ("wall", 500.0, True, "events"),
     "processes_wall_1000hz": ("wall", 1000.0, False, "events"),
     "composed_wall_1000hz": ("wall", 1000.0, True, "events"),

@@ -33,6 +33,8 @@ def performance_table(b: dict[str, Any]) -> str:
     c, lp, rec, rd, ec = b["cores"], b["loops"], b["recorder"], b["reading"], b["echo"]
     pl, ps, cl = lp["processes_lockstep"], lp["processes_lockstep_single"], lp["composed_lockstep"]
     p5, p5s, c5 = lp["processes_wall_500hz"], lp["processes_wall_500hz_single"], lp["composed_wall_500hz"]
+    p5r = lp.get("processes_wall_500hz_fifo50", {"late_fraction": float("nan"), "latency_ms_median": float("nan"),
+                                                  "latency_ms_p99": float("nan")})
     p1, c1 = lp["processes_wall_1000hz"], lp["composed_wall_1000hz"]
     rows = [
         ("controller compute, 4 joints (EHGO + law)", f"{c['controller_step_us']:.1f} us/step", "", "< 20 us"),
@@ -62,6 +64,9 @@ def performance_table(b: dict[str, Any]) -> str:
         ("wall clock 500 Hz, 3 processes: late commands",
          f"{_pct(p5['late_fraction'])} (latency median {p5['latency_ms_median']:.2f} ms, "
          f"p99 {p5['latency_ms_p99']:.1f} ms)", f"SingleThreadedExecutor: {_pct(p5s['late_fraction'])}", "< 1 %"),
+        ("wall clock 500 Hz, 3 processes, sim and controller at realtime_priority 50 (SCHED_FIFO)",
+         f"{_pct(p5r['late_fraction'])} late (latency median {p5r['latency_ms_median']:.2f} ms, "
+         f"p99 {p5r['latency_ms_p99']:.1f} ms)", f"default scheduling, same run: {_pct(p5['late_fraction'])}", ""),
         ("wall clock 500 Hz, composed: late commands",
          f"{_pct(c5['late_fraction'])} (latency median {c5['latency_ms_median']:.2f} ms, "
          f"p99 {c5['latency_ms_p99']:.1f} ms)", "", "< 1 %"),

@@ -40,6 +40,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--real-time-factor", type=float, default=1.0, help="wall clock only")
     ap.add_argument("--composed", action="store_true",
                     help="run sim, controller and trajectory in one process (closed_loop) instead of three")
+    ap.add_argument("--namespace", default="/qarm",
+                    help="the arm's namespace (default /qarm); a second arm in the same ROS_DOMAIN_ID takes "
+                    "another one, with --no-clock")
+    ap.add_argument("--no-clock", action="store_true",
+                    help="the sim does not publish /clock (publish_clock false): one clock per domain")
     ap.add_argument("--out", type=Path, default=None, help="run folder (default runs/<UTC>_<scenario>_...)")
     ap.add_argument("--all", action="store_true", help="every scenario x gains, with a summary table")
     ap.add_argument("--scenarios", nargs="*", default=None, help="with --all: only these scenarios")
@@ -62,7 +67,8 @@ def main(argv: list[str] | None = None) -> int:
             return run_matrix(args)
         scen = scenarios.load(args.scenario)
         spec = RunSpec(scen, args.gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,
-                       args.out, controller=args.controller, progress=not args.no_progress, composed=args.composed)
+                       args.out, controller=args.controller, progress=not args.no_progress, composed=args.composed,
+                       namespace=args.namespace, publish_clock=not args.no_clock)
         print(f"run_experiment: {scen.name} ({scen.description}), {args.controller} with {args.gains} gains, "
               f"{spec.duration:g} s, {args.clock} clock{', composed' if args.composed else ''}")
         folder, metrics = run_one(spec)

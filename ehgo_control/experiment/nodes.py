@@ -60,7 +60,7 @@ def isolate_env(env: dict[str, str]) -> dict[str, str]:
 class GraphWatcher:
     """An rclpy node of the runner: graph matching, progress, the recorder's counts."""
 
-    def __init__(self, namespace: str) -> None:
+    def __init__(self, namespace: str, publish_clock: bool = True) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.node import Node
@@ -71,6 +71,7 @@ class GraphWatcher:
         self.rclpy = rclpy
         self.node = Node("experiment_runner", namespace=namespace)
         self.ns = namespace
+        self.publish_clock = publish_clock
         self.sim: dict[str, str] = {}
         self.recorder: dict[str, str] = {}
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -101,6 +102,11 @@ class GraphWatcher:
                 break
             self.rclpy.spin_once(self.node, timeout_sec=min(left, 0.05))
 
+    def recorded_topics(self) -> list[str]:
+        """The sim's topics the recorder must hold every message of (/clock unless the sim keeps it off)."""
+        topics = [f"{self.ns}/joint_states", f"{self.ns}/ground_truth", f"{self.ns}/diagnostics"]
+        return topics + (["/clock"] if self.publish_clock else [])
+
     def matched(self, controller: str = "ehgo") -> list[str]:
         """What is still unmatched in the graph (empty when ready)."""
         feed = "ground_truth" if controller == "computed_torque" else "joint_states"
@@ -120,7 +126,7 @@ class GraphWatcher:
                      else self.node.get_publishers_info_by_topic(full))
             have = {i.node_name for i in infos}
             missing += [f"{n} on {topic}" for n in sorted(nodes - have)]
-        for topic in (f"{self.ns}/joint_states", f"{self.ns}/ground_truth", f"{self.ns}/diagnostics", "/clock"):
+        for topic in self.recorded_topics():
             if int(self.recorder.get(f"matched:{topic}", "0")) < 1:
                 missing.append(f"recorder matched to {topic}")
         for srv in ("pause",):
@@ -195,9 +201,9 @@ def wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float =
         check_alive(procs)
         watcher.spin(0.2)
         sim, rec = watcher.sim, watcher.recorder
-        want = {"/qarm/joint_states": sim.get("published_joint_states"), "/clock": sim.get("published_/clock"),
-                "/qarm/ground_truth": sim.get("published_ground_truth"),
-                "/qarm/diagnostics": sim.get("published_diagnostics")}
+        key = {"joint_states": "published_joint_states", "ground_truth": "published_ground_truth",
+               "diagnostics": "published_diagnostics", "/clock": "published_/clock"}
+        want = {t: sim.get(key[t.rsplit("/", 1)[-1] if t != "/clock" else t]) for t in watcher.recorded_topics()}
         if rec and all(v is not None and rec.get(k) == v for k, v in want.items()):
             return
     sys.stderr.write("warning: the recorder's counts did not reach the sim's before the timeout\n")

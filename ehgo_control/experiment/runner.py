@@ -80,6 +80,8 @@ class RunSpec:
     progress: bool = True
     timeout_s: float = 600.0
     composed: bool = False  # one closed_loop process instead of one process per node
+    namespace: str = "/qarm"  # another arm in the same domain: another namespace, and publish_clock False
+    publish_clock: bool = True
 
 
 def gains_file(gains: str) -> Path:
@@ -111,13 +113,13 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
     run_info = {
         "scenario": scen.name, "gains": spec.gains if spec.gains in GAINS else str(spec.gains),
         "controller": spec.controller, "clock": spec.clock, "duration_s": spec.duration,
-        "layout": "composed" if spec.composed else "processes",
+        "layout": "composed" if spec.composed else "processes", "namespace": spec.namespace,
         "transient_s": scen.transient_s, "git_commit": git_commit(Path(__file__).resolve().parents[2]),
         "runner": " ".join(sys.argv),
     }
     sim_over = {**scen.sim, **spec.extra_sim, "clock_mode": spec.clock, "real_time_factor": spec.real_time_factor,
                 "max_sim_time": spec.duration, "start_paused": True, "record": True, "record_dir": str(folder),
-                "scenario": scen.name}
+                "scenario": scen.name, "publish_clock": spec.publish_clock}
     if spec.controller == "position":
         sim_over["joint_modes"] = ["position"] * 4
     files = {
@@ -141,12 +143,12 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
     try:
         for exe, nodes in layout.items():
             log = folder / "logs" / f"{exe}.log"
-            cmd = [str(find_executable(exe)), "--ros-args"]
+            cmd = [str(find_executable(exe)), "--ros-args", "-r", f"__ns:={spec.namespace}"]
             for node in nodes:
                 cmd += ["--params-file", str(pfiles[node])]
             handle = open(log, "wb")  # noqa: SIM115 - owned by the child
             procs.append(NodeProc(exe, subprocess.Popen(cmd, stdout=handle, stderr=subprocess.STDOUT, env=env), log))
-        watcher = GraphWatcher("/qarm")
+        watcher = GraphWatcher(spec.namespace, spec.publish_clock)
         wait_graph(watcher, procs, spec.controller)
         watcher.unpause()
         started, cpu0 = time.monotonic(), cpu_by_node(procs)

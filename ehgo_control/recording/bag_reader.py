@@ -49,6 +49,8 @@ class RunData:
     diagnostics: dict[str, str] = field(default_factory=dict)
     recovered: bool = False
     missing: list[str] = field(default_factory=list)
+    segments: int = 1  # runs of sim time; a reset (sim time going back) starts a new one; the last is kept
+    parameter_changes: list[dict[str, Any]] = field(default_factory=list)  # runtime changes, with sim time
 
 
 def _mcap_file(path: Path) -> Path:
@@ -161,9 +163,12 @@ def load_run(path: Path | str) -> RunData:
     run_info, params = read_metadata(file)
     store = get_typestore(Stores.ROS2_JAZZY)
     series: dict[str, dict[int, Any]] = {}
-    wanted = ("joint_states", "ground_truth", "reference", "controller_state", "observer_state", "diagnostics")
+    wanted = ("joint_states", "ground_truth", "reference", "controller_state", "observer_state", "diagnostics",
+              "parameter_events")
     counts: dict[str, int] = {}
     diag: dict[str, str] = {}
+    segments, newest = 1, -1  # the sim's newest ground_truth stamp in the present segment
+    changes: list[dict[str, Any]] = []
     try:
         with AnyReader([bag_path], default_typestore=store) as reader:
             for c in reader.connections:
@@ -177,6 +182,18 @@ def load_run(path: Path | str) -> RunData:
                         if st.name == "qarm_sim: interface":
                             diag = {kv.key: kv.value for kv in st.values}
                     continue
+                if name == "parameter_events":  # timed by the sim's newest state when it was recorded
+                    changes += [{**c, "sim_time": max(newest, 0) * 1e-9, "segment": segments}
+                                for c in _parameter_changes(msg)]
+                    continue
+                stamp = stamp_to_ns(msg.header.stamp)
+                if name == "ground_truth":
+                    if stamp < newest:  # the sim was reset: keep only what follows
+                        segments += 1
+                        series = {}
+                    newest = stamp
+                elif segments > 1 and stamp > newest + 500_000_000:
+                    continue  # from before the reset, still in flight when it happened
                 if name == "reference":  # a window: every point is the reference at its own time
                     refs = series.setdefault(name, {})
                     for pt in msg.points:
@@ -188,11 +205,25 @@ def load_run(path: Path | str) -> RunData:
         raise
     except Exception as exc:
         raise RunReadError(f"{file}: cannot read the bag ({type(exc).__name__}: {exc})".splitlines()[0]) from None
-    missing = [w for w in wanted if w not in series and w != "diagnostics"]
+    missing = [w for w in wanted if w not in series and w not in ("diagnostics", "parameter_events")]
     needed = {"ground_truth", "reference", "controller_state"}
     if needed & set(missing):
         raise RunReadError(f"{file}: missing topic(s) {sorted(needed & set(missing))} needed for analysis")
-    return _align(path, series, counts, run_info, params, diag, recovered, missing)
+    run = _align(path, series, counts, run_info, params, diag, recovered, missing)
+    run.segments, run.parameter_changes = segments, changes
+    return run
+
+
+def _parameter_changes(msg: Any) -> list[dict[str, Any]]:
+    """A /parameter_events message as changes {node, name, value} (start-up declarations left out)."""
+    out = []
+    for p in msg.changed_parameters:
+        v = p.value
+        value = [v.bool_value, v.integer_value, v.double_value, v.string_value, list(v.byte_array_value),
+                 list(v.bool_array_value), list(v.integer_array_value), list(v.double_array_value),
+                 list(v.string_array_value)][v.type - 1] if 1 <= v.type <= 9 else None
+        out.append({"node": msg.node, "name": p.name, "value": value})
+    return out
 
 
 def _align(path: Path, series: dict[str, dict[int, Any]], counts: dict[str, int], run_info: dict[str, str],

@@ -29,7 +29,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ehgo_control.recording.bag_writer import BagWriter
-from qarm_sim.ros_common import DEFAULT_NAMESPACE, declare_all, refuse_runtime_changes, reliable_qos, run_node
+from qarm_sim.ros_common import DEFAULT_NAMESPACE, declare_all, reliable_qos, run_node
 
 PARAMS: dict[str, tuple[Any, str]] = {
     "output_dir": ("", "bag folder; empty: runs/<UTC time>_<scenario>/ under the working directory"),
@@ -105,9 +105,8 @@ class RecorderNode(Node):
 
     def __init__(self, overrides: list[Parameter] | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
         super().__init__("recorder", namespace=namespace, parameter_overrides=overrides or [])
-        declare_all(self, PARAMS)
+        declare_all(self, PARAMS, read_only=PARAMS)
         p = {n: self.get_parameter(n).value for n in PARAMS}
-        refuse_runtime_changes(self, PARAMS)
         out = Path(p["output_dir"]) if p["output_dir"] else default_output_dir(p["scenario"])
         self.writer: BagWriter | None = BagWriter(out, int(p["chunk_size"]), float(p["flush_period_s"]))
         self.get_logger().info(f"recording to {self.writer.path}")

@@ -1,0 +1,211 @@
+"""What a ROS user meets running the nodes by hand: position mode like Quanser's driver, lockstep
+with the one documented setting, a clean start in any order, one stamp rule, two arms, the shell."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import Log
+from rcl_interfaces.srv import DescribeParameters
+from rclpy.executors import SingleThreadedExecutor
+from ros_helpers import Probe, overrides, running, spin_until, wait_matched
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from ehgo_control.controller_node import EhgoControllerNode
+from ehgo_control.ros_params import changed_joints, default_gain_params
+from ehgo_control.trajectory_node import TrajectoryNode
+from qarm_sim.ros_common import set_stamp
+from qarm_sim.sim_node import QArmSimNode
+from qarm_sim.specs import ARM_JOINTS
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def ros():
+    with running(SingleThreadedExecutor) as (executor, add):
+        yield executor, add
+
+
+def test_sourcing_setup_env_leaves_the_shell_as_it_was():
+    script = ("source scripts/setup_env >/dev/null 2>&1; false; echo ${UNSET_VARIABLE_X:-}; echo alive; "
+              "set -o | grep -E '^(errexit|nounset|pipefail) '")
+    out = subprocess.run(["bash", "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert "alive" in out.stdout
+    assert all(line.split()[-1] == "off" for line in out.stdout.splitlines()[-3:]), out.stdout
+
+
+def test_position_mode_holds_from_the_start_and_one_message_moves_the_arm_for_good(ros):
+    executor, add = ros
+    start = [0.0, 0.1, -0.1, 0.0]
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
+                                    real_time_factor=4.0, joint_modes=["position"] * 4, initial_pose=start)))
+    probe = add(Probe())
+    spin_until(executor, lambda: sim.twin.time >= 1.0, 30, "1 s of sim time")
+    # Holds the start pose (within the P-only servo's sag under gravity), not falling onto its stops.
+    assert np.abs(sim.twin.q - start).max() < 0.03
+    pub = probe.create_publisher(Float64MultiArray, "joint_position_cmd", 10)
+    wait_matched(executor, pub, 1)
+    goal = [0.3, 0.2, -0.2, 0.1]
+    pub.publish(Float64MultiArray(data=goal))  # once, as `ros2 topic pub --once` does
+    spin_until(executor, lambda: sim.counters["commands"] == 1, 10, "the command")
+    t0 = sim.twin.time
+    spin_until(executor, lambda: sim.twin.time >= t0 + 3.0, 60, "3 s more")
+    there = sim.twin.q
+    assert abs(there[0] - goal[0]) < 0.005 and np.abs(there - goal).max() < 0.05  # gravity-free base: exact
+    spin_until(executor, lambda: sim.twin.time >= t0 + 4.0, 60, "1 s more")
+    assert np.abs(sim.twin.q - there).max() < 5e-3  # and stays there (the last mrad of settling aside)
+    assert sim.counters["watchdog_trips"] == 0 and sim.twin.torque_enabled
+
+
+def _tool_error_after(probe: Probe, t_from: float) -> float:
+    from qarm_sim import kinematics
+
+    stamps = [s for s in sorted(set(probe.truth) & set(probe.ref)) if s >= t_from * 1e9]
+    assert len(stamps) > 100
+    return max(float(np.linalg.norm(kinematics.forward(np.array(probe.truth[s]))
+                                    - kinematics.forward(np.array(probe.ref[s])))) for s in stamps)
+
+
+def test_lockstep_by_hand_needs_only_the_sims_clock_mode_and_any_start_order(ros):
+    executor, add = ros
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="lockstep",
+                                    max_sim_time=4.0)))
+    ctl = add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller")))  # nothing else set
+    probe = add(Probe())
+    wait_matched(executor, sim.pub_js, 2)
+    spin_until(executor, lambda: ctl.sim_clock_mode == "lockstep", 20, "the controller to learn the clock")
+    executor.spin_once(timeout_sec=0.3)
+    assert sim.twin.time_ns == 0  # no trajectory yet: time stands still, nothing is lost
+    add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
+    spin_until(executor, lambda: sim.twin.time >= 4.0 - 1e-9, 120, "the end")
+    assert ctl.problems.counts["stale_reference"] == 0
+    assert _tool_error_after(probe, 2.0) < 0.003
+
+
+def test_a_controller_started_before_the_trajectory_waits_and_stays_ok(ros):
+    executor, add = ros
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
+                                    real_time_factor=2.0)))
+    ctl = add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller")))
+    probe = add(Probe())
+    spin_until(executor, lambda: ctl.samples_before_first_reference > 50, 30, "samples before a reference")
+    add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
+    spin_until(executor, lambda: not ctl.refs.empty, 30, "the first reference")
+    t0 = sim.twin.time
+    spin_until(executor, lambda: sim.twin.time > t0 + 1.0, 60, "1 s of tracking")
+    assert ctl.problems.counts.total() == 0, ctl.problems.counts
+    status = [s for s in probe.ctl_status if float(s["sim_time"]) > t0]
+    assert status and all(int(s["samples_before_first_reference"]) > 50 for s in status)
+    levels: list[int] = []
+    probe.create_subscription(DiagnosticArray, "controller_status",
+                              lambda m: levels.extend(int.from_bytes(st.level, "little") for st in m.status), 10)
+    spin_until(executor, lambda: len(levels) >= 3, 30, "statuses")
+    assert set(levels) == {0}  # OK: waiting for the first reference is not an error
+
+
+def test_one_stamp_rule_stale_and_future_commands_are_refused_in_both_clocks(ros):
+    executor, add = ros
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
+                                    real_time_factor=4.0)))
+    probe = add(Probe())
+    pub = probe.create_publisher(JointState, "joint_effort_cmd", 10)
+    wait_matched(executor, pub, 1)
+    spin_until(executor, lambda: sim.twin.time > 0.5, 30, "0.5 s of sim time")
+    counts = sim.commands.problems.counts
+    pub.publish(JointState(name=list(ARM_JOINTS), effort=[0.0] * 4))  # stamped 0, 0.5 s ago
+    spin_until(executor, lambda: counts["stale_command"] == 1, 10, "the stale count")
+    future = JointState(name=list(ARM_JOINTS), effort=[0.0] * 4)
+    set_stamp(future.header.stamp, sim.twin.time_ns + 10_000_000_000)
+    pub.publish(future)
+    spin_until(executor, lambda: counts["future_command"] == 1, 10, "the future count")
+    late = JointState(name=list(ARM_JOINTS), effort=[0.0] * 4)
+    set_stamp(late.header.stamp, sim.twin.time_ns - 2 * 2_000_000)  # two periods late: applied, as on hardware
+    pub.publish(late)
+    spin_until(executor, lambda: sim.counters["commands"] == 1, 10, "the late command applied")
+    assert sim.counters["commands"] == 1 and counts["stale_command"] == 1
+
+
+def test_two_arms_in_one_domain_track_with_one_clock(ros):
+    executor, add = ros
+    sims, probes = [], []
+    for ns, clock in (("qarm", True), ("arm2", False)):
+        sims.append(add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="lockstep",
+                                              max_sim_time=3.0, publish_clock=clock), namespace=ns)))
+        add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller"), namespace=ns))
+        add(TrajectoryNode(overrides("trajectory.yaml", "trajectory"), namespace=ns))
+        probes.append(add(Probe(ns)))
+    spin_until(executor, lambda: all(s.twin.time >= 3.0 - 1e-9 for s in sims), 180, "both arms at the end")
+    assert probes[0].count_publishers("/clock") == 1
+    assert sims[1].published["/clock"] == 0 and sims[0].published["/clock"] == sims[0].published["joint_states"]
+    for probe in probes:
+        assert _tool_error_after(probe, 2.0) < 0.003
+
+
+def test_small_ones_hurwitz_names_what_was_set_mode_is_read_only_services_are_logged(ros):
+    values = {k: v for k, (v, _d) in default_gain_params().items()}
+    values["arm_joint.gamma3"] = 100.0
+    with pytest.raises(ValueError, match=r"arm_joint\.gamma3: .* is not Hurwitz"):
+        changed_joints(values, ["arm_joint.gamma3"])
+    values["arm_joint.gamma3"], values["arm_joint.gamma1"] = 1.0, 0.2
+    with pytest.raises(ValueError, match=r"arm_joint\.gamma1: .* is not Hurwitz"):
+        changed_joints(values, ["arm_joint.gamma1"])
+
+    executor, add = ros
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="lockstep")))
+    add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller")))
+    probe = add(Probe())
+    logs: list[str] = []
+    probe.create_subscription(Log, "/rosout", lambda m: logs.append(m.msg), 100)
+    describe = probe.create_client(DescribeParameters, "ehgo_controller/describe_parameters")
+    assert describe.wait_for_service(timeout_sec=10)
+    fut = describe.call_async(DescribeParameters.Request(names=["mode", "base_joint.alpha1"]))
+    spin_until(executor, fut.done, 10, "describe_parameters")
+    assert [d.read_only for d in fut.result().descriptors] == [True, False]
+    reset = probe.create_client(Trigger, "reset")
+    assert reset.wait_for_service(timeout_sec=10)
+    fut = reset.call_async(Trigger.Request())
+    spin_until(executor, fut.done, 10, "reset")
+    spin_until(executor, lambda: any("reset service" in m for m in logs), 10, "the reset in the log")
+    assert sim.twin.time_ns == 0
+
+
+def test_analysis_keeps_the_last_segment_after_a_reset_and_lists_parameter_changes(ros, tmp_path):
+    from rclpy.parameter import Parameter
+
+    from ehgo_control.analysis.analyze import run_metrics
+    from ehgo_control.recording.bag_reader import load_run
+
+    executor, add = ros
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=True, record_dir=str(tmp_path / "bag"),
+                                    clock_mode="lockstep", max_sim_time=1.5)))
+    ctl = add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller")))
+    add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
+    try:
+        spin_until(executor, lambda: sim.twin.time >= 0.8, 120, "0.8 s")
+        assert ctl.set_parameters([Parameter("base_joint.alpha1", value=25.0)])[0].successful
+        spin_until(executor, lambda: sim.twin.time >= 1.5 - 1e-9, 120, "the end of the first segment")
+        res = Trigger.Response()
+        sim.sim_services.reset(Trigger.Request(), res)
+        assert res.success and sim.twin.time_ns == 0
+        spin_until(executor, lambda: sim.twin.time >= 1.5 - 1e-9, 120, "the end of the second segment")
+        executor.spin_once(timeout_sec=0.5)  # the last messages to the recorder
+    finally:
+        sim.close()
+    run = load_run(tmp_path / "bag")
+    assert run.segments == 2
+    assert run.t[0] == 0.0 and np.all(np.diff(run.t) > 0) and run.t[-1] <= 1.5 + 1e-9
+    assert len(run.t) > 700  # one segment of 750 samples, not two overlaid
+    change = [c for c in run.parameter_changes if c["name"] == "base_joint.alpha1"]
+    assert change and change[0]["value"] == 25.0 and 0.7 <= change[0]["sim_time"] <= 1.0
+    assert change[0]["segment"] == 1
+    m = run_metrics(run)
+    assert m["segments"] == 2 and "the last of 2" in m["analysed_segment"]
+    assert m["gains"] == "tuned"  # read from the recorded parameters, not "unknown"
+
