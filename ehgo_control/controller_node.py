@@ -265,6 +265,7 @@ class EhgoControllerNode(Node):
             result = self._sim_query.result()
             values = [v.string_value for v in result.values] if result is not None else []
             self.sim_clock_mode = "lockstep" if values == ["lockstep"] else "wall"
+            self.destroy_client(self._sim_params)  # asked once: one entity less for the executor
             if self.sim_clock_mode == "lockstep":
                 self._say_once("lockstep", "the sim runs in lockstep: each sample waits for its reference")
 

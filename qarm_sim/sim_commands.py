@@ -146,14 +146,13 @@ class CommandInterface:
         watchdog zeroes only the PWM joints' u.
         """
         twin = self.twin
-        if twin.position_mask.all() or not twin.torque_enabled:
+        if twin.position_mask.all() or not twin.torque_enabled or self.watchdog.tripped:
             return
         timeout_s = self.node.p["command_timeout_s"]
         if not self.watchdog.expired(twin.time_ns, int(float(timeout_s) * 1e9)):
             return
+        self.watchdog.tripped = True
         if twin.any_position:
-            if not twin.u.any():
-                return
             twin.pwm_off()
             what = "PWM joints at zero duty; position-mode joints hold their goal"
         else:

@@ -100,9 +100,11 @@ class Watchdog:
 
     def __init__(self) -> None:
         self.last_valid_ns = 0
+        self.tripped = False  # set by whoever acts on the expiry; a valid command clears it
 
     def fed(self, now_ns: int) -> None:
         self.last_valid_ns = now_ns
+        self.tripped = False
 
     def expired(self, now_ns: int, timeout_ns: int) -> bool:
         return now_ns - self.last_valid_ns > timeout_ns

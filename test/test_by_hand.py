@@ -81,8 +81,9 @@ def test_lockstep_by_hand_needs_only_the_sims_clock_mode_and_any_start_order(ros
     probe = add(Probe())
     wait_matched(executor, sim.pub_js, 2)
     spin_until(executor, lambda: ctl.sim_clock_mode == "lockstep", 20, "the controller to learn the clock")
-    executor.spin_once(timeout_sec=0.3)
-    assert sim.twin.time_ns == 0  # no trajectory yet: time stands still, nothing is lost
+    # No trajectory yet: the sim republishes its unanswered state at t = 0; time stands still.
+    spin_until(executor, lambda: sum(1 for s, _ in probe.states if s == 0) >= 2, 20, "the state republished")
+    assert sim.twin.time_ns == 0 and sim.counters["commands"] == 0
     add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
     spin_until(executor, lambda: sim.twin.time >= 4.0 - 1e-9, 120, "the end")
     assert ctl.problems.counts["stale_reference"] == 0
@@ -191,17 +192,24 @@ def test_analysis_keeps_the_last_segment_after_a_reset_and_lists_parameter_chang
         spin_until(executor, lambda: sim.twin.time >= 0.8, 120, "0.8 s")
         assert ctl.set_parameters([Parameter("base_joint.alpha1", value=25.0)])[0].successful
         spin_until(executor, lambda: sim.twin.time >= 1.5 - 1e-9, 120, "the end of the first segment")
+        # A shorter second segment: overlaid on the first, samples after 1.0 s would remain.
+        assert sim.set_parameters([Parameter("max_sim_time", value=1.0)])[0].successful
         res = Trigger.Response()
         sim.sim_services.reset(Trigger.Request(), res)
         assert res.success and sim.twin.time_ns == 0
-        spin_until(executor, lambda: sim.twin.time >= 1.5 - 1e-9, 120, "the end of the second segment")
-        executor.spin_once(timeout_sec=0.5)  # the last messages to the recorder
+        spin_until(executor, lambda: sim.twin.time >= 1.0 - 1e-9, 120, "the end of the second segment")
+        recorded: dict[str, str] = {}
+        probe = add(Probe())
+        probe.create_subscription(DiagnosticArray, "recorder_status", lambda m: recorded.update(
+            {kv.key: kv.value for st in m.status for kv in st.values}), 10)
+        spin_until(executor, lambda: recorded.get("/qarm/ground_truth") == str(sim.published["ground_truth"]),
+                   30, "the recorder to hold every ground_truth")
     finally:
         sim.close()
     run = load_run(tmp_path / "bag")
     assert run.segments == 2
-    assert run.t[0] == 0.0 and np.all(np.diff(run.t) > 0) and run.t[-1] <= 1.5 + 1e-9
-    assert len(run.t) > 700  # one segment of 750 samples, not two overlaid
+    assert run.t[0] == 0.0 and np.all(np.diff(run.t) > 0) and run.t[-1] <= 1.0 + 1e-9
+    assert len(run.t) > 450  # the second segment's 500 samples, not the two overlaid
     change = [c for c in run.parameter_changes if c["name"] == "base_joint.alpha1"]
     assert change and change[0]["value"] == 25.0 and 0.7 <= change[0]["sim_time"] <= 1.0
     assert change[0]["segment"] == 1

@@ -33,8 +33,7 @@ def performance_table(b: dict[str, Any]) -> str:
     c, lp, rec, rd, ec = b["cores"], b["loops"], b["recorder"], b["reading"], b["echo"]
     pl, ps, cl = lp["processes_lockstep"], lp["processes_lockstep_single"], lp["composed_lockstep"]
     p5, p5s, c5 = lp["processes_wall_500hz"], lp["processes_wall_500hz_single"], lp["composed_wall_500hz"]
-    p5r = lp.get("processes_wall_500hz_fifo50", {"late_fraction": float("nan"), "latency_ms_median": float("nan"),
-                                                  "latency_ms_p99": float("nan")})
+    p5r = lp["processes_wall_500hz_fifo50"]
     p1, c1 = lp["processes_wall_1000hz"], lp["composed_wall_1000hz"]
     rows = [
         ("controller compute, 4 joints (EHGO + law)", f"{c['controller_step_us']:.1f} us/step", "", "< 20 us"),

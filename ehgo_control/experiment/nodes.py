@@ -201,9 +201,9 @@ def wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float =
         check_alive(procs)
         watcher.spin(0.2)
         sim, rec = watcher.sim, watcher.recorder
-        key = {"joint_states": "published_joint_states", "ground_truth": "published_ground_truth",
-               "diagnostics": "published_diagnostics", "/clock": "published_/clock"}
-        want = {t: sim.get(key[t.rsplit("/", 1)[-1] if t != "/clock" else t]) for t in watcher.recorded_topics()}
+        # The sim counts /clock by its full name and its own topics by their relative names.
+        want = {t: sim.get("published_" + (t if t == "/clock" else t.rsplit("/", 1)[-1]))
+                for t in watcher.recorded_topics()}
         if rec and all(v is not None and rec.get(k) == v for k, v in want.items()):
             return
     sys.stderr.write("warning: the recorder's counts did not reach the sim's before the timeout\n")

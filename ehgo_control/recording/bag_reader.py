@@ -214,15 +214,17 @@ def load_run(path: Path | str) -> RunData:
     return run
 
 
+PARAMETER_FIELDS = ("bool_value", "integer_value", "double_value", "string_value", "byte_array_value",
+                    "bool_array_value", "integer_array_value", "double_array_value", "string_array_value")
+
+
 def _parameter_changes(msg: Any) -> list[dict[str, Any]]:
     """A /parameter_events message as changes {node, name, value} (start-up declarations left out)."""
     out = []
     for p in msg.changed_parameters:
-        v = p.value
-        value = [v.bool_value, v.integer_value, v.double_value, v.string_value, list(v.byte_array_value),
-                 list(v.bool_array_value), list(v.integer_array_value), list(v.double_array_value),
-                 list(v.string_array_value)][v.type - 1] if 1 <= v.type <= 9 else None
-        out.append({"node": msg.node, "name": p.name, "value": value})
+        kind = p.value.type  # rcl_interfaces/ParameterType: 1..9 as PARAMETER_FIELDS, 0 not set
+        value = getattr(p.value, PARAMETER_FIELDS[kind - 1]) if 1 <= kind <= len(PARAMETER_FIELDS) else None
+        out.append({"node": msg.node, "name": p.name, "value": value.tolist() if hasattr(value, "tolist") else value})
     return out
 
 
