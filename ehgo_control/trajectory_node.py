@@ -144,6 +144,10 @@ class TrajectoryNode(Node):
     def _on_joint_states(self, msg: JointState) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
         if stamp == self.last_stamp:
+            # The sim republishes a state nobody answered (lockstep): send the last window again,
+            # for a reader that matched after it went out (volatile QoS keeps no history for it).
+            if self.ref is not None:
+                self.pub.publish(self._msg)
             return
         if self.ref is None or stamp < self.last_stamp:
             try:

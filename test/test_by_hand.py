@@ -73,18 +73,23 @@ def _tool_error_after(probe: Probe, t_from: float) -> float:
                                     - kinematics.forward(np.array(probe.ref[s])))) for s in stamps)
 
 
-def test_lockstep_by_hand_needs_only_the_sims_clock_mode_and_any_start_order(ros):
+@pytest.mark.parametrize("last", ["trajectory", "controller"])
+def test_lockstep_by_hand_needs_only_the_sims_clock_mode_and_any_start_order(ros, last):
     executor, add = ros
     sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="lockstep",
                                     max_sim_time=4.0)))
-    ctl = add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller")))  # nothing else set
     probe = add(Probe())
+    first = (lambda: EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller")),  # nothing else set
+             lambda: TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
+    early = add((first[0] if last == "trajectory" else first[1])())
     wait_matched(executor, sim.pub_js, 2)
-    spin_until(executor, lambda: ctl.sim_clock_mode == "lockstep", 20, "the controller to learn the clock")
-    # No trajectory yet: the sim republishes its unanswered state at t = 0; time stands still.
+    # The late node is missing: the sim republishes its unanswered state at t = 0; time stands still.
     spin_until(executor, lambda: sum(1 for s, _ in probe.states if s == 0) >= 2, 20, "the state republished")
     assert sim.twin.time_ns == 0 and sim.counters["commands"] == 0
-    add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
+    # A controller that comes last missed the trajectory's first window: the republished state brings it again.
+    late = add((first[1] if last == "trajectory" else first[0])())
+    ctl = early if last == "trajectory" else late
+    spin_until(executor, lambda: ctl.sim_clock_mode == "lockstep", 20, "the controller to learn the clock")
     spin_until(executor, lambda: sim.twin.time >= 4.0 - 1e-9, 120, "the end")
     assert ctl.problems.counts["stale_reference"] == 0
     assert _tool_error_after(probe, 2.0) < 0.003
@@ -217,3 +222,41 @@ def test_analysis_keeps_the_last_segment_after_a_reset_and_lists_parameter_chang
     assert m["segments"] == 2 and "the last of 2" in m["analysed_segment"]
     assert m["gains"] == "tuned"  # read from the recorded parameters, not "unknown"
 
+
+
+def _sim_exe() -> str:
+    from qarm_sim.ros_common import package_executable
+
+    exe = package_executable("qarm_sim")
+    assert exe is not None
+    return str(exe)
+
+
+def test_realtime_priority_runs_the_loop_thread_fifo_or_is_refused_by_name():
+    import os
+    import shutil
+    import signal
+
+    bad = subprocess.run([_sim_exe(), "--ros-args", "-p", "record:=false", "-p", "realtime_priority:=150"],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "realtime_priority must be 0 (off) or within 1..99" in bad.stderr
+    if os.geteuid() != 0 or not (shutil.which("setpriv") and shutil.which("prlimit")):
+        pytest.skip("needs root, setpriv and prlimit to show both the grant and the refusal")
+    refused = subprocess.run(["prlimit", "--rtprio=0", "setpriv", "--bounding-set=-sys_nice", "--inh-caps=-sys_nice",
+                              _sim_exe(), "--ros-args", "-p", "record:=false", "-p", "realtime_priority:=10"],
+                             capture_output=True, text=True, timeout=60)
+    assert refused.returncode == 2
+    assert refused.stderr.strip().splitlines()[-1].startswith("qarm_sim: error: realtime_priority 10: the OS refused")
+    proc = subprocess.Popen([_sim_exe(), "--ros-args", "-r", "__ns:=/rt", "-p", "record:=false",
+                             "-p", "realtime_priority:=10"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:  # the node says it is up once its constructor (and the scheduling) is done
+            if "QArm twin up" in line:
+                break
+        assert os.sched_getscheduler(proc.pid) == os.SCHED_FIFO  # the main thread, which spins the loop
+        assert os.sched_getparam(proc.pid).sched_priority == 10
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=20)
