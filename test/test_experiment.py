@@ -155,3 +155,15 @@ def test_wall_clock_run_counts_late_commands(tmp_path):
         assert metrics["messages"][f"/qarm/{topic}"] == published[topic], topic
     assert metrics["messages"]["/clock"] == published["/clock"]
     assert max(metrics["joint_error_max_rad"].values()) < 0.02
+
+
+def test_a_second_arm_runs_in_its_own_namespace_without_a_clock(tmp_path):
+    out = tmp_path / "arm2"
+    res = run_experiment("--scenario", "nominal", "--duration", "1.5", "--composed", "--namespace", "/arm2",
+                         "--no-clock", "--out", str(out))
+    assert res.returncode == 0, res.stdout + res.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    counts = metrics["messages"]
+    assert counts["/arm2/joint_states"] == metrics["sim_published"]["joint_states"] >= 751
+    assert not any(t.startswith("/qarm/") for t in counts) and counts.get("/clock", 0) == 0
+    assert metrics["run_info"]["namespace"] == "/arm2" and metrics["ee_error_max_m"] < 0.003
