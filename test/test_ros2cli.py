@@ -110,7 +110,9 @@ def test_one_position_command_from_ros2_topic_pub_moves_the_arm_and_holds_it():
         base = 0.0
         while time.monotonic() < end:  # the base has no gravity: it goes all the way, and stays
             text = echo_once("/cli_pos/joint_states", "position")
-            base = float(re.findall(r"[-0-9.e]+", text)[0])
+            values = re.search(r"\[([^\]]*)\]", text)  # printed as array('d', [...]), maybe after QoS notices
+            assert values is not None, text
+            base = float(values.group(1).split(",")[0])
             if abs(base - 0.4) < 0.005:
                 break
         assert abs(base - 0.4) < 0.005
