@@ -17,6 +17,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/config/robustness", glob("config/robustness/*.yaml")),
         # ros2 run looks for <prefix>/lib/<package>/<executable>; pip ignores
         # install_scripts, so the launchers travel as data files.
         (f"lib/{PACKAGE}", [f"scripts/{exe}" for exe in EXECUTABLES]),

@@ -9,6 +9,8 @@
     lockstep_timeout_s: 1.0
     command_timeout_s: 0.1        # watchdog: torque off after 0.1 s of sim time without a command
     xi: [0.085, 0.065, 0.075, 0.1]  # paper, III-A (wrist not given: 0.1)
+    coulomb_scale: [1.0, 1.0, 1.0, 1.0]  # x the model's Coulomb friction per joint
+    viscous_scale: [1.0, 1.0, 1.0, 1.0]  # x the model's viscous friction per joint
     joint_modes: [pwm, pwm, pwm, pwm]
     initial_pose: [0.0, 0.0, 0.0, 0.0]
     reset_pose: [0.0, 0.0, 0.0, 0.0]

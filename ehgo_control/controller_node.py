@@ -29,8 +29,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ehgo_control.baselines import ComputedTorque, PidController
+from ehgo_control.baselines import PidController
 from ehgo_control.controller import ControlStep, EhgoController, Reference
+from ehgo_control.controllers import MODES, make_controller, oracle_config
 from ehgo_control.gains import GainError
 from ehgo_control.observer import HOLDS
 from ehgo_control.reference_buffer import ReferenceBuffer, Window
@@ -38,7 +39,6 @@ from ehgo_control.ros_params import (
     changed_joints,
     default_gain_params,
     default_pid_params,
-    gains_from,
     pid_gains_from,
 )
 from qarm_sim.ros_common import (
@@ -54,8 +54,8 @@ from qarm_sim.ros_common import (
     stamp_to_ns,
 )
 from qarm_sim.specs import ARM_JOINTS, N_ARM, PAPER_XI
+from qarm_sim.twin import QArmTwin
 
-MODES = ("ehgo", "no_sigma", "pid", "computed_torque", "position")
 PARAMS: dict[str, tuple[Any, str]] = {
     "mode": ("ehgo", "ehgo (eqs. 11, 16-19); baselines: no_sigma (sigma_hat = 0 in eq. 11), pid, "
                      "computed_torque (oracle: exact model and true state from ground_truth), position "
@@ -71,6 +71,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "oracle_mass_scale": (1.0, "computed_torque: the twin's mass_scale (the oracle knows it)"),
     "oracle_payload_mass": (0.0, "computed_torque: the twin's payload_mass"),
     "oracle_xi": (list(PAPER_XI), "computed_torque: the twin's xi"),
+    "oracle_coulomb_scale": ([1.0] * N_ARM, "computed_torque: the twin's coulomb_scale"),
+    "oracle_viscous_scale": ([1.0] * N_ARM, "computed_torque: the twin's viscous_scale"),
     "oracle_disturbance_amplitude": ([0.0] * N_ARM, "computed_torque: the known disturbance"),
     "oracle_disturbance_frequency": ([0.75] * N_ARM, "computed_torque: the known disturbance"),
     "oracle_disturbance_phase": ([0.0] * N_ARM, "computed_torque: the known disturbance"),
@@ -149,24 +151,9 @@ class EhgoControllerNode(Node):
         self.get_logger().info(f"controller up, mode {self.mode}")
 
     def _make_core(self) -> Any:
-        v = self.values
-        if self.mode in ("ehgo", "no_sigma"):
-            return EhgoController(gains_from(v), hold=v["observer_hold"], mode=self.mode)
-        if self.mode == "pid":
-            return PidController(pid_gains_from(v))
         if self.mode == "computed_torque":
-            from qarm_sim.disturbance import Disturbance
-            from qarm_sim.twin import QArmTwin, TwinConfig
-
-            dist = Disturbance([float(x) for x in v["oracle_disturbance_amplitude"]],
-                               [float(x) for x in v["oracle_disturbance_frequency"]],
-                               [float(x) for x in v["oracle_disturbance_phase"]],
-                               [bool(x) for x in v["oracle_disturbance_enabled"]])
-            xi = [float(x) for x in v["oracle_xi"]]
-            self.oracle_twin = QArmTwin(TwinConfig(xi=xi, mass_scale=float(v["oracle_mass_scale"]),
-                                                   payload_mass=float(v["oracle_payload_mass"])))
-            return ComputedTorque(self.oracle_twin, gains_from(v), xi, dist)
-        return None  # position mode: the servo's own controller does the work
+            self.oracle_twin = QArmTwin(oracle_config(self.values))
+        return make_controller(self.mode, self.values, getattr(self, "oracle_twin", None))
 
     # -- parameters ------------------------------------------------------------------------
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:

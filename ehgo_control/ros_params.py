@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
+
+import yaml
 
 from ehgo_control.gains import GAIN_NAMES, GainError, JointGains
 from qarm_sim.specs import ARM_JOINTS
@@ -43,7 +46,8 @@ def pid_gains_from(values: dict[str, Any]) -> list[Any]:
     out = []
     for joint in ARM_JOINTS:
         try:
-            g = PidGains(*(float(values[f"{joint}.{n}"]) for n in PID_NAMES), mu=float(values[f"{joint}.mu"]),
+            kp, ki, kd, filt = (float(values[f"{joint}.{n}"]) for n in PID_NAMES)
+            g = PidGains(kp, ki, kd, filt, mu=float(values[f"{joint}.mu"]),
                          saturation=float(values[f"{joint}.saturation"]))
         except (TypeError, ValueError) as exc:
             raise GainError(f"{joint}: PID gains must be numbers ({exc})") from None
@@ -74,4 +78,47 @@ def changed_joints(values: dict[str, Any], names: list[str]) -> dict[int, JointG
     return out
 
 
-__all__ = ["GainError", "changed_joints", "default_gain_params", "default_pid_params", "gains_from", "pid_gains_from"]
+GAINS_FILES = {"paper": "ehgo_paper.yaml", "tuned": "ehgo_tuned.yaml"}
+
+
+def gains_path(gains: str) -> Path:
+    """config/<file> for a named gain set (paper, tuned), else `gains` as a path to a params file."""
+    from ehgo_control.scenarios import config_dir
+
+    if gains in GAINS_FILES:
+        return config_dir() / GAINS_FILES[gains]
+    path = Path(gains)
+    if not path.is_file():
+        raise GainError(f"gains {gains!r}: neither {' nor '.join(GAINS_FILES)} nor a file")
+    return path
+
+
+def params_file_values(path: Path, node: str) -> dict[str, Any]:
+    """The ros__parameters a ROS 2 params file gives the node named `node` (any namespace, `/**/` too)."""
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise GainError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(data, dict):
+        raise GainError(f"{path}: expected a mapping of node names to ros__parameters")
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if str(key).rstrip("/").split("/")[-1] == node:
+            params = value.get("ros__parameters", {}) if isinstance(value, dict) else None
+            if not isinstance(params, dict):
+                raise GainError(f"{path}: {key}: ros__parameters must be a mapping")
+            out.update(params)
+    return out
+
+
+def controller_values(gains: str) -> dict[str, Any]:
+    """Every gain value the controller node would hold with the gain set `gains` (defaults + file)."""
+    values: dict[str, Any] = {"observer_hold": "foh"}
+    values.update({k: v for k, (v, _d) in default_gain_params().items()})
+    values.update({k: v for k, (v, _d) in default_pid_params().items()})
+    values.update(params_file_values(gains_path(gains), "ehgo_controller"))
+    return values
+
+
+__all__ = ["GAINS_FILES", "GainError", "changed_joints", "controller_values", "default_gain_params",
+           "default_pid_params", "gains_from", "gains_path", "params_file_values", "pid_gains_from"]

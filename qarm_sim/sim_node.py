@@ -70,6 +70,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "joint_modes": (["pwm"] * N_ARM, "per joint: pwm or position"),
     "mass_scale": (1.0, "scale of every link's mass and inertia (model mismatch)"),
     "payload_mass": (0.0, "kg held at the tool point"),
+    "coulomb_scale": ([1.0] * N_ARM, "per joint, scale of the model's Coulomb friction (frictionloss)"),
+    "viscous_scale": ([1.0] * N_ARM, "per joint, scale of the model's viscous friction (damping)"),
     "encoder_noise_std": (0.0, "rad, Gaussian, before 12-bit quantisation"),
     "seed": (0, "seed of the encoder noise"),
     "command_delay_steps": (0, "control periods between a command's arrival and its application"),
@@ -92,6 +94,7 @@ PARAMS: dict[str, tuple[Any, str]] = {
 }
 RESTART_ONLY = {
     "control_rate_hz", "physics_rate_hz", "clock_mode", "mass_scale", "payload_mass", "encoder_noise_std",
+    "coulomb_scale", "viscous_scale",
     "seed", "command_delay_steps", "initial_pose", "record", "record_dir", "recorder_nice", "scenario", "joint_modes",
     "publish_clock", "realtime_priority",
 }
@@ -104,7 +107,7 @@ class QArmSimNode(Node):
         declare_all(self, PARAMS, read_only=RESTART_ONLY)
         p = {name: self.get_parameter(name).value for name in PARAMS}
         try:
-            self.twin = QArmTwin(self._twin_config(p))
+            self.twin = QArmTwin(TwinConfig.from_params(p))
         except ValueError as exc:
             raise UserError(f"qarm_sim: {exc}") from None
         if not 0 <= int(p["recorder_nice"]) <= 19:
@@ -153,21 +156,6 @@ class QArmSimNode(Node):
             frequency=[float(v) for v in p["disturbance_frequency"]],
             phase=[float(v) for v in p["disturbance_phase"]],
             enabled=[bool(v) for v in p["disturbance_enabled"]],
-        )
-
-    def _twin_config(self, p: dict[str, Any]) -> TwinConfig:
-        return TwinConfig(
-            control_rate_hz=float(p["control_rate_hz"]),
-            physics_rate_hz=float(p["physics_rate_hz"]),
-            xi=[float(v) for v in p["xi"]],
-            modes=list(p["joint_modes"]),
-            mass_scale=float(p["mass_scale"]),
-            payload_mass=float(p["payload_mass"]),
-            encoder_noise_std=float(p["encoder_noise_std"]),
-            seed=int(p["seed"]),
-            command_delay_steps=int(p["command_delay_steps"]),
-            initial_pose=[float(v) for v in p["initial_pose"]],
-            disturbance=self._disturbance(p),
         )
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:

@@ -10,10 +10,13 @@ actuator control. Commands never write qpos.
 from __future__ import annotations
 
 import hashlib
+import math
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -50,6 +53,8 @@ class TwinConfig:
     modes: list[str] = field(default_factory=lambda: ["pwm"] * N_ARM)
     mass_scale: float = 1.0
     payload_mass: float = 0.0
+    coulomb_scale: list[float] = field(default_factory=lambda: [1.0] * N_ARM)  # x the MJCF's frictionloss
+    viscous_scale: list[float] = field(default_factory=lambda: [1.0] * N_ARM)  # x the MJCF's damping
     encoder_noise_std: float = 0.0
     encoder_resolution: float = ENCODER_RESOLUTION  # rad per count; 0 reads the exact angle
     seed: int = 0
@@ -69,9 +74,12 @@ class TwinConfig:
         period_ns = NS_PER_S / self.control_rate_hz
         if abs(period_ns - round(period_ns)) > 1e-6:
             raise ValueError(f"control_rate_hz ({self.control_rate_hz}) must give a whole number of nanoseconds")
-        for name in ("xi", "modes", "initial_pose"):
+        for name in ("xi", "modes", "initial_pose", "coulomb_scale", "viscous_scale"):
             if len(getattr(self, name)) != N_ARM:
                 raise ValueError(f"{name} needs {N_ARM} values, got {len(getattr(self, name))}")
+        for name in ("coulomb_scale", "viscous_scale"):
+            if not all(math.isfinite(float(v)) and float(v) >= 0.0 for v in getattr(self, name)):
+                raise ValueError(f"{name} must be finite and >= 0 per joint, got {getattr(self, name)}")
         if any(x <= 0.0 for x in self.xi):
             raise ValueError(f"xi must be > 0 for every joint, got {self.xi}")
         bad = [m for m in self.modes if m not in MODES]
@@ -81,6 +89,36 @@ class TwinConfig:
             raise ValueError("mass_scale must be > 0, payload_mass and encoder_noise_std >= 0")
         if self.command_delay_steps < 0:
             raise ValueError(f"command_delay_steps must be >= 0, got {self.command_delay_steps}")
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any]) -> TwinConfig:
+        """A config from the sim node's parameter names (config/qarm_sim.yaml, a scenario's `sim:`).
+
+        Names that are absent keep their defaults; names that are not the twin's are ignored.
+        """
+        out: dict[str, Any] = {}
+        for name, kind in (("control_rate_hz", float), ("physics_rate_hz", float), ("mass_scale", float),
+                           ("payload_mass", float), ("encoder_noise_std", float), ("seed", int),
+                           ("command_delay_steps", int)):
+            if name in p:
+                out[name] = kind(p[name])
+        for name, key in (("xi", "xi"), ("initial_pose", "initial_pose"), ("coulomb_scale", "coulomb_scale"),
+                          ("viscous_scale", "viscous_scale")):
+            if key in p:
+                out[name] = [float(v) for v in p[key]]
+        if "joint_modes" in p:
+            out["modes"] = [str(v) for v in p["joint_modes"]]
+        if any(f"disturbance_{f}" in p for f in ("amplitude", "frequency", "phase", "enabled")):
+            base = Disturbance()
+
+            def floats(name: str, default: list[float]) -> list[float]:
+                return [float(v) for v in p.get(f"disturbance_{name}", default)]
+
+            out["disturbance"] = Disturbance(
+                amplitude=floats("amplitude", base.amplitude), frequency=floats("frequency", base.frequency),
+                phase=floats("phase", base.phase),
+                enabled=[bool(v) for v in p.get("disturbance_enabled", base.enabled)])
+        return cls(**out)
 
     @property
     def substeps(self) -> int:
@@ -130,8 +168,9 @@ class QArmTwin:
         self.motors = MotorArray.from_specs()
         self._joint_ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in ARM_JOINTS]
         self.dofs = np.array([self.model.jnt_dofadr[j] for j in self._joint_ids])
-        self.viscous = self.model.dof_damping[self.dofs].copy()
+        self.viscous = self.model.dof_damping[self.dofs] * np.asarray(self.config.viscous_scale, dtype=float)
         self.model.dof_damping[self.dofs] = self.viscous + self.motors.back_emf
+        self.model.dof_frictionloss[self.dofs] *= np.asarray(self.config.coulomb_scale, dtype=float)
         self._apply_mass_changes()
         self.data = mujoco.MjData(self.model)
         self.encoder = Encoder(self.config.encoder_noise_std, self.config.seed, self.config.encoder_resolution)

@@ -24,9 +24,9 @@ def test_the_readme_is_a_front_page_that_links_the_docs():
         assert f"docs/{page}.md" in text and (ROOT / "docs" / f"{page}.md").is_file()
 
 
-def _row(scenario, controller, gains, ee_mm, joint_rad=0.002):
+def _row(scenario, controller, gains, ee_mm, joint_rad=0.002, tv=None):
     return {"scenario": scenario, "controller": controller, "gains": gains, "ee_err_max_mm": ee_mm,
-            "joint_err_max_rad": joint_rad}
+            "joint_err_max_rad": joint_rad, "u_tv_per_s": tv}
 
 
 def test_update_docs_writes_the_results_block_and_the_readme_headline(tmp_path):
@@ -34,14 +34,15 @@ def test_update_docs_writes_the_results_block_and_the_readme_headline(tmp_path):
     shutil.copy(ROOT / "README.md", tmp_path / "README.md")
     shutil.copy(ROOT / "docs" / "results.md", tmp_path / "docs" / "results.md")
     rows = [_row("disturbance", "ehgo", "tuned", 1.5, 0.0031), _row("disturbance", "pid", "tuned", 3.0),
-            _row("nominal", "ehgo", "tuned", 0.5), _row("nominal", "pid", "tuned", 0.4),
+            _row("nominal", "ehgo", "tuned", 0.5, tv=3000.0), _row("nominal", "pid", "tuned", 0.4, tv=1000.0),
             _row("nominal", "ehgo", "paper", 40.0), _row("disturbance", "ehgo", "paper", 60.0)]
     matrix.add_ratios(rows)
     table = matrix.markdown_table(rows)
     matrix.update_docs(tmp_path / "matrix_x", table, {}, rows, repo=tmp_path)
     results = (tmp_path / "docs" / "results.md").read_text()
     assert "matrix_x" in results and "| disturbance | pid | tuned |" in results
-    assert "- nominal: EHGO 0.50 mm, PID 0.40 mm (PID better, x1.2)" in results
+    assert ("- nominal: EHGO 0.50 mm at TV(u) 3000/s, PID 0.40 mm at TV(u) 1000/s (PID more accurate, x1.2; "
+            "the EHGO's u varies x3.0 as much)") in results
     readme = (tmp_path / "README.md").read_text()
     assert "every joint within 3.1 mrad, the tool within 1.50 mm" in readme
     assert "a smaller tool error in 1 of 2 scenarios (x2.0 to x2.0); the PID wins in nominal" in readme

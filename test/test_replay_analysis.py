@@ -16,7 +16,7 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from ehgo_control.analysis.metrics import check_claims, tracking_metrics, true_sigma
+from ehgo_control.analysis.metrics import check_claims, missing_samples, tracking_metrics, true_sigma
 from ehgo_control.analysis.replay import replay
 from ehgo_control.recording.bag_reader import RunReadError, load_run
 from ehgo_control.recording.bag_writer import BagWriter
@@ -128,13 +128,16 @@ def test_metrics_on_a_synthetic_run_with_known_errors():
     assert [r_["pass"] for r_ in rows] == [True, False]
 
 
-def test_true_sigma_uses_the_command_of_the_period():
-    qdd = np.array([[0.0], [2.0], [4.0]])
-    u = np.array([[1.0], [3.0], [0.0]])
-    s = true_sigma(qdd, u, np.array([0.5]))
-    assert np.isnan(s[0, 0])
+def test_true_sigma_uses_the_command_of_the_period_and_never_pairs_across_a_gap():
+    qdd = np.array([[0.0], [2.0], [4.0], [6.0], [8.0]])
+    u = np.array([[1.0], [3.0], [0.0], [5.0], [7.0]])
+    t = np.array([0.0, 0.002, 0.004, 0.010, 0.012])  # two samples lost after 0.004
+    s = true_sigma(t, qdd, u, np.array([0.5]), 0.002)
+    assert np.isnan(s[0, 0]) and np.isnan(s[3, 0])
     assert s[1, 0] == pytest.approx(2.0 - 1.0 / 0.5)
     assert s[2, 0] == pytest.approx(4.0 - 3.0 / 0.5)
+    assert s[4, 0] == pytest.approx(8.0 - 5.0 / 0.5)
+    assert missing_samples(t, 0.002) == 2
 
 
 def test_not_mcap_and_missing_topics_are_clear_errors(tmp_path):

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ehgo_control import scenarios
-from ehgo_control.analysis.metrics import check_claims, tracking_metrics, true_sigma
+from ehgo_control.analysis.metrics import check_claims, effort_metrics, missing_samples, tracking_metrics, true_sigma
 from ehgo_control.recording.bag_reader import RunData, RunReadError, load_run
 from ehgo_control.ros_params import default_gain_params
 
@@ -52,11 +52,11 @@ def recorded_gains_name(params: dict[str, Any]) -> str:
     return "recorded"
 
 
-def _param(run: RunData, node: str, name: str, default: Any) -> Any:
-    for fqn, params in run.parameters.items():
-        if fqn.endswith(f"/{node}") and name in params:
-            return params[name]
-    return default
+def run_sigma(run: RunData) -> np.ndarray:
+    """The true sigma of every sample (eq. 3), with the recorded mu."""
+    ctl = controller_params(run)
+    mu = np.array([float(ctl.get(f"{j}.mu", 1.0)) for j in run.joints])
+    return true_sigma(run.t, run.qdd_prev, run.u, mu, run.period_s)
 
 
 def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any]:
@@ -71,26 +71,32 @@ def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any
     if transient >= span:
         transient = 0.5 * span  # a run shorter than the transient: score its second half
     ctl = controller_params(run)
-    mu = np.array([float(ctl.get(f"{j}.mu", 1.0)) for j in run.joints])
     sat = np.array([float(ctl.get(f"{j}.saturation", math.inf)) for j in run.joints])
-    radius = float(_param(run, "trajectory", "circle_radius", 0.1))
-    sigma = true_sigma(run.qdd_prev, run.u, mu)
-    args = (run.joints, run.t - run.t[0], run.q, run.r, run.qd, run.eta2, sigma, run.sigma_hat, run.u, run.u_raw, sat)
+    radius = float(run.param("trajectory", "circle_radius", 0.1))
+    xi = np.array([float(v) for v in run.param("qarm_sim", "xi", [1.0] * len(run.joints))])
+    sigma = run_sigma(run)
+    t = run.t - run.t[0]
+    args = (run.joints, t, run.q, run.r, run.qd, run.eta2, sigma, run.sigma_hat, run.u, run.u_raw, sat)
     after = tracking_metrics(*args, from_t=transient, radius=radius)
     whole = tracking_metrics(*args, from_t=0.0, radius=radius)
-    disturbed = any(bool(v) for v in _param(run, "qarm_sim", "disturbance_enabled", [False]))
+    controller = info.get("controller", "ehgo")
+    effort = (None if controller == "position" else
+              effort_metrics(run.joints, t, run.u, run.u_raw, sat, xi, run.period_s, transient))
+    disturbed = any(bool(v) for v in run.param("qarm_sim", "disturbance_enabled", [False]))
     claims = (scen.claims if scen and scen.claims else (PAPER_DISTURBED if disturbed else PAPER_NOMINAL))
     gains_name = info.get("gains") or recorded_gains_name(ctl)
     metrics: dict[str, Any] = {
         "scenario": scenario_name,
         "gains": gains_name,
-        "controller": info.get("controller", "ehgo"),
+        "controller": controller,
         "gain_values": {j: {g: ctl.get(f"{j}.{g}") for g in
                             ("alpha1", "alpha2", "epsilon", "gamma1", "gamma2", "gamma3", "mu", "saturation")}
                         for j in run.joints},
         "transient_s": transient,
         **after,
+        "effort": effort,
         "whole_run": whole,
+        "missing_samples": missing_samples(run.t, run.period_s),
         "late_commands": int(run.diagnostics.get("late_commands", 0)),
         "ticks_before_first_command": int(run.diagnostics.get("ticks_before_first_command", 0)),
         "missed_commands": int(run.diagnostics.get("missed_commands", 0)),
@@ -122,6 +128,13 @@ def claims_table(metrics: dict[str, Any]) -> str:
     lines.append("  per joint max |q - r| (rad): " + ", ".join(f"{k} {v:.5f}" for k, v in per.items()))
     lines.append(f"  tool error max {metrics['ee_error_max_m'] * 1000:.3f} mm "
                  f"({metrics['ee_error_max_pct']:.2f} % of the radius), rms {metrics['ee_error_rms_m'] * 1000:.3f} mm")
+    eff = metrics.get("effort")
+    if eff:
+        lines.append("  effort: total variation of u per s " + ", ".join(
+            f"{k} {v:.0f}" for k, v in eff["u_tv_per_s"].items()) + f"; power above 20 Hz "
+            f"{100 * eff['u_power_above_20hz']['total']:.0f} %; at a limit {100 * eff['limit_fraction']['any']:.1f} %")
+    if metrics.get("missing_samples"):
+        lines.append(f"  {metrics['missing_samples']} samples missing from the recording (differences skip them)")
     return "\n".join(lines)
 
 
@@ -133,6 +146,8 @@ def summary_row(m: dict[str, Any]) -> dict[str, Any]:
         "ee_err_max_mm": m["ee_error_max_m"] * 1000.0, "ee_err_rms_mm": m["ee_error_rms_m"] * 1000.0,
         "ee_err_max_pct": m["ee_error_max_pct"],
         "sigma_err_rms": max(v for k, v in m["sigma_estimate_error_rms"].items() if k != "wrist_joint"),
+        "u_tv_per_s": eff["u_tv_per_s"]["total"] if (eff := m.get("effort")) else None,
+        "u_hf_pct": 100.0 * eff["u_power_above_20hz"]["total"] if eff else None,
         "claims_pass": all(r["pass"] for r in m["claims"]) if m["claims"] else None,
     }
 
@@ -158,8 +173,7 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False) -> dict[str, 
     if figures:
         from ehgo_control.analysis.figures import draw_all
 
-        mu = np.array([metrics["gain_values"][j]["mu"] or 1.0 for j in run.joints], dtype=float)
-        metrics["figures"] = draw_all(run, true_sigma(run.qdd_prev, run.u, mu), folder / "figures",
+        metrics["figures"] = draw_all(run, run_sigma(run), folder / "figures",
                                       f"{metrics['scenario']} / {metrics['gains']}")
     out = folder / "metrics.json"
     out.write_text(json.dumps(metrics, indent=2, default=str))

@@ -9,8 +9,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from scipy.signal import periodogram
 
-from ehgo_control.analysis.metrics import tool_points
+from ehgo_control.analysis.metrics import HIGH_FREQUENCY_HZ, tool_points
 from ehgo_control.recording.bag_reader import RunData
 
 
@@ -90,16 +91,22 @@ def draw_all(run: RunData, sigma: np.ndarray, out: Path, title: str) -> dict[str
     ax[0].set_title(f"Fig. 6: x and y - {title}")
     files["fig6_xy"] = str(_save(fig, out / "fig6_xy.png"))
 
-    fig, ax = plt.subplots(n, 2, figsize=(11, 2.4 * n), sharex=True, squeeze=False)
+    fig, ax = plt.subplots(n, 3, figsize=(15, 2.4 * n), squeeze=False)
+    f, pxx = periodogram(run.u, fs=1.0 / run.period_s, detrend="constant", axis=0)
     for k in range(n):
         ax[k][0].plot(t, run.u_raw[:, k], "C7", lw=0.8, label="Gamma (11)")
         ax[k][0].plot(t, run.u[:, k], "C0", lw=1, label="u sent (19)")
         ax[k][0].set(ylabel=f"u {run.joints[k]}")
         ax[k][1].plot(t, run.sigma_hat[:, k], "C3", lw=1)
         ax[k][1].set(ylabel="sigma_hat")
+        ax[k][2].semilogy(f[1:], np.maximum(pxx[1:, k], 1e-12), "C0", lw=0.8)
+        ax[k][2].axvline(HIGH_FREQUENCY_HZ, color="C7", ls="--", lw=0.8)
+        ax[k][2].set(ylabel="PSD of u (1/Hz)")
     ax[0][0].legend(loc="upper right")
+    ax[0][2].set_title(f"spectrum of u (dashed: {HIGH_FREQUENCY_HZ:g} Hz)")
     ax[n - 1][0].set(xlabel="t (s)")
     ax[n - 1][1].set(xlabel="t (s)")
+    ax[n - 1][2].set(xlabel="f (Hz)")
     ax[0][0].set_title(f"Fig. 8: control signals - {title}")
     files["fig8_control"] = str(_save(fig, out / "fig8_control.png"))
     return files

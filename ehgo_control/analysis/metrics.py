@@ -3,7 +3,8 @@
 Joint error is the true angle minus the reference (the twin knows the truth); the
 end-effector error is |FK(q) - FK(r)|. The true lumped unknown of eq. (3) as the
 controller's model sees it is sigma_k = qdd_k - u_k / mu_k, with qdd the mean true
-acceleration over a control period and u_k the command applied during it.
+acceleration over a control period and u_k the command applied during it. The effort
+metrics say what the controller asks of the motors (variation, RMS, limits, chatter).
 """
 
 from __future__ import annotations
@@ -22,14 +23,80 @@ def tool_points(q: Vec) -> Vec:
     return np.array([kinematics.forward(row) for row in q])
 
 
-def true_sigma(qdd_prev: Vec, u: Vec, mu: Vec) -> Vec:
-    """sigma over the period ending at sample k (row k), from the command sent at k - 1.
+def consecutive(t: Vec, period_s: float) -> NDArray[np.bool_]:
+    """True at row k when row k - 1 is the sample one period before it (by stamp, not by index).
 
-    Row 0 has no period before it and is NaN.
+    Row 0 and every row after a gap in the recording are False: a difference across them
+    would pair samples that are not neighbours.
+    """
+    ok = np.zeros(len(t), dtype=bool)
+    ok[1:] = np.abs(np.diff(t) - period_s) < 0.25 * period_s
+    return ok
+
+
+def missing_samples(t: Vec, period_s: float) -> int:
+    """Samples absent between the first and the last row, at one per period."""
+    if len(t) < 2:
+        return 0
+    return max(0, round((t[-1] - t[0]) / period_s) + 1 - len(t))
+
+
+def true_sigma(t: Vec, qdd_prev: Vec, u: Vec, mu: Vec, period_s: float) -> Vec:
+    """sigma_k = qdd_k - u_k / mu_k (eq. 3) over the period ending at row k, from the command sent at k - 1.
+
+    NaN where row k - 1 is not the previous period's sample (row 0, or after a gap).
     """
     sigma = np.full_like(qdd_prev, np.nan)
-    sigma[1:] = qdd_prev[1:] - u[:-1] / mu[None, :]
+    ok = consecutive(t, period_s)
+    sigma[ok] = qdd_prev[ok] - u[np.flatnonzero(ok) - 1] / mu[None, :]
     return sigma
+
+
+HIGH_FREQUENCY_HZ = 20.0
+
+
+def power_share_above(x: Vec, rate_hz: float, f_hz: float = HIGH_FREQUENCY_HZ) -> Vec:
+    """Per column, the share of the signal's power (its mean removed) at frequencies above f_hz."""
+    from scipy.signal import periodogram
+
+    if x.shape[0] < 4:
+        return np.full(x.shape[1], np.nan)
+    f, pxx = periodogram(x, fs=rate_hz, detrend="constant", axis=0)
+    total = pxx.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, pxx[f > f_hz].sum(axis=0) / np.where(total > 0, total, 1.0), 0.0)
+
+
+def effort_metrics(
+    joints: list[str], t: Vec, u: Vec, u_raw: Vec, saturation: Vec, xi: Vec, period_s: float, from_t: float,
+) -> dict[str, Any]:
+    """What the controller asks of the motors, over samples with t >= from_t.
+
+    u is the signal sent (eq. 19), the commanded duty is v_k = xi_k u_k. Differences use
+    consecutive samples only (see `consecutive`). "total" sums the joints' variation and
+    power; the limit share counts samples where any joint is at the duty limit |v| >= 1 or
+    at S (|Gamma| > S).
+    """
+    sel = t >= from_t
+    if not sel.any():
+        raise ValueError(f"no sample after t = {from_t} s")
+    pair = consecutive(t, period_s) & sel
+    pair[np.flatnonzero(sel)[0]] = False
+    du = np.abs(u[pair] - u[np.flatnonzero(pair) - 1])
+    span = max(float(pair.sum()) * period_s, period_s)
+    tv = du.sum(axis=0) / span
+    us, duty = u[sel], xi[None, :] * u[sel]
+    at_limit = (np.abs(duty) >= 1.0) | (np.abs(u_raw[sel]) > saturation[None, :])
+    high = power_share_above(us, 1.0 / period_s)
+    power = np.var(us, axis=0)
+    total_high = float(np.sum(high * power) / np.sum(power)) if np.sum(power) > 0 else 0.0
+    return {
+        "u_tv_per_s": {**_per_joint(joints, tv), "total": float(tv.sum())},
+        "u_rms": {**_per_joint(joints, rms(us)), "total": float(np.sqrt(np.sum(rms(us) ** 2)))},
+        "duty_rms": {**_per_joint(joints, rms(duty)), "total": float(np.sqrt(np.sum(rms(duty) ** 2)))},
+        "limit_fraction": {**_per_joint(joints, at_limit.mean(axis=0)), "any": float(at_limit.any(axis=1).mean())},
+        "u_power_above_20hz": {**_per_joint(joints, high), "total": total_high},
+    }
 
 
 def _per_joint(joints: list[str], values: Vec) -> dict[str, float]:

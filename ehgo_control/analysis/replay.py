@@ -158,7 +158,7 @@ def observer_only(path: Path, gains_file: Path | None = None) -> dict[str, Any]:
                               float(run.y[k, j]))
             est[k, :, j] = obs.x
     mu = np.array([g.mu for g in gains])
-    sigma = true_sigma(run.qdd_prev, run.u, mu)
+    sigma = true_sigma(run.t, run.qdd_prev, run.u, mu, run.period_s)
 
     pairs = {"eta2_vs_recorded_rms": est[:, 1] - run.eta2, "sigma_vs_recorded_rms": est[:, 2] - run.sigma_hat,
              "eta2_vs_truth_rms": est[:, 1] - run.qd, "sigma_vs_truth_rms": est[:, 2] - sigma,

@@ -11,11 +11,13 @@ from __future__ import annotations
 import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ehgo_control.controller import EhgoBank, EhgoController, Reference
+from ehgo_control.controller import ControlStep, EhgoBank, Reference
+from ehgo_control.controllers import Controller
 from ehgo_control.gains import JointGains
 from ehgo_control.reference import CartesianReference, CirclePath, JointReference, SampledReference, SmoothStart
 from qarm_sim.twin import QArmTwin
@@ -44,12 +46,16 @@ class BatchResult:
 
 
 def run_batch(
-    twin: QArmTwin, controller: EhgoController, reference: JointReference, duration: float,
+    twin: QArmTwin, controller: Controller | None, reference: JointReference, duration: float,
 ) -> BatchResult:
     """Run `duration` seconds of sim time from the twin's present state.
 
+    `controller` is any object with the `Controller` protocol's step(); None runs the
+    twin's position mode, its servos' goal the reference (u is then 0, the estimates NaN).
     Wrap `reference` in SampledReference to share its evaluation across a sweep.
     """
+    if controller is None and not twin.any_position:
+        raise ValueError("run_batch without a controller needs a twin in position mode")
     steps = round(duration * twin.config.control_rate_hz)
     keys = ("y", "q", "qd", "qdd", "r", "r_dot", "u", "u_raw", "eta1", "eta2", "sigma_hat", "duty")
     rows: dict[str, list[Vec]] = {k: [] for k in keys}
@@ -62,8 +68,12 @@ def run_batch(
         y = twin.read_encoders(q)
         ref: Reference = reference((stamp - t0) * 1e-9)
         tool[k] = twin.tool_position()
-        ctl = controller.step(stamp, y, ref)
-        twin.set_u(ctl.u)
+        if controller is None:
+            twin.set_position_goal(ref.position)
+            ctl = _servo_step(stamp, len(y))
+        else:
+            ctl = controller.step(stamp, cast("Sequence[float]", y), ref)
+            twin.set_u(ctl.u)
         truth = twin.step()
         t[k] = (stamp - t0) * 1e-9
         for key, val in (
@@ -76,6 +86,11 @@ def run_batch(
     n = twin.q.shape[0]
     out = {k: np.array(v, dtype=float).reshape(steps, n) for k, v in rows.items()}
     return BatchResult(t=t, tool=tool, **out)
+
+
+def _servo_step(stamp_ns: int, n: int) -> ControlStep:
+    zero, nan = np.zeros(n), np.full(n, np.nan)
+    return ControlStep(stamp_ns, zero, zero, nan, nan, nan, nan, nan, False)
 
 
 @functools.lru_cache(maxsize=4)
@@ -109,7 +124,7 @@ def run_sweep(
     tool = np.zeros((steps, n_runs, 3))
     with TwinBank(twins) as bank:
         t0 = bank.time_ns
-        t = (np.arange(steps) * period_ns) * 1e-9
+        t: Vec = np.asarray((np.arange(steps) * period_ns) * 1e-9, dtype=np.float64)
         q, qd = bank.q(), bank.qd()
         for k in range(steps):
             y = bank.read_encoders(q)

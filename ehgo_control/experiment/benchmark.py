@@ -335,6 +335,60 @@ def bench_reading(folder: Path) -> dict[str, float]:
     return {"rosbags_msgs_per_s": deser, "raw_view_msgs_per_s": raw}
 
 
+def _warm(_: int) -> int:
+    return 0
+
+
+def bench_monte_carlo(twins: int = 64, seconds: float = 4.0, workers: int = 2, repeats: int = 3) -> dict[str, float]:
+    """scripts/robustness' work for the EHGO, N twins of `seconds`: in this process, on a plain process pool
+    and on a Dask LocalCluster, the same chunks each time, interleaved `repeats` times (medians).
+
+    The pool is the machine's own parallel scaling; Dask's overhead is its time beyond the pool's.
+    Every side gets the reference table from this process and warm workers (start-up timed apart).
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    from ehgo_control.experiment import monte_carlo as mc
+    from ehgo_control.experiment import robustness
+    from ehgo_control.ros_params import controller_values
+    from ehgo_control.scenarios import config_dir
+
+    dist = mc.load(config_dir() / "robustness" / "default.yaml").with_duration(seconds)
+    which = [("ehgo", "tuned")]
+    values, reference = controller_values("tuned"), mc.reference_for(seconds)
+    work = robustness.jobs(dist, twins, which)
+    times: dict[str, list[float]] = {"in_process": [], "pool": [], "dask": []}
+    identical = True
+    t0 = time.perf_counter()
+    client, cluster = robustness.connect(workers, None)
+    start_up = time.perf_counter() - t0
+    try:
+        with ProcessPoolExecutor(workers) as pool:
+            list(pool.map(_warm, range(workers)))
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                alone = robustness.evaluate(dist, twins, which, progress=False)
+                times["in_process"].append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                list(pool.map(robustness._run, work, *zip(*[(values, dist, reference)] * len(work), strict=True)))
+                times["pool"].append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                spread = robustness.evaluate(dist, twins, which, client, progress=False)
+                times["dask"].append(time.perf_counter() - t0)
+                identical = identical and spread == alone
+    finally:
+        client.close()
+        cluster.close()
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    sim = twins * seconds
+    return {"twins": twins, "sim_s_per_twin": seconds, "workers": workers,
+            "in_process_twin_s_per_s": sim / med["in_process"], "pool_twin_s_per_s": sim / med["pool"],
+            "cluster_twin_s_per_s": sim / med["dask"], "cluster_start_s": start_up,
+            "dask_overhead_vs_pool": med["dask"] / med["pool"] - 1.0,
+            "cluster_core_time_overhead": workers * med["dask"] / med["in_process"] - 1.0,
+            "identical": float(identical)}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="benchmark", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("runs/benchmark"))
@@ -352,6 +406,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.update(isolate_env(dict(os.environ)))  # every process of the benchmark on a private domain
     res: dict[str, Any] = {"cores": bench_cores()}
     if not args.quick:
+        res["monte_carlo"] = bench_monte_carlo()
         res["echo"] = bench_echo()
         res["loops"] = bench_loops(args.out)
         res["recorder"] = bench_recorder()

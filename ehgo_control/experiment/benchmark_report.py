@@ -30,7 +30,7 @@ def _cpu_per_step(run: dict[str, Any]) -> float:
 
 
 def performance_table(b: dict[str, Any]) -> str:
-    c, lp, rec, rd, ec = b["cores"], b["loops"], b["recorder"], b["reading"], b["echo"]
+    c, lp, rec, rd, ec, mc = b["cores"], b["loops"], b["recorder"], b["reading"], b["echo"], b["monte_carlo"]
     pl, ps, cl = lp["processes_lockstep"], lp["processes_lockstep_single"], lp["composed_lockstep"]
     p5, p5s, c5 = lp["processes_wall_500hz"], lp["processes_wall_500hz_single"], lp["composed_wall_500hz"]
     p5r = lp["processes_wall_500hz_fifo50"]
@@ -45,6 +45,13 @@ def performance_table(b: dict[str, Any]) -> str:
         ("batch sweep, 16 runs of 4 s stepped as one (run_sweep, one process)",
          f"x{c['sweep_real_time_factor']:.1f} real time in total (32 runs: x{c['sweep_32_real_time_factor']:.1f})",
          f"the same 16 runs one by one (run_batch): x{c['sweep_one_by_one_real_time_factor']:.1f}", "x100"),
+        (f"Monte-Carlo, {mc['twins']:.0f} twins x {mc['sim_s_per_twin']:g} s, EHGO (scripts/robustness, chunks "
+         f"of 16 by run_sweep), {mc['workers']:.0f} workers",
+         f"Dask LocalCluster: {mc['cluster_twin_s_per_s']:.0f} twin-s/s, {_pct(mc['dask_overhead_vs_pool'])} "
+         f"slower than the plain pool (start-up {mc['cluster_start_s']:.1f} s, apart; results "
+         f"{'identical to one process' if mc['identical'] else 'DIFFERENT from one process'})",
+         f"one process: {mc['in_process_twin_s_per_s']:.0f} twin-s/s; a plain process pool: "
+         f"{mc['pool_twin_s_per_s']:.0f} twin-s/s (this machine's own 2-process scaling)", "Dask overhead < 25 %"),
         ("lockstep, 3 node processes (+ recorder), EventsExecutor",
          f"{pl['steps_per_s']:.0f} steps/s, x{pl['real_time_factor']:.2f} real time",
          f"SingleThreadedExecutor: {ps['steps_per_s']:.0f} steps/s, x{ps['real_time_factor']:.2f}", "x5"),

@@ -16,6 +16,7 @@ from typing import Any
 
 from ehgo_control import scenarios
 from ehgo_control.analysis.analyze import markdown_table, summary_row
+from ehgo_control.controllers import COMPARED
 from ehgo_control.experiment.docs_blocks import replace_block
 from ehgo_control.experiment.nodes import ExperimentError
 from ehgo_control.experiment.runner import RunSpec, run_one
@@ -23,9 +24,6 @@ from ehgo_control.experiment.runner import RunSpec, run_one
 REPO = Path(__file__).resolve().parents[2]
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
 HEADLINE_BEGIN, HEADLINE_END = "<!-- headline:begin -->", "<!-- headline:end -->"
-# (controller, gains): the EHGO with both gain sets, then the baselines on the tuned mu and S.
-RUNS = (("ehgo", "tuned"), ("ehgo", "paper"), ("no_sigma", "tuned"), ("pid", "tuned"),
-        ("computed_torque", "tuned"), ("position", "tuned"))
 
 
 def run_matrix(args: argparse.Namespace) -> int:
@@ -35,7 +33,7 @@ def run_matrix(args: argparse.Namespace) -> int:
     rows: list[dict[str, Any]] = []
     runs: dict[str, str] = {}
     failures = 0
-    combos = [c for c in RUNS if not getattr(args, "controllers", None) or c[0] in args.controllers]
+    combos = [c for c in COMPARED if not getattr(args, "controllers", None) or c[0] in args.controllers]
     total = len(names) * len(combos)
     print(f"run_experiment --all: {total} runs ({len(names)} scenarios x {len(combos)} controllers), "
           f"about {total * 0.5:.0f} min here; results in {root}", flush=True)
@@ -96,26 +94,41 @@ def loop_table() -> list[dict[str, Any]]:
 
 
 def verdicts(rows: list[dict[str, Any]]) -> list[str]:
-    """One line per scenario: the EHGO against the PID, its law without sigma_hat, and the oracle."""
-    by: dict[str, dict[str, float]] = {}
+    """One line per scenario: the EHGO against the PID (error and effort), its law without sigma_hat, the oracle."""
+    by: dict[str, dict[str, dict[str, Any]]] = {}
     for r in rows:
-        by.setdefault(r["scenario"], {})[f"{r['controller']}/{r['gains']}"] = r["ee_err_max_mm"]
+        by.setdefault(r["scenario"], {})[f"{r['controller']}/{r['gains']}"] = r
     out = []
-    for scen, errs in by.items():
-        e = errs.get("ehgo/tuned")
-        if e is None:
+    for scen, runs in by.items():
+        ehgo = runs.get("ehgo/tuned")
+        if ehgo is None:
             continue
-        parts = [f"EHGO {e:.2f} mm"]
-        pid = errs.get("pid/tuned")
-        if pid is not None:
+        e = ehgo["ee_err_max_mm"]
+        parts = [f"EHGO {e:.2f} mm{_effort(ehgo)}"]
+        pid_row = runs.get("pid/tuned")
+        if pid_row is not None:
+            pid = pid_row["ee_err_max_mm"]
             who = "EHGO" if e < pid else "PID"
-            parts.append(f"PID {pid:.2f} mm ({who} better, x{max(e, pid) / max(min(e, pid), 1e-12):.1f})")
+            parts.append(f"PID {pid:.2f} mm{_effort(pid_row)} ({who} more accurate, "
+                         f"x{max(e, pid) / max(min(e, pid), 1e-12):.1f}{_effort_ratio(ehgo, pid_row)})")
         for key, name in (("no_sigma/tuned", "no sigma_hat"), ("position/tuned", "position mode"),
                           ("computed_torque/tuned", "oracle"), ("ehgo/paper", "paper's gains")):
-            if key in errs:
-                parts.append(f"{name} {errs[key]:.2f} mm")
+            if key in runs:
+                parts.append(f"{name} {runs[key]['ee_err_max_mm']:.2f} mm")
         out.append(f"- {scen}: " + ", ".join(parts))
     return out
+
+
+def _effort(row: dict[str, Any]) -> str:
+    tv = row.get("u_tv_per_s")
+    return f" at TV(u) {tv:.0f}/s" if tv is not None else ""
+
+
+def _effort_ratio(ehgo: dict[str, Any], pid: dict[str, Any]) -> str:
+    a, b = ehgo.get("u_tv_per_s"), pid.get("u_tv_per_s")
+    if not a or not b:
+        return ""
+    return f"; the EHGO's u varies x{a / b:.1f} as much" if a >= b else f"; the PID's u varies x{b / a:.1f} as much"
 
 
 def headline(rows: list[dict[str, Any]]) -> str:

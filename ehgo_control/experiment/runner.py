@@ -22,6 +22,7 @@ from typing import Any
 
 import yaml
 
+from ehgo_control.controllers import MODES, ORACLE_KEYS
 from ehgo_control.experiment.nodes import (
     ExperimentError,
     GraphWatcher,
@@ -34,16 +35,14 @@ from ehgo_control.experiment.nodes import (
     wait_graph,
     wait_recorder,
 )
+from ehgo_control.gains import GainError
 from ehgo_control.recording.recorder_node import git_commit
+from ehgo_control.ros_params import GAINS_FILES as GAINS
+from ehgo_control.ros_params import gains_path, params_file_values
 from ehgo_control.scenarios import Scenario, config_dir
 
 __all__ = ["ExperimentError", "RunSpec", "find_executable", "isolate_env", "run_one"]
-GAINS = {"paper": "ehgo_paper.yaml", "tuned": "ehgo_tuned.yaml"}
-CONTROLLERS = ("ehgo", "no_sigma", "pid", "computed_torque", "position")
-ORACLE_KEYS = {"mass_scale": "oracle_mass_scale", "payload_mass": "oracle_payload_mass", "xi": "oracle_xi",
-               "disturbance_amplitude": "oracle_disturbance_amplitude",
-               "disturbance_frequency": "oracle_disturbance_frequency",
-               "disturbance_phase": "oracle_disturbance_phase", "disturbance_enabled": "oracle_disturbance_enabled"}
+CONTROLLERS = MODES
 
 
 def controller_overrides(controller: str, sim: dict[str, Any]) -> dict[str, Any]:
@@ -52,17 +51,12 @@ def controller_overrides(controller: str, sim: dict[str, Any]) -> dict[str, Any]
         raise ExperimentError(f"--controller must be one of {CONTROLLERS}, got {controller!r}")
     out: dict[str, Any] = {"mode": controller}
     if controller == "computed_torque":
-        out.update({ORACLE_KEYS[k]: v for k, v in sim.items() if k in ORACLE_KEYS})
+        out.update({key: sim[name] for key, name in ORACLE_KEYS.items() if name in sim})
     return out
 
 
 def node_params(base_file: Path, node: str, overrides: dict[str, Any]) -> dict[str, Any]:
-    data = yaml.safe_load(base_file.read_text()) or {}
-    params: dict[str, Any] = {}
-    for key, value in data.items():
-        if key.rstrip("/").split("/")[-1] == node:
-            params.update(value.get("ros__parameters", {}))
-    params.update(overrides)
+    params = {**params_file_values(base_file, node), **overrides}
     return {f"/**/{node}": {"ros__parameters": params}}
 
 
@@ -85,12 +79,10 @@ class RunSpec:
 
 
 def gains_file(gains: str) -> Path:
-    if gains in GAINS:
-        return config_dir() / GAINS[gains]
-    path = Path(gains)
-    if not path.is_file():
-        raise ExperimentError(f"--gains: {gains!r} is neither paper, tuned nor a file")
-    return path
+    try:
+        return gains_path(gains)
+    except GainError as exc:
+        raise ExperimentError(f"--gains: {exc}") from None
 
 
 def run_folder(spec: RunSpec) -> Path:

@@ -52,6 +52,18 @@ class RunData:
     segments: int = 1  # runs of sim time; a reset (sim time going back) starts a new one; the last is kept
     parameter_changes: list[dict[str, Any]] = field(default_factory=list)  # runtime changes, with sim time
 
+    def param(self, node: str, name: str, default: Any) -> Any:
+        """A recorded parameter of the node named `node` (in any namespace), else `default`."""
+        for fqn, params in self.parameters.items():
+            if fqn.endswith(f"/{node}") and name in params:
+                return params[name]
+        return default
+
+    @property
+    def period_s(self) -> float:
+        """The sim's control period T."""
+        return 1.0 / float(self.param("qarm_sim", "control_rate_hz", 500.0))
+
 
 def _mcap_file(path: Path) -> Path:
     if path.is_dir():

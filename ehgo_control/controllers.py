@@ -1,0 +1,58 @@
+"""Every shipped controller behind one `step()` interface, built from flat parameter values (no ROS).
+
+The controller node, batch mode and the Monte-Carlo build their controllers here, from the
+same `<joint>.<gain>` values a params file gives (config/ehgo_tuned.yaml and friends).
+`Controller` is the protocol a user's own controller implements to run in batch mode.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, Protocol
+
+from ehgo_control.baselines import ComputedTorque, PidController
+from ehgo_control.controller import ControlStep, EhgoController, Reference
+from ehgo_control.ros_params import gains_from, pid_gains_from
+from qarm_sim.twin import QArmTwin, TwinConfig
+
+MODES = ("ehgo", "no_sigma", "pid", "computed_torque", "position")
+# (controller, gains) compared by run_experiment --all and scripts/robustness: the EHGO with both
+# gain sets, then the baselines on the tuned mu and S.
+COMPARED = (("ehgo", "tuned"), ("ehgo", "paper"), ("no_sigma", "tuned"), ("pid", "tuned"),
+            ("computed_torque", "tuned"), ("position", "tuned"))
+# The oracle's knowledge of the twin: controller parameter -> sim parameter.
+ORACLE_KEYS = {"oracle_mass_scale": "mass_scale", "oracle_payload_mass": "payload_mass", "oracle_xi": "xi",
+               "oracle_coulomb_scale": "coulomb_scale", "oracle_viscous_scale": "viscous_scale",
+               "oracle_disturbance_amplitude": "disturbance_amplitude",
+               "oracle_disturbance_frequency": "disturbance_frequency",
+               "oracle_disturbance_phase": "disturbance_phase", "oracle_disturbance_enabled": "disturbance_enabled"}
+
+
+class Controller(Protocol):
+    """One sample: the measured angles y (rad) stamped stamp_ns and the reference -> the command u."""
+
+    def step(self, stamp_ns: int, y: Sequence[float], ref: Reference) -> ControlStep: ...
+
+
+def oracle_config(values: Mapping[str, Any]) -> TwinConfig:
+    """The twin the computed-torque oracle believes in, from its oracle_* values."""
+    return TwinConfig.from_params({sim: values[key] for key, sim in ORACLE_KEYS.items() if key in values})
+
+
+def make_controller(mode: str, values: Mapping[str, Any], oracle_twin: QArmTwin | None = None) -> Controller | None:
+    """The controller `mode` with the gains in `values`; None in position mode (the servo controls).
+
+    computed_torque reads the true state from `oracle_twin` (in batch mode, the twin being
+    controlled; in the node, a model twin fed with ground_truth).
+    """
+    v = dict(values)
+    if mode in ("ehgo", "no_sigma"):
+        return EhgoController(gains_from(v), hold=str(v.get("observer_hold", "foh")), mode=mode)
+    if mode == "pid":
+        return PidController(pid_gains_from(v))
+    if mode == "computed_torque":
+        twin = oracle_twin if oracle_twin is not None else QArmTwin(oracle_config(v))
+        return ComputedTorque(twin, gains_from(v), twin.config.xi, twin.config.disturbance)
+    if mode == "position":
+        return None
+    raise ValueError(f"mode must be one of {MODES}, got {mode!r}")

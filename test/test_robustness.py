@@ -1,0 +1,166 @@
+"""Monte-Carlo over uncertain twins: reproducible draws, checked files, the same results on Dask."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ehgo_control import scenarios
+from ehgo_control.experiment import monte_carlo as mc
+from ehgo_control.experiment import robustness
+from qarm_sim.twin import QArmTwin, TwinConfig
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT = REPO / "config" / "robustness" / "default.yaml"
+
+
+def test_twin_i_is_the_same_whatever_n_and_within_its_ranges():
+    dist = mc.load(DEFAULT)
+    few, many = dist.twins(3), dist.twins(50)
+    assert few == many[:3]
+    assert few[0] != few[1]
+    for sim in many:
+        assert 0.7 <= sim["mass_scale"] <= 1.3 and 0.0 <= sim["payload_mass"] <= 0.35
+        assert all(0.5 <= c <= 1.5 for c in sim["coulomb_scale"]) and len(sim["viscous_scale"]) == 4
+        assert sim["command_delay_steps"] in (0, 1)
+        assert sim["disturbance_enabled"] == [True, True, True, False]
+        TwinConfig.from_params(sim)  # every draw is a valid twin
+    assert {s["command_delay_steps"] for s in many} == {0, 1}
+    other = mc.Distributions(dist.specs, seed=dist.seed + 1)
+    assert other.twin(0) != few[0]
+
+
+@pytest.mark.parametrize(("text", "names"), [
+    ("draw: {mass_scale: {uniform: [1.3, 0.7]}}", "draw.mass_scale"),
+    ("draw: {mass_scale: {uniform: [-1.0, 1.0]}}", "draw.mass_scale"),
+    ("draw: {coulomb_scale: {uniform: [-0.5, 1.0], per_joint: true}}", "draw.coulomb_scale"),
+    ("draw: {control_rate_hz: {value: 1000.0}}", "draw.control_rate_hz"),
+    ("draw: {payload_mass: {normal: [0, 1]}}", "draw.payload_mass"),
+    ("draw: {command_delay_steps: {integers: [0, 1.5]}}", "draw.command_delay_steps"),
+    ("sed: 3", "unknown key"),
+    ("duration_s: 1.0\ntransient_s: 2.0", "transient_s"),
+    ("draw: [1, 2]", "draw must be a mapping"),
+    ("draw: {mass_scale: {uniform: [0.7, 1.3]}", "not valid YAML"),
+])
+def test_a_bad_distributions_file_is_refused_with_a_reason_that_names_it(tmp_path, text, names):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(mc.DistributionError) as err:
+        mc.load(path)
+    message = str(err.value)
+    assert str(path) in message and names in message and "\n" not in message
+
+
+def test_friction_scales_change_the_model_and_are_validated():
+    nominal, scaled = QArmTwin(), QArmTwin(TwinConfig(coulomb_scale=[0.0, 2.0, 1.0, 1.0],
+                                                      viscous_scale=[0.5, 1.0, 1.0, 3.0]))
+    dofs = nominal.dofs
+    assert scaled.model.dof_frictionloss[dofs][0] == 0.0
+    assert scaled.model.dof_frictionloss[dofs][1] == 2.0 * nominal.model.dof_frictionloss[dofs][1]
+    assert scaled.viscous[0] == pytest.approx(0.5 * nominal.viscous[0])
+    assert scaled.viscous[3] == pytest.approx(3.0 * nominal.viscous[3])
+    with pytest.raises(ValueError, match="coulomb_scale"):
+        TwinConfig(coulomb_scale=[1.0, float("nan"), 1.0, 1.0])
+    with pytest.raises(ValueError, match="viscous_scale"):
+        TwinConfig(viscous_scale=[1.0, 1.0])
+
+
+def test_without_coulomb_friction_a_small_duty_turns_the_base():
+    """The base joint carries no gravity load: a duty below its breakaway moves it only without friction."""
+    moved = {}
+    for scale in (1.0, 0.0):
+        twin = QArmTwin(TwinConfig(coulomb_scale=[scale, 1.0, 1.0, 1.0]))
+        twin.set_u(np.array([0.05, 0.0, 0.0, 0.0]))
+        for _ in range(250):
+            twin.step()
+        moved[scale] = abs(float(twin.q[0]))
+    assert moved[1.0] < 1e-4 and moved[0.0] > 4e-3  # 0.5 s of a 0.4 % duty
+
+
+def test_a_local_cluster_gives_the_in_process_results_bit_for_bit():
+    dist = mc.load(DEFAULT).with_duration(2.0)
+    dist.chunk = 3  # uneven chunks: 8 twins in 3 + 3 + 2
+    alone = robustness.evaluate(dist, 8, robustness.COMPARED, progress=False)
+    client, cluster = robustness.connect(2, None)
+    try:
+        assert len(client.scheduler_info()["workers"]) == 2
+        spread = robustness.evaluate(dist, 8, robustness.COMPARED, client, progress=False)
+    finally:
+        client.close()
+        cluster.close()
+    assert list(spread) == list(alone)
+    for key in alone:
+        assert len(alone[key]) == 8
+        assert spread[key] == alone[key], key  # floats compared exactly
+    errors = [s["ee_error_max_m"] for s in alone[("ehgo", "tuned")]]
+    assert len(set(errors)) == 8  # eight different twins, not one twin eight times
+
+
+def test_the_command_writes_its_results_and_the_worst_twins_scenarios(tmp_path, capsys):
+    out = tmp_path / "mc"
+    rc = robustness.main(["--twins", "5", "--duration", "1.0", "--controllers", "ehgo/tuned", "pid/tuned",
+                          "--out", str(out), "--no-progress"])
+    assert rc == 0
+    data = json.loads((out / "robustness.json").read_text())
+    assert data["twins"] == 5 and set(data["summary"]) == {"ehgo/tuned", "pid/tuned"}
+    ehgo = data["summary"]["ehgo/tuned"]
+    errs = [1000.0 * s["ee_error_max_m"] for s in data["scores"]["ehgo/tuned"]]
+    assert ehgo["ee_error_max_mm"]["max"] == pytest.approx(max(errs))
+    assert ehgo["ee_error_max_mm"]["p50"] == pytest.approx(float(np.median(errs)))
+    assert (out / "robustness_cdf.png").stat().st_size > 10_000
+    worst = ehgo["worst"][0]
+    assert worst["ee_error_max_mm"] == pytest.approx(max(errs))
+    scen = scenarios.load(worst["scenario_file"])
+    assert TwinConfig.from_params(scen.sim) == TwinConfig.from_params(mc.load(DEFAULT).twin(worst["twin"]))
+    printed = capsys.readouterr().out
+    assert f"--scenario {worst['scenario_file']} --controller ehgo --gains tuned" in printed
+    assert "| ehgo/tuned |" in printed
+
+
+def test_bad_options_are_one_line_errors(tmp_path, capsys):
+    assert robustness.main(["--twins", "0", "--out", str(tmp_path)]) == 2
+    assert robustness.main(["--controllers", "lqr", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "--twins" in err[0] and "lqr" in err[1]
+
+
+def test_update_docs_writes_the_table_the_figure_and_the_readme_line(tmp_path):
+    out = tmp_path / "mc"
+    robustness.main(["--twins", "3", "--duration", "1.0", "--controllers", "ehgo/tuned", "pid/tuned",
+                     "--out", str(out), "--no-progress"])
+    data = json.loads((out / "robustness.json").read_text())
+    (tmp_path / "docs").mkdir()
+    shutil.copy(REPO / "README.md", tmp_path / "README.md")
+    shutil.copy(REPO / "docs" / "robustness.md", tmp_path / "docs" / "robustness.md")
+    robustness.update_docs(data, out, repo=tmp_path)
+    page = (tmp_path / "docs" / "robustness.md").read_text()
+    assert robustness.table(data) in page and "--twins 3 --update-docs" in page
+    assert (tmp_path / "docs" / "figures" / "robustness_cdf.png").is_file()
+    readme = (tmp_path / "README.md").read_text()
+    p95 = data["summary"]["ehgo/tuned"]["ee_error_max_mm"]["p95"]
+    assert "Over 3 uncertain twins" in readme and f"p95 {p95:.1f} mm for the EHGO" in readme
+
+
+def test_a_worst_twin_re_runs_through_ros_with_the_batch_numbers(tmp_path):
+    """The printed command, on a noiseless twin: ROS and batch give the same tool error."""
+    spec = yaml.safe_load(DEFAULT.read_text())
+    spec["draw"]["encoder_noise_std"] = {"value": 0.0}
+    spec["draw"]["command_delay_steps"] = {"value": 0}
+    spec["transient_s"] = 1.0
+    (tmp_path / "quiet.yaml").write_text(yaml.safe_dump(spec))
+    out = tmp_path / "mc"
+    robustness.main(["--twins", "2", "--duration", "2.0", "--controllers", "ehgo/tuned", "--file",
+                     str(tmp_path / "quiet.yaml"), "--out", str(out), "--no-progress"])
+    worst = json.loads((out / "robustness.json").read_text())["summary"]["ehgo/tuned"]["worst"][0]
+    run = tmp_path / "ros"
+    cmd = [str(REPO / "scripts" / "run_experiment"), *worst["rerun"].split()[1:], "--out", str(run), "--no-progress"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert 1000.0 * metrics["ee_error_max_m"] == pytest.approx(worst["ee_error_max_mm"], rel=0.02)
