@@ -18,11 +18,13 @@ setup(
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
         (f"share/{PACKAGE}/config/robustness", glob("config/robustness/*.yaml")),
+        (f"share/{PACKAGE}/config/tuning", glob("config/tuning/*.yaml")),
         # ros2 run looks for <prefix>/lib/<package>/<executable>; pip ignores
         # install_scripts, so the launchers travel as data files.
         (f"lib/{PACKAGE}", [f"scripts/{exe}" for exe in EXECUTABLES]),
     ],
     install_requires=["setuptools"],
+    entry_points={"pytest11": ["qarm_ehgo = ehgo_control.testing.plugin"]},
     zip_safe=False,
     maintainer="qarm_ehgo developers",
     maintainer_email="qarm-ehgo@example.org",

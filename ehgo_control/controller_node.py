@@ -34,7 +34,7 @@ from ehgo_control.controller import ControlStep, EhgoController, Reference
 from ehgo_control.controllers import MODES, make_controller, oracle_config
 from ehgo_control.gains import GainError
 from ehgo_control.observer import HOLDS
-from ehgo_control.reference_buffer import ReferenceBuffer, Window
+from ehgo_control.reference_buffer import ReferenceBuffer, window_from_msg
 from ehgo_control.ros_params import (
     changed_joints,
     default_gain_params,
@@ -85,18 +85,6 @@ def set_sim_time_default(node: Node) -> None:
     """use_sim_time defaults to true for every node but the sim (a -p or file still wins)."""
     if "use_sim_time" not in getattr(node, "_parameter_overrides", {}):
         node.set_parameters([Parameter("use_sim_time", value=True)])
-
-
-def window_from_msg(msg: JointTrajectory, order: list[int]) -> Window:
-    pts = msg.points
-    offsets = np.array([stamp_to_ns(p.time_from_start) for p in pts], dtype=np.int64)
-
-    def field(name: str) -> np.ndarray:
-        arr = np.array([list(getattr(p, name)) or [0.0] * len(order) for p in pts], dtype=float)
-        return arr[:, order]
-
-    return Window(stamp_to_ns(msg.header.stamp), offsets, field("positions"), field("velocities"),
-                  field("accelerations"))
 
 
 class EhgoControllerNode(Node):

@@ -7,8 +7,12 @@ same `<joint>.<gain>` values a params file gives (config/ehgo_tuned.yaml and fri
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from typing import Any, Protocol
+import importlib
+import importlib.util
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, Protocol, cast
 
 from ehgo_control.baselines import ComputedTorque, PidController
 from ehgo_control.controller import ControlStep, EhgoController, Reference
@@ -16,10 +20,11 @@ from ehgo_control.ros_params import gains_from, pid_gains_from
 from qarm_sim.twin import QArmTwin, TwinConfig
 
 MODES = ("ehgo", "no_sigma", "pid", "computed_torque", "position")
-# (controller, gains) compared by run_experiment --all and scripts/robustness: the EHGO with both
-# gain sets, then the baselines on the tuned mu and S.
-COMPARED = (("ehgo", "tuned"), ("ehgo", "paper"), ("no_sigma", "tuned"), ("pid", "tuned"),
-            ("computed_torque", "tuned"), ("position", "tuned"))
+# (controller, gains) compared by run_experiment --all and scripts/robustness: the EHGO and the PID
+# with the tuner's gains (config/robust.yaml) and the hand-tuned ones, the paper's gains, then the
+# other baselines on the hand-tuned mu and S.
+COMPARED = (("ehgo", "robust"), ("pid", "robust"), ("ehgo", "tuned"), ("pid", "tuned"), ("ehgo", "paper"),
+            ("no_sigma", "tuned"), ("computed_torque", "tuned"), ("position", "tuned"))
 # The oracle's knowledge of the twin: controller parameter -> sim parameter.
 ORACLE_KEYS = {"oracle_mass_scale": "mass_scale", "oracle_payload_mass": "payload_mass", "oracle_xi": "xi",
                "oracle_coulomb_scale": "coulomb_scale", "oracle_viscous_scale": "viscous_scale",
@@ -32,6 +37,38 @@ class Controller(Protocol):
     """One sample: the measured angles y (rad) stamped stamp_ns and the reference -> the command u."""
 
     def step(self, stamp_ns: int, y: Sequence[float], ref: Reference) -> ControlStep: ...
+
+
+def load_factory(spec: str) -> Callable[[], Controller]:
+    """A user's controller factory from "package.module:Name" or "path/to/file.py:Name".
+
+    Name is a class or function that, called with no argument, returns a fresh Controller.
+    """
+    where, sep, name = spec.rpartition(":")
+    if not sep or not where or not name:
+        raise ValueError(f"controller factory {spec!r}: expected module:Name or file.py:Name")
+    if where.endswith(".py"):
+        path = Path(where)
+        if not path.is_file():
+            raise ValueError(f"controller factory {spec!r}: no file {path}")
+        loader = importlib.util.spec_from_file_location(path.stem, path)
+        if loader is None or loader.loader is None:
+            raise ValueError(f"controller factory {spec!r}: cannot load {path}")
+        module = importlib.util.module_from_spec(loader)
+        sys.path.insert(0, str(path.parent))
+        try:
+            loader.loader.exec_module(module)
+        finally:
+            sys.path.remove(str(path.parent))
+    else:
+        try:
+            module = importlib.import_module(where)
+        except ImportError as exc:
+            raise ValueError(f"controller factory {spec!r}: {exc}") from None
+    factory = getattr(module, name, None)
+    if not callable(factory):
+        raise ValueError(f"controller factory {spec!r}: {where} has no callable {name!r}")
+    return cast("Callable[[], Controller]", factory)
 
 
 def oracle_config(values: Mapping[str, Any]) -> TwinConfig:
@@ -55,4 +92,6 @@ def make_controller(mode: str, values: Mapping[str, Any], oracle_twin: QArmTwin 
         return ComputedTorque(twin, gains_from(v), twin.config.xi, twin.config.disturbance)
     if mode == "position":
         return None
+    if mode == "own":
+        return load_factory(str(v["factory"]))()
     raise ValueError(f"mode must be one of {MODES}, got {mode!r}")

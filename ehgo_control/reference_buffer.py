@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,6 +29,23 @@ class Window:
     @property
     def end_ns(self) -> int:
         return self.stamp_ns + int(self.offsets_ns[-1])
+
+
+def _ns(t: Any) -> int:
+    """A builtin_interfaces Time or Duration in nanoseconds."""
+    return int(getattr(t, "sec", 0)) * 1_000_000_000 + int(getattr(t, "nanosec", 0))
+
+
+def window_from_msg(msg: Any, order: list[int]) -> Window:
+    """A trajectory_msgs/JointTrajectory window as a Window, its joints in `order` (indices into joint_names)."""
+    pts = msg.points
+    offsets = np.array([_ns(p.time_from_start) for p in pts], dtype=np.int64)
+
+    def field(name: str) -> Vec:
+        arr = np.array([list(getattr(p, name)) or [0.0] * len(order) for p in pts], dtype=float)
+        return arr[:, order]
+
+    return Window(_ns(msg.header.stamp), offsets, field("positions"), field("velocities"), field("accelerations"))
 
 
 class ReferenceBuffer:

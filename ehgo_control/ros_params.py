@@ -78,7 +78,7 @@ def changed_joints(values: dict[str, Any], names: list[str]) -> dict[int, JointG
     return out
 
 
-GAINS_FILES = {"paper": "ehgo_paper.yaml", "tuned": "ehgo_tuned.yaml"}
+GAINS_FILES = {"paper": "ehgo_paper.yaml", "tuned": "ehgo_tuned.yaml", "robust": "robust.yaml"}
 
 
 def gains_path(gains: str) -> Path:

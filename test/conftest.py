@@ -1,16 +1,18 @@
-"""Test session set-up: isolate DDS (own domain id, localhost only) before rclpy starts."""
+"""Test session set-up. DDS isolation (own domain id, localhost only) comes from the package's
+pytest plugin (ehgo_control/testing/plugin.py), loaded through its pytest11 entry point."""
 
 from __future__ import annotations
 
 import os
-import random
 import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
-_rng = random.Random(os.getpid() ^ int.from_bytes(os.urandom(4), "little"))
-os.environ["ROS_DOMAIN_ID"] = str(_rng.randint(1, 100))
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def pytest_configure(config):
+    if not config.pluginmanager.has_plugin("qarm_ehgo"):
+        raise RuntimeError("the qarm_ehgo pytest plugin is not loaded: install the package (scripts/setup_env)")

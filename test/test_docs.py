@@ -5,6 +5,8 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import pytest
+
 from ehgo_control.experiment import matrix
 from ehgo_control.experiment.docs_blocks import PARAMS_BEGIN, PARAMS_END, parameter_tables
 
@@ -50,3 +52,21 @@ def test_update_docs_writes_the_results_block_and_the_readme_headline(tmp_path):
     # Everything outside the markers is kept.
     assert readme.split("<!-- headline:begin -->")[0] == (ROOT / "README.md").read_text().split(
         "<!-- headline:begin -->")[0]
+
+
+def test_with_the_tuner_s_gains_the_verdict_compares_the_robust_pair():
+    rows = [_row("nominal", "ehgo", "robust", 0.9, tv=800.0), _row("nominal", "pid", "robust", 1.8, tv=900.0),
+            _row("nominal", "ehgo", "tuned", 0.5, tv=3000.0), _row("nominal", "pid", "tuned", 0.4, tv=1000.0),
+            _row("disturbance", "ehgo", "robust", 1.2, 0.002, tv=810.0),
+            _row("disturbance", "pid", "robust", 2.4, tv=905.0)]
+    assert matrix.main_gains(rows) == "robust"
+    lines = matrix.verdicts(rows)
+    assert lines[0] == ("- nominal: EHGO 0.90 mm at TV(u) 800/s, PID 1.80 mm at TV(u) 900/s (EHGO more accurate, "
+                        "x2.0; the PID's u varies x1.1 as much), hand-tuned EHGO 0.50 mm, hand-tuned PID 0.40 mm")
+    text = matrix.headline(rows)
+    assert "Gains: config/robust.yaml (from scripts/tune)" in text
+    assert "a PID tuned by the same tuner, at matched effort: a smaller tool error in 2 of 2" in text
+    assert "u varies no more than the PID's in 2 of 2" in text
+    matrix.add_ratios(rows)
+    assert rows[1]["ee_ratio_vs_ehgo"] == pytest.approx(2.0)
+    assert matrix.main_gains(rows[2:4]) == "tuned"

@@ -14,6 +14,7 @@ from typing import Any
 from ehgo_control import scenarios
 from ehgo_control.experiment.nodes import ExperimentError
 from ehgo_control.experiment.runner import CONTROLLERS, RunSpec, run_one
+from ehgo_control.recording.bag_reader import RunReadError
 from ehgo_control.scenarios import ScenarioError
 
 
@@ -35,6 +36,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gains", default="tuned", help="paper, tuned or a params YAML file (default tuned)")
     ap.add_argument("--controller", default="ehgo", choices=CONTROLLERS,
                     help="ehgo (default) or a baseline: no_sigma, pid, computed_torque (oracle), position")
+    ap.add_argument("--controller-exe", default=None, metavar="COMMAND",
+                    help="your own controller: the command that starts its node (e.g. \"ros2 run my_pkg my_ctl\" "
+                    "or \"python my_ctl.py\"); it gets --ros-args -r __ns:=NAMESPACE appended")
+    ap.add_argument("--controller-name", default=None, help="with --controller-exe: its name in tables")
+    ap.add_argument("--graph-timeout", type=float, default=60.0,
+                    help="wall seconds for the nodes to come up and match (default 60)")
     ap.add_argument("--duration", type=float, default=None, help="sim seconds (default: the scenario's, 16)")
     ap.add_argument("--clock", choices=("lockstep", "wall"), default="lockstep")
     ap.add_argument("--real-time-factor", type=float, default=1.0, help="wall clock only")
@@ -68,13 +75,14 @@ def main(argv: list[str] | None = None) -> int:
         scen = scenarios.load(args.scenario)
         spec = RunSpec(scen, args.gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,
                        args.out, controller=args.controller, progress=not args.no_progress, composed=args.composed,
-                       namespace=args.namespace, publish_clock=not args.no_clock)
-        print(f"run_experiment: {scen.name} ({scen.description}), {args.controller} with {args.gains} gains, "
+                       namespace=args.namespace, publish_clock=not args.no_clock, controller_exe=args.controller_exe,
+                       name=args.controller_name, graph_timeout_s=args.graph_timeout)
+        print(f"run_experiment: {scen.name} ({scen.description}), {spec.label} with {args.gains} gains, "
               f"{spec.duration:g} s, {args.clock} clock{', composed' if args.composed else ''}")
         folder, metrics = run_one(spec)
         print_result(folder, metrics)
         return 0
-    except (ExperimentError, ScenarioError) as exc:
+    except (ExperimentError, ScenarioError, RunReadError) as exc:
         print(f"run_experiment: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

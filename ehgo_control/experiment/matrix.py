@@ -33,18 +33,23 @@ def run_matrix(args: argparse.Namespace) -> int:
     rows: list[dict[str, Any]] = []
     runs: dict[str, str] = {}
     failures = 0
-    combos = [c for c in COMPARED if not getattr(args, "controllers", None) or c[0] in args.controllers]
+    combos: list[tuple[str, str, str | None]] = [
+        (c, g, None) for c, g in COMPARED if not getattr(args, "controllers", None) or c in args.controllers]
+    if getattr(args, "controller_exe", None):  # the user's controller, next to the shipped ones
+        combos.append(("ehgo", "tuned", args.controller_exe))
     total = len(names) * len(combos)
     print(f"run_experiment --all: {total} runs ({len(names)} scenarios x {len(combos)} controllers), "
           f"about {total * 0.5:.0f} min here; results in {root}", flush=True)
     for name in names:
         scen = scenarios.load(name)
-        for controller, gains in combos:
-            label = f"{name}_{controller}_{gains}"
-            print(f"[{len(rows) + failures + 1}/{total}] {label}", flush=True)
+        for controller, gains, exe in combos:
             spec = RunSpec(scen, gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,
-                           root / label, controller=controller, progress=not args.no_progress,
-                           composed=args.composed)
+                           None, controller=controller, progress=not args.no_progress,
+                           composed=args.composed and exe is None, controller_exe=exe,
+                           name=getattr(args, "controller_name", None))
+            label = f"{name}_{spec.label}_{'own' if exe else gains}"
+            spec.out = root / label
+            print(f"[{len(rows) + failures + 1}/{total}] {label}", flush=True)
             try:
                 folder, metrics = run_one(spec)
             except ExperimentError as exc:
@@ -66,9 +71,16 @@ def run_matrix(args: argparse.Namespace) -> int:
     return 1 if failures else 0
 
 
+def main_gains(rows: list[dict[str, Any]]) -> str:
+    """The gain set the verdicts compare: the tuner's (robust) where both controllers ran it, else tuned."""
+    have = {(r["controller"], r["gains"]) for r in rows}
+    return "robust" if {("ehgo", "robust"), ("pid", "robust")} <= have else "tuned"
+
+
 def add_ratios(rows: list[dict[str, Any]]) -> None:
-    """Each row's max tool error over the EHGO's (tuned) in the same scenario."""
-    base = {r["scenario"]: r["ee_err_max_mm"] for r in rows if r["controller"] == "ehgo" and r["gains"] == "tuned"}
+    """Each row's max tool error over the EHGO's (main gain set) in the same scenario."""
+    g = main_gains(rows)
+    base = {r["scenario"]: r["ee_err_max_mm"] for r in rows if r["controller"] == "ehgo" and r["gains"] == g}
     for r in rows:
         b = base.get(r["scenario"])
         r["ee_ratio_vs_ehgo"] = r["ee_err_max_mm"] / b if b else None
@@ -94,25 +106,29 @@ def loop_table() -> list[dict[str, Any]]:
 
 
 def verdicts(rows: list[dict[str, Any]]) -> list[str]:
-    """One line per scenario: the EHGO against the PID (error and effort), its law without sigma_hat, the oracle."""
+    """One line per scenario: the EHGO against the PID (error and effort), then the other designs."""
+    g = main_gains(rows)
     by: dict[str, dict[str, dict[str, Any]]] = {}
     for r in rows:
         by.setdefault(r["scenario"], {})[f"{r['controller']}/{r['gains']}"] = r
+    others = [("no_sigma/tuned", "no sigma_hat"), ("position/tuned", "position mode"),
+              ("computed_torque/tuned", "oracle"), ("ehgo/paper", "paper's gains")]
+    if g == "robust":
+        others = [("ehgo/tuned", "hand-tuned EHGO"), ("pid/tuned", "hand-tuned PID"), *others]
     out = []
     for scen, runs in by.items():
-        ehgo = runs.get("ehgo/tuned")
+        ehgo = runs.get(f"ehgo/{g}")
         if ehgo is None:
             continue
         e = ehgo["ee_err_max_mm"]
         parts = [f"EHGO {e:.2f} mm{_effort(ehgo)}"]
-        pid_row = runs.get("pid/tuned")
+        pid_row = runs.get(f"pid/{g}")
         if pid_row is not None:
             pid = pid_row["ee_err_max_mm"]
             who = "EHGO" if e < pid else "PID"
             parts.append(f"PID {pid:.2f} mm{_effort(pid_row)} ({who} more accurate, "
                          f"x{max(e, pid) / max(min(e, pid), 1e-12):.1f}{_effort_ratio(ehgo, pid_row)})")
-        for key, name in (("no_sigma/tuned", "no sigma_hat"), ("position/tuned", "position mode"),
-                          ("computed_torque/tuned", "oracle"), ("ehgo/paper", "paper's gains")):
+        for key, name in others:
             if key in runs:
                 parts.append(f"{name} {runs[key]['ee_err_max_mm']:.2f} mm")
         out.append(f"- {scen}: " + ", ".join(parts))
@@ -133,26 +149,29 @@ def _effort_ratio(ehgo: dict[str, Any], pid: dict[str, Any]) -> str:
 
 def headline(rows: list[dict[str, Any]]) -> str:
     """The front page's summary of the matrix: the paper's two experiments, the PID, the paper's gains."""
+    g = main_gains(rows)
     by = {(r["scenario"], r["controller"], r["gains"]): r for r in rows}
-    dist, nom = by.get(("disturbance", "ehgo", "tuned")), by.get(("nominal", "ehgo", "tuned"))
+    dist, nom = by.get(("disturbance", "ehgo", g)), by.get(("nominal", "ehgo", g))
     lines = []
     if dist and nom:
         lines.append(f"- Paper III-B, disturbance on joints 1-3: every joint within "
                      f"{dist['joint_err_max_rad'] * 1000:.1f} mrad, the tool within {dist['ee_err_max_mm']:.2f} mm "
                      f"(the paper, on hardware: < 0.01 rad and < 10 mm). Without disturbance: "
-                     f"{nom['ee_err_max_mm']:.2f} mm (< 3 mm).")
-    pairs = [(by[k], by.get((k[0], "pid", "tuned"))) for k in by if k[1:] == ("ehgo", "tuned")]
+                     f"{nom['ee_err_max_mm']:.2f} mm (< 3 mm). Gains: {GAIN_SETS[g]}.")
+    pairs = [(by[k], by.get((k[0], "pid", g))) for k in by if k[1:] == ("ehgo", g)]
     pairs = [(e, p) for e, p in pairs if p is not None]
     if pairs:
         wins = [p["ee_err_max_mm"] / e["ee_err_max_mm"] for e, p in pairs if e["ee_err_max_mm"] < p["ee_err_max_mm"]]
         losses = [(e, p) for e, p in pairs if e["ee_err_max_mm"] >= p["ee_err_max_mm"]]
-        text = (f"- Against a PID with the same bandwidth and noise sensitivity: a smaller tool error in "
-                f"{len(wins)} of {len(pairs)} scenarios")
+        calmer = [e for e, p in pairs if (e.get("u_tv_per_s") or 0.0) <= (p.get("u_tv_per_s") or 0.0)]
+        text = (f"- Against {PID_DESIGN[g]}: a smaller tool error in {len(wins)} of {len(pairs)} scenarios")
         if wins:
             text += f" (x{min(wins):.1f} to x{max(wins):.1f})"
         if losses:
             text += "; the PID wins in " + ", ".join(
                 f"{e['scenario']} ({p['ee_err_max_mm']:.1f} against {e['ee_err_max_mm']:.1f} mm)" for e, p in losses)
+        if all(e.get("u_tv_per_s") is not None for e, _p in pairs):
+            text += f"; u varies no more than the PID's in {len(calmer)} of {len(pairs)}"
         lines.append(text + ".")
     paper = [r["ee_err_max_mm"] for r in rows if r["controller"] == "ehgo" and r["gains"] == "paper"]
     if paper:
@@ -161,14 +180,20 @@ def headline(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+GAIN_SETS = {"robust": "config/robust.yaml (from scripts/tune)", "tuned": "config/ehgo_tuned.yaml (hand-tuned)"}
+PID_DESIGN = {"robust": "a PID tuned by the same tuner, at matched effort",
+              "tuned": "a PID with the same bandwidth and noise sensitivity"}
+
+
 def update_docs(root: Path, table: str, runs: dict[str, str], rows: list[dict[str, Any]], repo: Path = REPO) -> None:
     figures = repo / "docs" / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    picks = {"disturbance_ehgo_tuned": ("fig3_path", "fig5_estimates", "fig6_xy", "fig8_control"),
-             "nominal_ehgo_tuned": ("fig4_joints",), "disturbance_ehgo_paper": ("fig3_path", "fig4_joints")}
+    g = main_gains(rows)
+    picks = {f"disturbance_ehgo_{g}": ("fig3_path", "fig5_estimates", "fig6_xy", "fig8_control"),
+             f"nominal_ehgo_{g}": ("fig4_joints",), "disturbance_ehgo_paper": ("fig3_path", "fig4_joints")}
     lines = ["", f"Generated by `./scripts/run_experiment --all --update-docs` ({root.name}).", "", table, "",
-             "Verdict per scenario (max tool error after the transient; the PID has the EHGO's bandwidth "
-             "and noise sensitivity):", "", *verdicts(rows), ""]
+             f"Verdict per scenario (max tool error after the transient, and TV(u), the total variation of u "
+             f"per second; EHGO and PID with {GAIN_SETS[main_gains(rows)]}):", "", *verdicts(rows), ""]
     for label, figs in picks.items():
         if label not in runs:
             continue

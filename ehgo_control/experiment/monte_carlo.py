@@ -183,7 +183,7 @@ def score(res: BatchResult, mode: str, values: Mapping[str, Any], xi: Sequence[f
     out: dict[str, Any] = {"ee_error_max_m": ee, "joint_error_max_rad": [float(v) for v in joint_err],
                            "u_tv_per_s": None}
     if mode != "position":
-        sat = np.array([float(values[f"{j}.saturation"]) for j in ARM_JOINTS])
+        sat = np.array([float(values.get(f"{j}.saturation", math.inf)) for j in ARM_JOINTS])
         period = res.t[1] - res.t[0]
         eff = effort_metrics(list(ARM_JOINTS), res.t, res.u, res.u_raw, sat, np.asarray(xi, dtype=float),
                              float(period), transient_s)

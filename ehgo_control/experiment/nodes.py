@@ -107,19 +107,30 @@ class GraphWatcher:
         topics = [f"{self.ns}/joint_states", f"{self.ns}/ground_truth", f"{self.ns}/diagnostics"]
         return topics + (["/clock"] if self.publish_clock else [])
 
-    def matched(self, controller: str = "ehgo") -> list[str]:
-        """What is still unmatched in the graph (empty when ready)."""
+    def matched(self, controller: str = "ehgo", own: bool = False) -> list[str]:
+        """What is still unmatched in the graph (empty when ready).
+
+        `own`: the controller is the user's, of any node name; it must read joint_states and
+        publish joint_effort_cmd.
+        """
         feed = "ground_truth" if controller == "computed_torque" else "joint_states"
         want = [
             ("joint_states", {"trajectory", "recorder"}, "sub"),
             ("ground_truth", {"recorder"}, "sub"),
             ("diagnostics", {"recorder"}, "sub"),
-            (feed, {"ehgo_controller"}, "sub"),
-            ("reference", {"ehgo_controller"}, "sub"),
-            ("controller_state", {"ehgo_controller"}, "pub"),
             ("reference", {"trajectory"}, "pub"),
         ]
+        if not own:
+            want += [(feed, {"ehgo_controller"}, "sub"), ("reference", {"ehgo_controller"}, "sub"),
+                     ("controller_state", {"ehgo_controller"}, "pub")]
         missing = []
+        if own:
+            known = {"trajectory", "recorder", "qarm_sim", self.node.get_name()}
+            readers = {i.node_name for i in self.node.get_subscriptions_info_by_topic(f"{self.ns}/joint_states")}
+            if not readers - known:
+                missing.append("your controller on joint_states")
+            if not self.node.get_publishers_info_by_topic(f"{self.ns}/joint_effort_cmd"):
+                missing.append("your controller publishing joint_effort_cmd")
         for topic, nodes, kind in want:
             full = f"{self.ns}/{topic}"
             infos = (self.node.get_subscriptions_info_by_topic(full) if kind == "sub"
@@ -159,13 +170,14 @@ def check_alive(procs: list[NodeProc]) -> None:
             raise ExperimentError(f"node {p.name} died (exit code {code}); last log lines ({p.log}):\n{p.tail()}")
 
 
-def wait_graph(watcher: GraphWatcher, procs: list[NodeProc], controller: str, timeout: float = 60.0) -> None:
+def wait_graph(watcher: GraphWatcher, procs: list[NodeProc], controller: str, timeout: float = 60.0,
+               own: bool = False) -> None:
     end = time.monotonic() + timeout
     missing = ["graph"]
     while time.monotonic() < end:
         check_alive(procs)
         watcher.spin(0.1)
-        missing = watcher.matched(controller)
+        missing = watcher.matched(controller, own)
         if not missing:
             return
     raise ExperimentError(f"the graph did not come up within {timeout:g} s; missing: {', '.join(missing)}")

@@ -27,7 +27,7 @@ from typing import Any
 import yaml
 from tqdm import tqdm
 
-from ehgo_control.controllers import COMPARED
+from ehgo_control.controllers import COMPARED, load_factory
 from ehgo_control.experiment import monte_carlo as mc
 from ehgo_control.experiment.docs_blocks import replace_block
 from ehgo_control.ros_params import controller_values
@@ -51,11 +51,18 @@ def _run(job: Job, values: dict[str, Any], dist: mc.Distributions,
     return mc.run_chunk(controller, values, sims, dist.duration_s, dist.transient_s, dist.claims, reference)
 
 
+Scores = dict[tuple[str, str], list[dict[str, Any]]]
+
+
 def evaluate(dist: mc.Distributions, n: int, controllers: Sequence[tuple[str, str]], client: Any = None,
-             progress: bool = True) -> dict[tuple[str, str], list[dict[str, Any]]]:
-    """Scores per (controller, gains), twin 0 first; in this process, or on `client`'s Dask cluster."""
+             progress: bool = True, factories: dict[str, str] | None = None) -> Scores:
+    """Scores per (controller, gains), twin 0 first; in this process, or on `client`'s Dask cluster.
+
+    ("own", NAME) runs the user's controller made by factories[NAME] ("module:Name" or "file.py:Name").
+    """
+    factories = factories or {}
     work = jobs(dist, n, controllers)
-    values = {g: controller_values(g) for _c, g in controllers}
+    values = {(c, g): ({"factory": factories[g]} if c == "own" else controller_values(g)) for c, g in controllers}
     done: dict[int, list[dict[str, Any]]] = {}
     bar = tqdm(total=n * len(controllers), unit="twin", desc="robustness", disable=not progress,
                file=sys.stderr, dynamic_ncols=True)
@@ -69,17 +76,17 @@ def evaluate(dist: mc.Distributions, n: int, controllers: Sequence[tuple[str, st
     return out
 
 
-def _results(work: list[Job], values: dict[str, dict[str, Any]], dist: mc.Distributions,
+def _results(work: list[Job], values: dict[tuple[str, str], dict[str, Any]], dist: mc.Distributions,
              client: Any) -> Iterator[tuple[int, list[dict[str, Any]]]]:
     reference = mc.reference_for(dist.duration_s)  # sampled once here, shipped to every worker
     if client is None:
         for index, job in enumerate(work):
-            yield index, _run(job, values[job[1]], dist, reference)[0]
+            yield index, _run(job, values[job[:2]], dist, reference)[0]
         return
     from dask.distributed import as_completed
 
     shared = client.scatter(reference, broadcast=True)
-    futures = {client.submit(_run, job, values[job[1]], dist, shared, pure=False): index
+    futures = {client.submit(_run, job, values[job[:2]], dist, shared, pure=False): index
                for index, job in enumerate(work)}
     for future in as_completed(futures):
         yield futures[future], future.result()[0]
@@ -127,10 +134,11 @@ def report(dist: mc.Distributions, n: int, results: dict[tuple[str, str], list[d
         for i in mc.worst(scores, WORST):
             path = worst_dir / f"{c}_{g}_twin{i}.yaml"
             path.write_text(yaml.safe_dump(mc.scenario_for(sims[i], f"twin {i}", dist), sort_keys=False))
+            how = (f"--controller-exe '<the command that starts your {g} node>'" if c == "own" else
+                   f"--controller {c} --gains {g}")
             entry["worst"].append({"twin": i, "ee_error_max_mm": 1000.0 * scores[i]["ee_error_max_m"],
                                    "sim": sims[i], "scenario_file": str(path),
-                                   "rerun": f"./scripts/run_experiment --scenario {path} --controller {c} "
-                                            f"--gains {g}"})
+                                   "rerun": f"./scripts/run_experiment --scenario {path} {how}"})
         summary[label] = entry
     data = {"distributions": dist.source, "seed": dist.seed, "twins": n, "duration_s": dist.duration_s,
             "transient_s": dist.transient_s, "claims": dist.claims, "layout": layout, "wall_s": wall_s,
@@ -221,6 +229,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scheduler", default=None, help="run on the Dask scheduler at this address (tcp://host:8786)")
     ap.add_argument("--controllers", nargs="+", default=None, metavar="CONTROLLER/GAINS",
                     help="a subset, e.g. ehgo/tuned pid/tuned (default: those of --all)")
+    ap.add_argument("--controller-class", default=None, metavar="MODULE:NAME",
+                    help="your own controller in batch mode: a class or function (module:Name or file.py:Name) "
+                    "that returns an object with step(stamp_ns, y, ref) -> ControlStep")
+    ap.add_argument("--controller-name", default=None, help="with --controller-class: its name in the table")
     ap.add_argument("--duration", type=float, default=None, help="sim seconds per twin (default: the file's)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default runs/robustness_<time>)")
     ap.add_argument("--no-progress", action="store_true")
@@ -233,6 +245,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.twins < 1:
             raise mc.DistributionError(f"--twins must be >= 1, got {args.twins}")
         controllers = _controllers(args.controllers)
+        factories: dict[str, str] = {}
+        if args.controller_class:
+            name = args.controller_name or args.controller_class.rpartition(":")[2]
+            load_factory(args.controller_class)  # refused here, in one line, rather than on a worker
+            factories[name] = args.controller_class
+            controllers.append(("own", name))
     except (mc.DistributionError, ValueError) as exc:
         print(f"robustness: error: {exc}", file=sys.stderr)
         return 2
@@ -246,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     client, cluster = connect(args.workers, args.scheduler)
     t0 = time.perf_counter()
     try:
-        results = evaluate(dist, args.twins, controllers, client, progress=not args.no_progress)
+        results = evaluate(dist, args.twins, controllers, client, progress=not args.no_progress, factories=factories)
     finally:
         if client is not None:
             client.close()

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -76,6 +78,25 @@ class RunSpec:
     composed: bool = False  # one closed_loop process instead of one process per node
     namespace: str = "/qarm"  # another arm in the same domain: another namespace, and publish_clock False
     publish_clock: bool = True
+    controller_exe: str | None = None  # a controller of the user's: the command that starts it (e.g. ros2 run ...)
+    name: str | None = None  # its name in tables (default: from the command)
+    graph_timeout_s: float = 60.0  # wall seconds for every node to come up and match
+
+    @property
+    def label(self) -> str:
+        """The controller's name in run folders, tables and metrics."""
+        if self.controller_exe is None:
+            return self.controller
+        return self.name or own_name(self.controller_exe)
+
+
+def own_name(command: str) -> str:
+    """A short name for a controller command: its executable (ros2 run pkg exe: exe; a path: its stem)."""
+    words = shlex.split(command)
+    if len(words) >= 4 and Path(words[0]).name == "ros2" and words[1] == "run":
+        return words[3]
+    script = next((w for w in words if w.endswith(".py")), words[0] if words else "own")
+    return Path(script).stem
 
 
 def gains_file(gains: str) -> Path:
@@ -92,7 +113,18 @@ def run_folder(spec: RunSpec) -> Path:
 
     stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%S.%fZ")[:-4] + "Z"
     label = Path(spec.gains).stem if spec.gains not in GAINS else spec.gains
-    return Path("runs") / f"{stamp}_{spec.scenario.name}_{spec.controller}_{label}"
+    return Path("runs") / f"{stamp}_{spec.scenario.name}_{spec.label}_{label}"
+
+
+def own_command(command: str) -> list[str]:
+    """The words of a --controller-exe command, its program found on PATH (or as a path)."""
+    words = shlex.split(command)
+    if not words:
+        raise ExperimentError("--controller-exe: empty command")
+    program = shutil.which(words[0]) or (words[0] if Path(words[0]).is_file() else None)
+    if program is None:
+        raise ExperimentError(f"--controller-exe: {words[0]!r} is not on PATH nor a file")
+    return [program, *words[1:]]
 
 
 def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
@@ -103,8 +135,10 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
     scen = spec.scenario
     cfg = config_dir()
     run_info = {
-        "scenario": scen.name, "gains": spec.gains if spec.gains in GAINS else str(spec.gains),
-        "controller": spec.controller, "clock": spec.clock, "duration_s": spec.duration,
+        "scenario": scen.name,
+        "gains": "own" if spec.controller_exe else (spec.gains if spec.gains in GAINS else str(spec.gains)),
+        "controller": spec.label, "controller_exe": spec.controller_exe or "", "clock": spec.clock,
+        "duration_s": spec.duration,
         "layout": "composed" if spec.composed else "processes", "namespace": spec.namespace,
         "transient_s": scen.transient_s, "git_commit": git_commit(Path(__file__).resolve().parents[2]),
         "runner": " ".join(sys.argv),
@@ -130,18 +164,24 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
     for node, data in files.items():
         pfiles[node] = folder / "params" / f"{node}.yaml"
         pfiles[node].write_text(yaml.safe_dump(data, sort_keys=False))
+    if spec.controller_exe is not None and spec.composed:
+        raise ExperimentError("--controller-exe runs the controller in its own process: drop --composed")
     layout = {"closed_loop": list(files)} if spec.composed else {n: [n] for n in ("ehgo_controller", "trajectory",
                                                                                     "qarm_sim")}
     try:
         for exe, nodes in layout.items():
             log = folder / "logs" / f"{exe}.log"
-            cmd = [str(find_executable(exe)), "--ros-args", "-r", f"__ns:={spec.namespace}"]
-            for node in nodes:
-                cmd += ["--params-file", str(pfiles[node])]
+            if exe == "ehgo_controller" and spec.controller_exe is not None:
+                log = folder / "logs" / f"{spec.label}.log"
+                cmd = [*own_command(spec.controller_exe), "--ros-args", "-r", f"__ns:={spec.namespace}"]
+            else:
+                cmd = [str(find_executable(exe)), "--ros-args", "-r", f"__ns:={spec.namespace}"]
+                for node in nodes:
+                    cmd += ["--params-file", str(pfiles[node])]
             handle = open(log, "wb")  # noqa: SIM115 - owned by the child
             procs.append(NodeProc(exe, subprocess.Popen(cmd, stdout=handle, stderr=subprocess.STDOUT, env=env), log))
         watcher = GraphWatcher(spec.namespace, spec.publish_clock)
-        wait_graph(watcher, procs, spec.controller)
+        wait_graph(watcher, procs, spec.controller, spec.graph_timeout_s, own=spec.controller_exe is not None)
         watcher.unpause()
         started, cpu0 = time.monotonic(), cpu_by_node(procs)
         wait_end(watcher, procs, spec.duration, spec.progress, spec.timeout_s)

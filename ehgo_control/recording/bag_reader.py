@@ -185,6 +185,9 @@ def load_run(path: Path | str) -> RunData:
         with AnyReader([bag_path], default_typestore=store) as reader:
             for c in reader.connections:
                 counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
+            names = {c.topic.rsplit("/", 1)[-1] for c in reader.connections if c.msgcount}
+            if "controller_state" not in names:  # a controller of the user's: its commands are what it tells
+                wanted = (*wanted, "joint_effort_cmd")
             cons = [c for c in reader.connections if c.topic.rsplit("/", 1)[-1] in wanted]
             for con, _t, raw in reader.messages(connections=cons):
                 name = con.topic.rsplit("/", 1)[-1]
@@ -218,10 +221,10 @@ def load_run(path: Path | str) -> RunData:
     except Exception as exc:
         raise RunReadError(f"{file}: cannot read the bag ({type(exc).__name__}: {exc})".splitlines()[0]) from None
     missing = [w for w in wanted if w not in series and w not in ("diagnostics", "parameter_events")]
-    needed = {"ground_truth", "reference", "controller_state"}
+    needed = {"ground_truth", "reference", "joint_effort_cmd" if "joint_effort_cmd" in wanted else "controller_state"}
     if needed & set(missing):
         raise RunReadError(f"{file}: missing topic(s) {sorted(needed & set(missing))} needed for analysis")
-    run = _align(path, series, counts, run_info, params, diag, recovered, missing)
+    run = align_series(path, series, counts, run_info, params, diag, recovered, missing)
     run.segments, run.parameter_changes = segments, changes
     return run
 
@@ -240,13 +243,22 @@ def _parameter_changes(msg: Any) -> list[dict[str, Any]]:
     return out
 
 
-def _align(path: Path, series: dict[str, dict[int, Any]], counts: dict[str, int], run_info: dict[str, str],
-           params: dict[str, dict[str, Any]], diag: dict[str, str], recovered: bool, missing: list[str]) -> RunData:
-    stamps = sorted(set(series["controller_state"]) & set(series["ground_truth"]) & set(series["reference"]))
+def align_series(path: Path, series: dict[str, dict[int, Any]], counts: dict[str, int], run_info: dict[str, str],
+                 params: dict[str, dict[str, Any]], diag: dict[str, str] | None = None, recovered: bool = False,
+                 missing: list[str] | None = None) -> RunData:
+    """Messages by topic name and stamp -> RunData, the samples every needed topic has.
+
+    The command side is controller_state (the shipped controllers: e1, e2, Gamma and u) or,
+    for a controller that publishes only joint_effort_cmd, its effort as u (Gamma = u, e1 and e2
+    NaN). Used by load_run on a bag and by the test plugin on messages held in memory.
+    """
+    command = "controller_state" if "controller_state" in series else "joint_effort_cmd"
+    if command not in series:
+        raise RunReadError(f"{path}: neither controller_state nor joint_effort_cmd was recorded")
+    stamps = sorted(set(series[command]) & set(series["ground_truth"]) & set(series["reference"]))
     if not stamps:
-        raise RunReadError(f"{path}: no sample has controller state, ground truth and reference together")
-    first = series["controller_state"][stamps[0]]
-    joints = list(first.joint_names)
+        raise RunReadError(f"{path}: no sample has a command, ground truth and reference together")
+    joints = list(series["ground_truth"][stamps[0]].joint_names)
 
     def by_name(names: list[str], values: Any) -> list[float]:
         index = {n: i for i, n in enumerate(names)}
@@ -257,18 +269,26 @@ def _align(path: Path, series: dict[str, dict[int, Any]], counts: dict[str, int]
     obs = series.get("observer_state", {})
     js = series.get("joint_states", {})
     # (topic, column, field of its one trajectory point): the stamped JointTrajectory topics.
-    point_cols = (
+    point_cols = [
         ("ground_truth", "q", "positions"), ("ground_truth", "qd", "velocities"),
         ("ground_truth", "qdd_prev", "accelerations"), ("reference", "r", "positions"),
         ("reference", "r_dot", "velocities"), ("reference", "r_ddot", "accelerations"),
-        ("controller_state", "e1", "positions"), ("controller_state", "e2", "velocities"),
-        ("controller_state", "u_raw", "accelerations"), ("controller_state", "u", "effort"),
-    )
+    ]
+    if command == "controller_state":
+        point_cols += [("controller_state", "e1", "positions"), ("controller_state", "e2", "velocities"),
+                       ("controller_state", "u_raw", "accelerations"), ("controller_state", "u", "effort")]
     nan = [np.nan] * len(joints)
     for s in stamps:
         for topic, col, attr in point_cols:
             msg = series[topic][s]
             cols[col].append(by_name(list(msg.joint_names), getattr(msg.points[0], attr)))
+        if command == "joint_effort_cmd":
+            c = series[command][s]
+            u = by_name(list(c.name), c.effort)
+            cols["u"].append(u)
+            cols["u_raw"].append(u)
+            cols["e1"].append(nan)
+            cols["e2"].append(nan)
         o = obs.get(s)
         for col, attr in (("eta1", "position"), ("eta2", "velocity"), ("sigma_hat", "effort")):
             cols[col].append(by_name(list(o.name), getattr(o, attr)) if o is not None else nan)
@@ -277,7 +297,7 @@ def _align(path: Path, series: dict[str, dict[int, Any]], counts: dict[str, int]
     arrays = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
     t = (np.asarray(stamps, dtype=np.int64) - stamps[0]) * 1e-9 + stamps[0] * 1e-9
     return RunData(path=path, joints=joints, t=t, counts=counts, run_info=run_info, parameters=params,
-                   diagnostics=diag, recovered=recovered, missing=missing, **arrays)
+                   diagnostics=diag or {}, recovered=recovered, missing=missing or [], **arrays)
 
 
 def _cdr_align(off: int, a: int) -> int:

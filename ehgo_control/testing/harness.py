@@ -1,0 +1,237 @@
+"""The test harness: the twin and a controller in an rclpy executor in the calling process.
+
+`ros_session()` brings rclpy up with one executor; `closed_loop(ros, controller, ...)` runs a
+scenario in lockstep around any controller node (a shipped one by name, or a user's Node
+that speaks the sim's topics) and returns the samples with the metrics `analyze_run`
+computes, through the same code (bag_reader.align_series, analyze.run_metrics) on the
+messages held in memory. Waits are on conditions (matching, sim time), never on sleeps.
+The pytest plugin (testing/plugin.py) exposes these as fixtures.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
+from trajectory_msgs.msg import JointTrajectory
+
+from ehgo_control import scenarios
+from ehgo_control.analysis.analyze import run_metrics
+from ehgo_control.controllers import MODES, ORACLE_KEYS
+from ehgo_control.recording.bag_reader import RunData, align_series
+from ehgo_control.ros_params import gains_path, params_file_values
+from qarm_sim.ros_common import reliable_qos, stamp_to_ns
+from qarm_sim.specs import ARM_JOINTS, N_ARM
+
+NS = "qarm"
+
+
+class Ros:
+    """rclpy's executor with the nodes added to it; every wait spins it until a condition holds."""
+
+    def __init__(self, executor: Any) -> None:
+        self.executor = executor
+        self.nodes: list[Node] = []
+
+    def add(self, node: Node) -> Any:
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float = 30.0, what: str = "") -> None:
+        """Spin until `condition()` holds; fail naming `what` after `timeout` wall seconds."""
+        end = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > end:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what or condition}")
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def wait_matched(self, pub_or_sub: Any, count: int = 1, timeout: float = 20.0) -> None:
+        get = getattr(pub_or_sub, "get_subscription_count", None) or pub_or_sub.get_publisher_count
+        self.spin_until(lambda: get() >= count, timeout, f"{count} match(es) on {pub_or_sub.topic_name}")
+
+
+@contextmanager
+def ros_session(make_executor: Callable[[], Any] | None = None) -> Iterator[Ros]:
+    """rclpy up with one executor (single-threaded by default); on exit every node added goes, then rclpy."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    rclpy.init()
+    ros = Ros((make_executor or SingleThreadedExecutor)())
+    try:
+        yield ros
+    finally:
+        for n in ros.nodes:
+            ros.executor.remove_node(n)
+            n.destroy_node()
+        ros.executor.shutdown()
+        rclpy.try_shutdown()
+
+
+def config_values(file: str | Path, node: str, **extra: Any) -> dict[str, Any]:
+    """A params file's values for `node` (a name in config/ or a path), with `extra` on top."""
+    path = Path(file)
+    if not path.is_file():
+        path = scenarios.config_dir() / file
+    return {**params_file_values(path, node), **extra}
+
+
+def as_parameters(values: dict[str, Any]) -> list[Parameter]:
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+class Samples(Node):
+    """Holds every message of the loop's topics by stamp, as a bag would (what align_series reads)."""
+
+    TOPICS: ClassVar[dict[str, Any]] = {
+        "joint_states": JointState, "ground_truth": JointTrajectory, "reference": JointTrajectory,
+        "controller_state": JointTrajectory, "observer_state": JointState, "joint_effort_cmd": JointState}
+
+    def __init__(self, namespace: str = NS) -> None:
+        super().__init__("samples", namespace=namespace)
+        self.series: dict[str, dict[int, Any]] = {}
+        self.counts: dict[str, int] = {}
+        self.diagnostics: dict[str, str] = {}
+        qos = reliable_qos(1000)
+        self.subs = {name: self.create_subscription(kind, name, self._keeper(name), qos)
+                     for name, kind in self.TOPICS.items()}
+        self.create_subscription(DiagnosticArray, "diagnostics", self._diag, qos)
+
+    def _keeper(self, name: str) -> Callable[[Any], None]:
+        def keep(msg: Any) -> None:
+            self.counts[name] = self.counts.get(name, 0) + 1
+            stamp = stamp_to_ns(msg.header.stamp)
+            if name == "reference":  # a window: one reference per point, at its own time
+                for pt in msg.points:
+                    self.series.setdefault(name, {})[stamp + stamp_to_ns(pt.time_from_start)] = _Point(
+                        list(msg.joint_names), pt)
+                return
+            self.series.setdefault(name, {})[stamp] = msg
+        return keep
+
+    def _diag(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name == "qarm_sim: interface":
+                self.diagnostics = {kv.key: kv.value for kv in st.values}
+
+    def commands(self) -> tuple[np.ndarray, np.ndarray]:
+        """(stamps in ns, u) of every joint_effort_cmd received, in stamp order."""
+        cmds = self.series.get("joint_effort_cmd", {})
+        stamps = sorted(cmds)
+        return np.array(stamps, dtype=np.int64), np.array([list(cmds[s].effort) for s in stamps], dtype=float)
+
+
+@dataclass
+class _Point:
+    joint_names: list[str]
+    point: Any
+
+    @property
+    def points(self) -> list[Any]:
+        return [self.point]
+
+
+@dataclass
+class LoopResult:
+    """A finished closed loop: the aligned samples (RunData), analyze_run's metrics, the nodes."""
+
+    run: RunData
+    metrics: dict[str, Any]
+    sim: Any
+    samples: Samples
+    controller: Node
+
+
+def controller_node(controller: str, gains: str, sim: dict[str, Any], namespace: str = NS,
+                    **params: Any) -> Node:
+    """A shipped controller node by mode name, with a gain set (paper, tuned, robust or a file)."""
+    from ehgo_control.controller_node import EhgoControllerNode
+
+    if controller not in MODES:
+        raise ValueError(f"controller must be a Node or one of {MODES}, got {controller!r}")
+    values = config_values(gains_path(gains), "ehgo_controller", mode=controller, wait_for_reference=True)
+    if controller == "computed_torque":
+        values.update({key: sim[name] for key, name in ORACLE_KEYS.items() if name in sim})
+    values.update(params)
+    return EhgoControllerNode(as_parameters(values), namespace=namespace)
+
+
+def closed_loop(ros: Ros, controller: str | Node | Callable[[], Node] = "ehgo", scenario: str = "nominal",
+                gains: str = "tuned", seconds: float = 2.0, namespace: str = NS,
+                sim_params: dict[str, Any] | None = None, trajectory_params: dict[str, Any] | None = None,
+                timeout: float = 300.0) -> LoopResult:
+    """Run `seconds` of sim time of `scenario` in lockstep around `controller`; samples and metrics.
+
+    `controller` is a shipped mode name ("ehgo", "pid", ...; with `gains`), a Node of the
+    user's (publishing joint_effort_cmd in `namespace`), or a callable that builds one once
+    rclpy is up.
+    """
+    from ehgo_control.trajectory_node import TrajectoryNode
+    from qarm_sim.sim_node import QArmSimNode
+
+    scen = scenarios.load(scenario)
+    sim_values = config_values("qarm_sim.yaml", "qarm_sim", **scen.sim, clock_mode="lockstep", record=False,
+                               max_sim_time=float(seconds), start_paused=True, scenario=scen.name,
+                               **(sim_params or {}))
+    samples = ros.add(Samples(namespace))
+    sim = ros.add(QArmSimNode(as_parameters(sim_values), namespace=namespace))
+    if isinstance(controller, str):
+        ctl = ros.add(controller_node(controller, gains, dict(scen.sim), namespace))
+    else:
+        ctl = ros.add(controller if isinstance(controller, Node) else controller())
+    traj_values = config_values("trajectory.yaml", "trajectory", **scen.trajectory, **(trajectory_params or {}))
+    ros.add(TrajectoryNode(as_parameters(traj_values), namespace=namespace))
+    ros.wait_matched(sim.pub_js, 3)  # the controller, the trajectory and the samples
+    ros.wait_matched(samples.subs["joint_effort_cmd"], 1)
+    ros.wait_matched(samples.subs["ground_truth"], 1)
+    _unpause(ros, namespace)
+    ros.spin_until(lambda: sim.twin.time >= seconds - 1e-9, timeout, f"the sim to reach {seconds} s")
+    # The last state and its command have arrived (a bag of the same run holds them too).
+    last = sim.twin.time_ns
+    ros.spin_until(lambda: all(last in samples.series.get(t, {}) for t in ("ground_truth", "joint_effort_cmd")),
+                   30.0, "the last state's ground truth and command")
+    run = loop_run(samples, sim, ctl, scen.name, gains if isinstance(controller, str) else "own",
+                   controller if isinstance(controller, str) else type(ctl).__name__)
+    return LoopResult(run, run_metrics(run), sim, samples, ctl)
+
+
+def _unpause(ros: Ros, namespace: str) -> None:
+    node = ros.add(Node("loop_starter", namespace=namespace))
+    client = node.create_client(SetBool, "pause")
+    ros.spin_until(client.service_is_ready, 20.0, "qarm_sim's pause service")
+    future = client.call_async(SetBool.Request(data=False))
+    ros.spin_until(future.done, 20.0, "qarm_sim to un-pause")
+
+
+def loop_run(samples: Samples, sim: Any, controller: Node, scenario: str, gains: str, mode: str) -> RunData:
+    """The samples as analyze_run's RunData, with the parameters a bag would carry."""
+    params = {sim.get_fully_qualified_name(): dict(sim.p)}
+    names = controller.get_parameters_by_prefix("")
+    params[controller.get_fully_qualified_name()] = {k: p.value for k, p in names.items()}
+    run_info = {"scenario": scenario, "gains": gains, "controller": mode}
+    counts = {f"/{samples.get_namespace().strip('/')}/{k}": v for k, v in samples.counts.items()}
+    return align_series(Path(f"<memory:{scenario}>"), samples.series, counts, run_info, params,
+                        samples.diagnostics)
+
+
+def inject_disturbance(ros: Ros, amplitude: list[float], frequency: list[float] | None = None,
+                       phase: list[float] | None = None, namespace: str = NS) -> None:
+    """Send a disturbance_cmd to the sim (delta_k = amplitude sin(2 pi frequency t + phase), per joint)."""
+    node = ros.add(Node("disturber", namespace=namespace))
+    pub = node.create_publisher(JointState, "disturbance_cmd", reliable_qos(10))
+    ros.wait_matched(pub, 1)
+    msg = JointState(name=list(ARM_JOINTS), position=[float(a) for a in amplitude],
+                     velocity=[float(f) for f in (frequency or [0.75] * N_ARM)],
+                     effort=[float(p) for p in (phase or [0.0] * N_ARM)])
+    pub.publish(msg)

@@ -1,0 +1,60 @@
+"""pytest plugin `qarm_ehgo` (a pytest11 entry point): fixtures for testing a QArm controller.
+
+Installed with the package, so any project that installs qarm_ehgo gets, with no copying:
+- a private DDS graph for the session: a random ROS_DOMAIN_ID with localhost-only discovery,
+  set before rclpy starts (unless QARM_TEST_KEEP_DOMAIN=1 keeps the caller's);
+- `qarm_ros`: rclpy up with one executor (harness.Ros: add, spin_until, wait_matched);
+- `qarm_loop`: runs a scenario in lockstep around a controller and returns its samples and
+  analyze_run's metrics: ``res = qarm_loop(MyController(), scenario="disturbance", seconds=3)``;
+- `qarm_disturb`: sends a disturbance to the running sim.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if os.environ.get("QARM_TEST_KEEP_DOMAIN") == "1":
+        return
+    rng = random.Random(os.getpid() ^ int.from_bytes(os.urandom(4), "little"))
+    os.environ["ROS_DOMAIN_ID"] = str(rng.randint(1, 100))
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.pop("ROS_STATIC_PEERS", None)
+
+
+@pytest.fixture
+def qarm_ros() -> Iterator[Any]:
+    """rclpy and a single-threaded executor for one test; every node added is destroyed after it."""
+    from ehgo_control.testing.harness import ros_session
+
+    with ros_session() as ros:
+        yield ros
+
+
+@pytest.fixture
+def qarm_loop(qarm_ros: Any) -> Callable[..., Any]:
+    """Call it with a controller (a mode name such as "ehgo", a Node, or a callable making one) and
+    scenario=, gains=, seconds=: it returns a LoopResult (run: the aligned samples; metrics: as analyze_run)."""
+    from ehgo_control.testing.harness import closed_loop
+
+    def run(controller: Any = "ehgo", **kwargs: Any) -> Any:
+        return closed_loop(qarm_ros, controller, **kwargs)
+
+    return run
+
+
+@pytest.fixture
+def qarm_disturb(qarm_ros: Any) -> Callable[..., None]:
+    """Call it with per-joint amplitudes (and frequency=, phase=) to disturb the sim of this test."""
+    from ehgo_control.testing.harness import inject_disturbance
+
+    def disturb(amplitude: list[float], **kwargs: Any) -> None:
+        inject_disturbance(qarm_ros, amplitude, **kwargs)
+
+    return disturb

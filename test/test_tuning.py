@@ -1,0 +1,151 @@
+"""Tuning: pole placements that are Hurwitz by construction, the front, and scripts/tune on a tiny budget."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pytest
+
+from ehgo_control.experiment import tune, tuning
+from ehgo_control.gains import JointGains
+from ehgo_control.ros_params import controller_values, gains_from, params_file_values, pid_gains_from
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("rho", [0.1, 0.5, 1.0, 2.0])
+def test_the_observer_poles_are_where_the_placement_puts_them(rho):
+    g1, g2, g3 = tuning.observer_gammas(rho)
+    np.testing.assert_allclose([1.0, g1, g2, g3], np.poly([-1.0, -1.0, -rho]), rtol=1e-12)
+    assert np.all(np.roots([1.0, g1, g2, g3]).real < 0)
+    JointGains(30, 30, 0.01, g1, g2, g3, 0.4, 15).validated("j")  # the gains' own Hurwitz check agrees
+
+
+def test_the_pid_error_poles_are_where_the_placement_puts_them():
+    kp, ki, kd = tuning.pid_gains(20.0, 0.25)
+    np.testing.assert_allclose([1.0, kd, kp, ki], np.poly([-20.0, -20.0, -5.0]), rtol=1e-12)
+
+
+def test_the_front_and_its_compromise():
+    points = [(1.0, 10.0), (2.0, 2.0), (3.0, 1.0), (2.5, 2.5), (10.0, 0.9)]
+    front = tuning.pareto(points)
+    assert front == [0, 1, 2, 4]  # (2.5, 2.5) is dominated by (2, 2)
+    assert tuning.best_compromise(points, front) == 1
+    assert tuning.at_effort(points, front, 2.0) == 1
+    assert tuning.at_effort(points, front, 0.5) is None
+
+
+def test_a_trial_s_values_are_valid_gains_for_every_space():
+    base = controller_values("tuned")
+    for controller, space in tuning.SPACES.items():
+        for corner in (0, 1):
+            params = {k: v[corner] for k, v in space.items()}
+            values = tuning.gain_values(controller, params, base)
+            gains_from(values)
+            pid_gains_from(values)
+    values = tuning.gain_values("ehgo", {"base_joint.bandwidth": 100.0, "shoulder_joint.bandwidth": 50.0,
+                                         "arm_joint.bandwidth": 80.0, "sigma_ratio": 0.5, "alpha1": 10.0,
+                                         "alpha2": 20.0}, base)
+    assert values["shoulder_joint.epsilon"] == pytest.approx(0.02)
+    assert values["wrist_joint.epsilon"] == base["wrist_joint.epsilon"]
+    assert (values["arm_joint.gamma1"], values["arm_joint.gamma3"]) == (2.5, 0.5)
+
+
+@pytest.mark.parametrize(("text", "names"), [
+    ("scenarios: []", "scenarios"),
+    ("scenarios: [nominal, no-such-scenario]", "no-such-scenario"),
+    ("scenarios: [nominal]\nduration_s: 1.0\ntransient_s: 3.0", "transient_s"),
+    ("scenarios: [nominal]\nepochs: 3", "unknown key"),
+])
+def test_a_bad_training_file_is_refused_naming_the_key(tmp_path, text, names):
+    path = tmp_path / "train.yaml"
+    path.write_text(text)
+    with pytest.raises(tuning.TrainingError, match=names) as err:
+        tuning.load_training(path)
+    assert str(path) in str(err.value)
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    path = tmp_path / "train.yaml"
+    path.write_text("scenarios: [nominal, encoder-noise]\nduration_s: 1.0\ntransient_s: 0.5\n")
+    return path
+
+
+def _tune(tmp_path, *args):
+    return tune.main(["--train", str(tmp_path / "train.yaml"), "--no-progress",
+                      "--storage", f"sqlite:///{tmp_path / 'studies.db'}", *args])
+
+
+def test_a_tiny_study_writes_gains_a_run_can_use_and_is_reproducible(tmp_path, tiny, capsys):
+    out = tmp_path / "best.yaml"
+    assert _tune(tmp_path, "--controller", "ehgo", "--trials", "3", "--seed", "7", "--study", "a",
+                 "--out", str(out)) == 0
+    assert _tune(tmp_path, "--controller", "ehgo", "--trials", "3", "--seed", "7", "--study", "b",
+                 "--out", str(tmp_path / "b.yaml")) == 0
+    storage = f"sqlite:///{tmp_path / 'studies.db'}"
+    a = optuna.load_study(study_name="a", storage=storage)
+    b = optuna.load_study(study_name="b", storage=storage)
+    assert [t.params for t in a.trials] == [t.params for t in b.trials]  # the seed fixes the search
+    assert [t.values for t in a.trials] == [t.values for t in b.trials]
+    values = params_file_values(out, "ehgo_controller")
+    gains_from({**controller_values("tuned"), **values})
+    pick = tune.front_of(a)["compromise"]
+    assert values["base_joint.epsilon"] == pytest.approx(1.0 / pick.params["base_joint.bandwidth"])
+    assert "mode" not in values
+    assert (tmp_path / "best_front.png").is_file() is False and (tmp_path / "a_front.png").is_file()
+    assert "best compromise: trial" in capsys.readouterr().out
+    # Resuming adds trials to the same study.
+    assert _tune(tmp_path, "--controller", "ehgo", "--trials", "2", "--study", "a", "--out", str(out)) == 0
+    assert len(optuna.load_study(study_name="a", storage=storage).trials) == 5
+
+
+def test_two_processes_share_one_study_file(tmp_path, tiny):
+    storage = f"sqlite:///{tmp_path / 'shared.db'}"
+    cmd = [sys.executable, "-m", "ehgo_control.experiment.tune", "--controller", "pid", "--trials", "2",
+           "--train", str(tiny), "--storage", storage, "--study", "shared", "--no-progress"]
+    procs = [subprocess.Popen([*cmd, "--seed", str(seed), "--out", str(tmp_path / f"w{seed}.yaml")],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for seed in (1, 2)]
+    for p in procs:
+        _out, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+    study = optuna.load_study(study_name="shared", storage=storage)
+    assert len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]) == 4
+    assert len({tuple(sorted(t.params.items())) for t in study.trials}) == 4  # different seeds, different trials
+
+
+def test_compare_writes_both_picks_and_the_verdict(tmp_path, tiny, capsys):
+    for controller in ("ehgo", "pid"):
+        assert _tune(tmp_path, "--controller", controller, "--trials", "2", "--study", controller,
+                     "--out", str(tmp_path / f"{controller}.yaml")) == 0
+    gains = tmp_path / "robust.yaml"
+    assert _tune(tmp_path, "--compare", "--studies", "ehgo", "pid", "--write", str(gains),
+                 "--out", str(tmp_path / "cmp")) == 0
+    text = capsys.readouterr().out
+    assert "| nominal |" in text and "| encoder-noise |" in text and "At matched effort" in text
+    values = params_file_values(gains, "ehgo_controller")
+    storage = f"sqlite:///{tmp_path / 'studies.db'}"
+    pid = tune.front_of(optuna.load_study(study_name="pid", storage=storage))["compromise"]
+    kp, _ki, _kd = tuning.pid_gains(pid.params["arm_joint.bandwidth"], pid.params["integral_ratio"])
+    assert values["arm_joint.pid_kp"] == pytest.approx(kp)
+    assert "ehgo: study ehgo" in gains.read_text() and "pid: study pid" in gains.read_text()
+    assert (tmp_path / "cmp" / "fronts.png").is_file()
+
+
+def test_bad_options_are_one_line_errors(tmp_path, tiny, capsys):
+    assert _tune(tmp_path, "--trials", "0") == 2
+    assert _tune(tmp_path, "--compare", "--studies", "nope", "nada") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and err[0].startswith("tune: error:") and err[1].startswith("tune: error:")
+
+
+def test_the_shipped_robust_gains_are_valid_for_both_controllers():
+    values = controller_values("robust")
+    gains_from(values)
+    pid_gains_from(values)
+    text = (REPO / "config" / "robust.yaml").read_text()
+    assert "# ehgo: study" in text and "# pid: study" in text
