@@ -78,6 +78,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "oracle_disturbance_phase": ([0.0] * N_ARM, "computed_torque: the known disturbance"),
     "oracle_disturbance_enabled": ([False] * N_ARM, "computed_torque: the known disturbance"),
 }
+STATES_WARN_S, STATES_ERROR_S = 1.0, 5.0  # wall seconds without joint_states before WARN, ERROR
+WALL_REFERENCE_WAIT_S = 0.04  # on the wall clock, the longest a sample waits for its reference
 SUMMARY = "The paper's EHGO + backstepping output-feedback controller (positions only)."
 
 
@@ -112,6 +114,9 @@ class EhgoControllerNode(Node):
         self.samples_before_first_reference = 0
         self._said: set[str] = set()
         self._status_counts = 0
+        self.last_state_wall: float | None = None  # when the last joint_states sample came (monotonic)
+        self.silence = 0  # 0 states arriving, 1 WARN (STATES_WARN_S without), 2 ERROR (STATES_ERROR_S)
+        self.stale_reference = False  # the trajectory went silent: the last point is held
         self.last_out: ControlStep | None = None
         qos = reliable_qos(100)
         if self.mode == "position":
@@ -212,10 +217,16 @@ class EhgoControllerNode(Node):
 
     def _sample(self, stamp: int, y: np.ndarray) -> None:
         """Compute now, or defer until a reference covering `stamp` arrives (wait_for_reference)."""
-        if self.refs.covers(stamp) or not self._should_wait():
+        now = time.monotonic()
+        if self.silence and self.last_state_wall is not None:
+            self.get_logger().info(f"joint_states are back after {now - self.last_state_wall:.1f} s")
+            self.silence = 0
+        self.last_state_wall = now
+        if self.refs.covers(stamp) or not self._should_wait() or self.stale_reference:
             self._compute(stamp, y)
-        else:
-            self.pending = (stamp, y, time.monotonic())
+        else:  # the newest sample waits; the wait is timed from the first one that had to
+            self.pending = (stamp, y, self.pending[2] if self.pending is not None else now)
+            self._check_pending()
 
     def _should_wait(self) -> bool:
         """Wait when told to, and in lockstep (or until the sim's clock mode is known)."""
@@ -244,7 +255,31 @@ class EhgoControllerNode(Node):
             if self.sim_clock_mode == "lockstep":
                 self._say_once("lockstep", "the sim runs in lockstep: each sample waits for its reference")
 
+    def _watch_states(self) -> None:
+        """Say once, in the log and on controller_status, that joint_states stopped: WARN, then ERROR."""
+        if self.last_state_wall is None:
+            return
+        silent = time.monotonic() - self.last_state_wall
+        level = 2 if silent > STATES_ERROR_S else 1 if silent > STATES_WARN_S else 0
+        if level <= self.silence:
+            return
+        self.silence = level
+        text = (f"no joint_states for {silent:.1f} s (the sim is paused, stopped or gone); "
+                "waiting for them")
+        if level == 2:
+            self.get_logger().error(text)
+        else:
+            self.get_logger().warning(text)
+        st = DiagnosticStatus(name="ehgo_controller: loop", hardware_id="qarm_ehgo", message=text,
+                              level=DiagnosticStatus.ERROR if level == 2 else DiagnosticStatus.WARN)
+        st.values = [KeyValue(key="states_silent_s", value=f"{silent:.3f}"),
+                     KeyValue(key="samples", value=str(self.samples))]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(arr)
+
     def _check_pending(self) -> None:
+        self._watch_states()
         self._ask_sim_clock()
         if self.pending is None:
             return
@@ -254,7 +289,10 @@ class EhgoControllerNode(Node):
             self._say_once("first_reference", f"waiting for the first reference on {topic}")
             if self.sim_clock_mode == "lockstep":
                 return  # lockstep time stands still until the loop is whole: nothing is lost by waiting
-        if time.monotonic() - since > float(self.values["reference_wait_s"]):
+        limit = float(self.values["reference_wait_s"])
+        if self.sim_clock_mode == "wall":  # time runs on: never wait as long as the sim's watchdog
+            limit = min(limit, WALL_REFERENCE_WAIT_S)
+        if time.monotonic() - since > limit:
             self.pending = None
             if self.sim_clock_mode is None:
                 self.sim_clock_mode = "wall"  # no sim answered: do not wait on every sample
@@ -282,10 +320,16 @@ class EhgoControllerNode(Node):
     def _reference_for(self, stamp: int, y: np.ndarray) -> Reference:
         ref = self.refs.lookup(stamp)
         if ref is not None:
+            if self.stale_reference:
+                self.get_logger().info("the reference is back")
+                self.stale_reference = False
             self.wait_disabled = False
             return ref
         if not self.refs.starts_after(stamp):
-            self.problems("stale_reference", "no reference covers this sample; holding the last reference point")
+            if not self.stale_reference:
+                self.stale_reference = True
+                self.get_logger().warning("no reference covers this sample (the trajectory is silent): holding "
+                                          "the last reference point, with zero velocity and acceleration")
             latest = self.refs.latest()
             assert latest is not None
             return latest
@@ -347,9 +391,13 @@ class EhgoControllerNode(Node):
         rejected = self.problems.counts.total()
         if rejected > self._status_counts:  # WARN while inputs are being rejected, not for ever after
             st.level, st.message = DiagnosticStatus.WARN, f"mode {self.mode}; rejected inputs, see values"
+        if self.stale_reference:
+            st.level = DiagnosticStatus.WARN
+            st.message = f"mode {self.mode}; the trajectory is silent: holding the last reference point"
         self._status_counts = rejected
         values = {"samples": self.samples, "sim_time": f"{stamp_ns * 1e-9:.6f}",
                   "samples_before_first_reference": self.samples_before_first_reference,
+                  "holding_last_reference": str(self.stale_reference).lower(),
                   "e1_max_abs_rad": f"{float(np.max(np.abs(out.e1[:3]))):.9f}",
                   **{f"rejected_{k}": v for k, v in self.problems.counts.items()}}
         st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]

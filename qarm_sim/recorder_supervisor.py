@@ -6,6 +6,11 @@ the arm imports nothing of the recording tooling, and by hand the same recorder 
 `ros2 run` would start. It passes the namespace, the scenario, `record_dir` and its own pid
 (the recorder finishes its bag when the sim dies), and nices it by `recorder_nice`. The sim
 publishes its first state only once the recorder has matched every topic the sim publishes.
+
+In lockstep nothing is lost to a slow recorder, by construction: the recorder's readers keep
+every sample (KEEP_ALL), it reports how many of the sim's per-step messages it has taken on
+PROGRESS_TOPIC, and the sim does not step while more than BACKLOG of them are untaken, fewer
+than its publishers' history holds (100). A stalled recorder stalls the loop instead.
 """
 
 from __future__ import annotations
@@ -16,6 +21,11 @@ from collections.abc import Sequence
 from typing import Any
 
 from qarm_sim.ros_common import package_executable
+
+PROGRESS_TOPIC = "recorder_progress"  # std_msgs/UInt64MultiArray: taken counts of PROGRESS_OF
+PROGRESS_OF = ("joint_states", "ground_truth", "/clock")  # the sim's per-step topics (relative or absolute)
+PROGRESS_EVERY = 25  # the recorder reports every this many of them taken (all topics together)
+BACKLOG = 75  # lockstep holds while more than this are untaken; below the publishers' depth (100)
 
 
 class RecorderSupervisor:
@@ -54,6 +64,19 @@ class RecorderSupervisor:
             if not any(i.node_name == "recorder" for i in infos):
                 return False
         return True
+
+    def backlog(self, published: dict[str, int], taken: Sequence[int]) -> int:
+        """Messages of PROGRESS_OF the running recorder has not taken yet (0 when none runs)."""
+        if self.process is None:
+            return 0
+        return max((published.get(t, 0) - n for t, n in zip(PROGRESS_OF, taken, strict=False)), default=0)
+
+    def alive(self) -> bool:
+        """False (once said) when the recorder has died: the loop then runs unrecorded."""
+        if self.process is not None and self.process.poll() is not None:
+            self.node.get_logger().error(f"recorder exited with code {self.process.returncode}; running unrecorded")
+            self.process = None
+        return self.process is not None
 
     def close(self) -> None:
         if self.process is not None and self.process.poll() is None:

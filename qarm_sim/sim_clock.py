@@ -6,7 +6,8 @@
   (`overrun_ticks`) instead of catching up, so the controller always gets a whole period.
 - lockstep: one period per command answering the latest state (deterministic, as fast as the
   loop goes). A state nobody answered is republished; after `lockstep_timeout_s` of wall time
-  the sim steps torque-off (`missed_commands`).
+  the sim steps torque-off (`missed_commands`). A slow recorder slows the loop and loses
+  nothing (`record_backpressure`, see recorder_supervisor).
 Either way time stops at `max_sim_time` (final diagnostics published once) and while paused.
 """
 
@@ -18,6 +19,7 @@ from typing import TYPE_CHECKING
 
 from rclpy.clock import Clock, ClockType
 
+from qarm_sim.recorder_supervisor import BACKLOG
 from qarm_sim.ros_common import ns_to_stamp
 
 if TYPE_CHECKING:
@@ -30,6 +32,8 @@ class SimClock:
         p = node.p
         self.lockstep = p["clock_mode"] == "lockstep"
         self.waiting_since = time.monotonic()
+        self.held_since: float | None = None  # lockstep held for the recorder since (backpressure)
+        self._held_said = 0.0
         self._end_reported = False
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.lockstep:
@@ -51,9 +55,28 @@ class SimClock:
         node = self.node
         if node.paused or self.at_end() or not node.ready:
             return
+        if self.held():
+            return
         node.step_physics()
         node.publish_state()
         self.waiting_since = time.monotonic()
+
+    def held(self) -> bool:
+        """Lockstep backpressure: the recorder is over BACKLOG messages behind; step when it catches up."""
+        node = self.node
+        if not node.p["record_backpressure"] or node.recorder.backlog(node.published, node.recorder_taken) <= BACKLOG:
+            if self.held_since is not None:
+                self.held_since = None
+                self.waiting_since = time.monotonic()
+            return False
+        if self.held_since is None:
+            self.held_since = time.monotonic()
+            node.counters["recorder_holds"] += 1
+        return True
+
+    def on_recorder_progress(self) -> None:
+        if self.held_since is not None and not self.held():
+            self.advance()
 
     def report_end(self) -> bool:
         """At max_sim_time: publish final diagnostics once (the counts a recorder must match)."""
@@ -70,6 +93,16 @@ class SimClock:
         if self._stopped():
             return
         node = self.node
+        if self.held_since is not None:  # waiting for the recorder, not for a command
+            waited = time.monotonic() - self.held_since
+            if not node.recorder.alive():
+                self.on_recorder_progress()
+            elif waited > 2.0 and waited - self._held_said > 2.0:
+                self._held_said = waited
+                node.get_logger().warning(f"lockstep waits {waited:.0f} s for the recorder to take its messages: "
+                                          "nothing is lost, the loop is slower")
+            return
+        self._held_said = 0.0
         waited = time.monotonic() - self.waiting_since
         if node.commands.got_first_command and waited > float(node.p["lockstep_timeout_s"]):
             node.counters["missed_commands"] += 1

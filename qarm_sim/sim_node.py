@@ -36,10 +36,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import UInt64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from qarm_sim.disturbance import Disturbance
-from qarm_sim.recorder_supervisor import RecorderSupervisor
+from qarm_sim.recorder_supervisor import PROGRESS_OF, PROGRESS_TOPIC, RecorderSupervisor
 from qarm_sim.ros_common import (
     DEFAULT_NAMESPACE,
     REALTIME_HELP,
@@ -87,6 +88,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "publish_clock": (True, "publish sim time on /clock; false for a second arm in the same domain (one clock)"),
     "record": (True, "start a recorder for this namespace (every run is recorded)"),
     "record_dir": ("", "recording folder; empty: runs/<UTC time>_<scenario>/"),
+    "record_backpressure": (True, "lockstep: every 50 steps wait until the recorder has every message (none is "
+                                  "lost to a slow recorder); false only to measure what it costs"),
     "recorder_nice": (10, "niceness added to the recorder process (0-19): it buffers, the loop does not"),
     "scenario": ("manual", "scenario name, recorded with the run"),
     "step_count": (1, "periods the step service advances"),
@@ -126,7 +129,10 @@ class QArmSimNode(Node):
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", qos) if p["publish_clock"] else None
         self.counters = {"commands": 0, "late_commands": 0, "ticks_before_first_command": 0,
                          "missed_commands": 0, "watchdog_trips": 0,
-                         "duty_clipped_steps": 0, "steps": 0, "overrun_ticks": 0}
+                         "duty_clipped_steps": 0, "steps": 0, "overrun_ticks": 0, "recorder_holds": 0}
+        self.recorder_taken: list[int] = [0] * len(PROGRESS_OF)  # what the recorder says it has taken
+        if p["record"]:
+            self.create_subscription(UInt64MultiArray, PROGRESS_TOPIC, self._on_recorder_progress, reliable_qos(10))
         self.commands = CommandInterface(self, qos)
         self.sim_services = SimServices(self)
 
@@ -195,12 +201,19 @@ class QArmSimNode(Node):
             self._recorder_due = False
             self.recorder.start()
             return
-        pubs = [self.pub_js, self.pub_truth, self.pub_diag] + ([self.pub_clock] if self.pub_clock else [])
-        if self.recorder.ready(pubs):
+        if self.recorder.ready(self.recorded_publishers()):
             self.ready = True
             # The state at t = 0 even while paused: the trajectory and the controller start on
             # it, so the first command is already there when the clock starts.
             self.publish_state()
+
+    def _on_recorder_progress(self, msg: UInt64MultiArray) -> None:
+        self.recorder_taken = [int(v) for v in msg.data]
+        if self.sim_clock.lockstep:
+            self.sim_clock.on_recorder_progress()
+
+    def recorded_publishers(self) -> list[Any]:
+        return [self.pub_js, self.pub_truth, self.pub_diag] + ([self.pub_clock] if self.pub_clock else [])
 
     def close(self) -> None:
         self.recorder.close()

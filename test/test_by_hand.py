@@ -91,7 +91,7 @@ def test_lockstep_by_hand_needs_only_the_sims_clock_mode_and_any_start_order(ros
     ctl = early if last == "trajectory" else late
     spin_until(executor, lambda: ctl.sim_clock_mode == "lockstep", 20, "the controller to learn the clock")
     spin_until(executor, lambda: sim.twin.time >= 4.0 - 1e-9, 120, "the end")
-    assert ctl.problems.counts["stale_reference"] == 0
+    assert not ctl.stale_reference
     assert _tool_error_after(probe, 2.0) < 0.003
 
 

@@ -18,7 +18,14 @@ from typing import Any
 import numpy as np
 
 from ehgo_control import scenarios
-from ehgo_control.analysis.metrics import check_claims, effort_metrics, missing_samples, tracking_metrics, true_sigma
+from ehgo_control.analysis.metrics import (
+    check_claims,
+    effort_metrics,
+    lost_messages,
+    missing_samples,
+    tracking_metrics,
+    true_sigma,
+)
 from ehgo_control.recording.bag_reader import RunData, RunReadError, load_run
 from ehgo_control.ros_params import default_gain_params
 
@@ -113,7 +120,9 @@ def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any
         "parameter_changes": run.parameter_changes,
         "run_info": run.run_info,
     }
-    metrics["claims"] = check_claims(after, claims)
+    metrics["lost_messages"] = lost_messages(metrics["sim_published"], run.counts)
+    metrics["recording_complete"] = not (metrics["lost_messages"] or metrics["missing_samples"] or run.recovered)
+    metrics["claims"] = check_claims(after, claims, metrics["recording_complete"])
     return metrics
 
 
@@ -122,8 +131,9 @@ def claims_table(metrics: dict[str, Any]) -> str:
              f"{metrics['transient_s']:g} s):",
              f"  {'claim':<24} {'paper':>10} {'measured':>12}  result"]
     for row in metrics["claims"]:
+        verdict = "INCOMPLETE" if row["pass"] is None else "PASS" if row["pass"] else "FAIL"
         lines.append(f"  {row['claim']:<24} {'< ' + format(row['bound'], 'g'):>10} "
-                     f"{row['measured']:>12.5f}  {'PASS' if row['pass'] else 'FAIL'}")
+                     f"{row['measured']:>12.5f}  {verdict}")
     per = metrics["joint_error_max_rad"]
     lines.append("  per joint max |q - r| (rad): " + ", ".join(f"{k} {v:.5f}" for k, v in per.items()))
     lines.append(f"  tool error max {metrics['ee_error_max_m'] * 1000:.3f} mm "
@@ -133,8 +143,10 @@ def claims_table(metrics: dict[str, Any]) -> str:
         lines.append("  effort: total variation of u per s " + ", ".join(
             f"{k} {v:.0f}" for k, v in eff["u_tv_per_s"].items()) + f"; power above 20 Hz "
             f"{100 * eff['u_power_above_20hz']['total']:.0f} %; at a limit {100 * eff['limit_fraction']['any']:.1f} %")
-    if metrics.get("missing_samples"):
-        lines.append(f"  {metrics['missing_samples']} samples missing from the recording (differences skip them)")
+    if not metrics.get("recording_complete", True):
+        lost = ", ".join(f"{k} {v}" for k, v in metrics.get("lost_messages", {}).items()) or "none counted"
+        lines.append(f"  INCOMPLETE recording: messages lost per topic: {lost}; {metrics.get('missing_samples', 0)} "
+                     f"samples missing{'; recovered from an unfinished bag' if metrics.get('recovered') else ''}")
     return "\n".join(lines)
 
 
@@ -148,7 +160,8 @@ def summary_row(m: dict[str, Any]) -> dict[str, Any]:
         "sigma_err_rms": max(v for k, v in m["sigma_estimate_error_rms"].items() if k != "wrist_joint"),
         "u_tv_per_s": eff["u_tv_per_s"]["total"] if (eff := m.get("effort")) else None,
         "u_hf_pct": 100.0 * eff["u_power_above_20hz"]["total"] if eff else None,
-        "claims_pass": all(r["pass"] for r in m["claims"]) if m["claims"] else None,
+        "claims_pass": (all(r["pass"] for r in m["claims"]) if m.get("recording_complete", True) else "INCOMPLETE")
+        if m["claims"] else None,
     }
 
 

@@ -138,8 +138,22 @@ def tracking_metrics(
     }
 
 
-def check_claims(metrics: dict[str, Any], claims: dict[str, float]) -> list[dict[str, Any]]:
-    """Rows (claim, bound, measured, pass) for the bounds a scenario states."""
+def lost_messages(published: dict[str, int], recorded: dict[str, int]) -> dict[str, int]:
+    """Per topic the sim published ("joint_states" relative, "/clock" absolute), how many the bag lacks."""
+    out = {}
+    for topic, n in published.items():
+        key = topic if topic.startswith("/") else next((k for k in recorded if k.endswith("/" + topic)), None)
+        got = recorded.get(key, 0) if key else 0
+        if got < n:
+            out[topic] = n - got
+    return out
+
+
+def check_claims(metrics: dict[str, Any], claims: dict[str, float], complete: bool = True) -> list[dict[str, Any]]:
+    """Rows (claim, bound, measured, pass) for the bounds a scenario states.
+
+    On an incomplete recording no claim passes or fails: `pass` is None (INCOMPLETE).
+    """
     rows = []
     for name, bound in claims.items():
         value = metrics.get(name)
@@ -147,5 +161,6 @@ def check_claims(metrics: dict[str, Any], claims: dict[str, float]) -> list[dict
             value = max(value.values())
         if value is None:
             continue
-        rows.append({"claim": name, "bound": float(bound), "measured": float(value), "pass": bool(value < bound)})
+        rows.append({"claim": name, "bound": float(bound), "measured": float(value),
+                     "pass": bool(value < bound) if complete else None})
     return rows

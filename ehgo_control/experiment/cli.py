@@ -17,10 +17,16 @@ from ehgo_control.experiment.runner import CONTROLLERS, RunSpec, run_one
 from ehgo_control.recording.bag_reader import RunReadError
 from ehgo_control.scenarios import ScenarioError
 
+INCOMPLETE = 3  # exit code of a run whose recording lacks messages: its claims are not judged
+
 
 def print_result(folder: Path, metrics: dict[str, Any]) -> None:
     from ehgo_control.analysis.analyze import claims_table
 
+    if not metrics["recording_complete"]:
+        lost = ", ".join(f"{t}: {n}" for t, n in metrics["lost_messages"].items()) or "no count"
+        sys.stderr.write(f"warning: the recording is incomplete (lost {lost}; {metrics['missing_samples']} samples "
+                         f"missing{'; recovered bag' if metrics['recovered'] else ''}): the claims read INCOMPLETE\n")
     print(claims_table(metrics))
     bag = next(folder.glob("*.mcap"), folder)
     print(f"recording: {bag}")
@@ -81,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{spec.duration:g} s, {args.clock} clock{', composed' if args.composed else ''}")
         folder, metrics = run_one(spec)
         print_result(folder, metrics)
-        return 0
+        return 0 if metrics["recording_complete"] else INCOMPLETE
     except (ExperimentError, ScenarioError, RunReadError) as exc:
         print(f"run_experiment: error: {exc}", file=sys.stderr)
         return 1

@@ -56,6 +56,10 @@ def run_matrix(args: argparse.Namespace) -> int:
                 print(f"  failed: {exc}", file=sys.stderr)
                 failures += 1
                 continue
+            if not metrics["recording_complete"]:
+                print(f"  incomplete recording (lost {metrics['lost_messages']}): its claims read INCOMPLETE",
+                      file=sys.stderr)
+                failures += 1
             rows.append(summary_row(metrics))
             runs[label] = str(folder)
     add_ratios(rows)

@@ -106,8 +106,12 @@ def has_summary(file: Path) -> bool:
 
 
 def recover(file: Path) -> Path:
-    """Stream the complete records of an unfinished bag into `<dir>/recovered/`; return that dir."""
-    from mcap.records import Channel, Message, Schema
+    """Stream the complete records of an unfinished bag into `<dir>/recovered/`; return that dir.
+
+    Messages and the metadata written as the run went (run_info at the start, each node's
+    parameters) are kept, so a killed run's scenario and gains survive.
+    """
+    from mcap.records import Channel, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
 
     from ehgo_control.recording.bag_writer import BagWriter
@@ -119,7 +123,9 @@ def recover(file: Path) -> Path:
     with open(file, "rb") as f:
         try:
             for record in StreamReader(f, skip_magic=False).records:
-                if isinstance(record, Schema):
+                if isinstance(record, Metadata) and record.name != "rosbag2":
+                    writer.add_metadata(record.name, dict(record.metadata))
+                elif isinstance(record, Schema):
                     schemas[record.id] = record
                 elif isinstance(record, Channel):
                     channels[record.id] = record

@@ -26,9 +26,11 @@ from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import UInt64MultiArray
 
 from ehgo_control.recording.bag_writer import BagWriter
+from qarm_sim.recorder_supervisor import PROGRESS_EVERY, PROGRESS_OF, PROGRESS_TOPIC
 from qarm_sim.ros_common import DEFAULT_NAMESPACE, declare_all, reliable_qos, run_node
 
 PARAMS: dict[str, tuple[Any, str]] = {
@@ -115,6 +117,10 @@ class RecorderNode(Node):
         self.param_nodes: set[str] = set()
         self.failed: str | None = None
         self._write_run_info(p)
+        # Backpressure for the sim's lockstep: how many of its per-step messages were taken.
+        self.progress_slots = {self.resolve_topic_name(t): i for i, t in enumerate(PROGRESS_OF)}
+        self.taken = [0] * len(PROGRESS_OF)
+        self.pub_progress = self.create_publisher(UInt64MultiArray, PROGRESS_TOPIC, reliable_qos(10))
         for rel, type_name in KNOWN_TOPICS.items():
             self._subscribe(self.resolve_topic_name(rel), type_name, None)
         self.pub_status = self.create_publisher(DiagnosticArray, "recorder_status", reliable_qos(10))
@@ -154,18 +160,29 @@ class RecorderNode(Node):
             self.get_logger().warning(f"cannot record {topic}: unknown message type {type_name}")
             self.subs[topic] = None
             return
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        # KEEP_ALL: a sample the recorder has not taken yet is never dropped on its side; the
+        # sim's lockstep holds on the progress it reports (recorder_supervisor), so none is lost.
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
         if offered and all(q.reliability == ReliabilityPolicy.BEST_EFFORT for q in offered):
             qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
         qos_list = [qos_dict(q) for q in offered] if offered else [qos_dict(reliable_qos(100))]
         if not self._guard(lambda w: w.add_topic(topic, type_name, qos_list)):
             return
 
+        slot = self.progress_slots.get(topic)
+
         def callback(data: bytes, info: dict[str, int], topic: str = topic) -> None:
             self._guard(lambda w: w.write(topic, data, int(info["received_timestamp"]),
                                           int(info["source_timestamp"])))
+            if slot is not None:
+                self._taken(slot)
 
         self.subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
+
+    def _taken(self, slot: int) -> None:
+        self.taken[slot] += 1
+        if sum(self.taken) % PROGRESS_EVERY == 0:
+            self.pub_progress.publish(UInt64MultiArray(data=list(self.taken)))
 
     def _discover(self) -> None:
         if self.parent_pid and os.getppid() != self.parent_pid:
