@@ -111,4 +111,6 @@ def closed_loop(ros, seconds=3.0, **sim_extra):
     wait_matched(executor, sim.pub_js, 3)
     wait_matched(executor, probe.sub_truth, 1)
     spin_until(executor, lambda: sim.twin.time >= seconds - 1e-9, 120, "the sim to reach the end")
+    if sim_extra.get("clock_mode", "lockstep") == "lockstep":  # the answer to the final state too
+        spin_until(executor, lambda: any(s == sim.twin.time_ns for s, _ in probe.cmds[-3:]), 30, "the last command")
     return sim, probe

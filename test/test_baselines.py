@@ -1,6 +1,5 @@
 """Baselines in batch mode, the fairness figures, the recovery sweep, the position servo."""
 
-import math
 
 import numpy as np
 import pytest
@@ -106,4 +105,3 @@ def test_position_mode_follows_a_step_on_the_twin():
     for _ in range(2500):
         twin.step()
     assert np.allclose(twin.q, [0.3, 0.2, -0.2, 0.5], atol=0.03)
-    assert math.isfinite(float(twin.q.sum()))

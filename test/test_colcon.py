@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -12,15 +13,20 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.skipif(shutil.which("colcon") is None, reason="colcon is installed by scripts/setup_env")
+# The venv's colcon (scripts/requirements.txt), found even when the venv's bin is not on PATH.
+COLCON = shutil.which("colcon") or next((str(p) for p in (Path(sys.prefix) / "bin" / "colcon",) if p.is_file()), None)
+
+
+@pytest.mark.skipif(COLCON is None, reason="colcon is installed by scripts/setup_env")
 def test_colcon_build_installs_a_package_ros2_run_finds(tmp_path):
     ws = tmp_path / "ws"
     (ws / "src").mkdir(parents=True)
     # A clean copy of the sources, as a workspace would hold them.
     shutil.copytree(REPO, ws / "src" / "qarm_ehgo",
                     ignore=shutil.ignore_patterns(".venv", "runs", "build", "install", "log", ".git", "__pycache__"))
-    res = subprocess.run(["colcon", "build", "--event-handlers", "console_direct-"], cwd=ws,
-                         capture_output=True, text=True, timeout=300)
+    env = dict(os.environ, PATH=f"{Path(sys.prefix) / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}")
+    res = subprocess.run([str(COLCON), "build", "--event-handlers", "console_direct-"], cwd=ws,
+                         capture_output=True, text=True, timeout=300, env=env)
     assert res.returncode == 0, res.stdout + res.stderr
     prefix = ws / "install" / "qarm_ehgo"
     assert (prefix / "share/ament_index/resource_index/packages/qarm_ehgo").is_file()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import rclpy
 from rclpy.node import Node
@@ -61,14 +62,21 @@ def test_lean_executor_runs_coroutine_callbacks_and_picks_up_new_entities(lean):
 
 @pytest.mark.parametrize("kind", EXECUTORS)
 def test_the_closed_loop_is_the_same_in_every_executor(kind):
-    """Lockstep makes the run independent of the executor: identical states, sample by sample."""
-    runs = []
-    for which in (kind, "single"):
-        with running(lambda which=which: make_executor(which)) as ros:
-            _sim, probe = closed_loop(ros, 1.0)
-            runs.append(sorted(set((s, tuple(p)) for s, p in probe.states)))
-    assert len(runs[0]) > 400
-    assert runs[0] == runs[1]
+    """Lockstep makes the run independent of the executor: identical commands (floats), sample by sample,
+    against the batch run of the same loop (no executor at all)."""
+    from ehgo_control.controllers import make_controller
+    from ehgo_control.experiment import monte_carlo as mc
+    from ehgo_control.experiment.batch import run_batch
+    from ehgo_control.ros_params import controller_values
+    from qarm_sim.twin import QArmTwin
+
+    with running(lambda: make_executor(kind)) as ros:
+        _sim, probe = closed_loop(ros, 1.0)
+        cmds = dict(probe.cmds)
+    batch = run_batch(QArmTwin(), make_controller("ehgo", controller_values("tuned")), mc.reference_for(1.0), 1.0)
+    stamps = sorted(cmds)[:len(batch.u)]
+    assert stamps == [k * 2_000_000 for k in range(len(batch.u))]
+    np.testing.assert_array_equal(np.array([cmds[s][:4] for s in stamps]), batch.u[:len(stamps)])
 
 
 def test_make_executor_names_a_bad_choice(monkeypatch):

@@ -15,6 +15,8 @@ import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
+from ehgo_control.recording.bag_reader import load_run
+
 REPO = Path(__file__).resolve().parents[1]
 RUN = str(REPO / "scripts" / "run_experiment")
 STORE = get_typestore(Stores.ROS2_JAZZY)
@@ -88,10 +90,15 @@ def test_observer_rerun_offline_reproduces_the_recorded_estimates(short_run):
 
 def test_analyze_run_compares_runs(short_run, tmp_path):
     out, _res = short_run
-    res = subprocess.run([str(REPO / "scripts" / "analyze_run"), str(out), str(out), "--out", str(tmp_path)],
+    other = tmp_path / "paper"
+    assert run_experiment("--duration", "3", "--gains", "paper", "--out", str(other)).returncode == 0
+    res = subprocess.run([str(REPO / "scripts" / "analyze_run"), str(out), str(other), "--out", str(tmp_path)],
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
-    assert res.stdout.count("| disturbance | ehgo | tuned |") == 2
+    rows = [line for line in res.stdout.splitlines() if line.startswith("| disturbance | ehgo |")]
+    assert [r.split("|")[3].strip() for r in rows] == ["tuned", "paper"]
+    errors = [float(r.split("|")[6]) for r in rows]  # ee_err_max_mm
+    assert errors[1] > 10 * errors[0]  # the paper's gains track far worse on the twin (docs/design.md)
     assert (tmp_path / "comparison.png").stat().st_size > 5_000
 
 
@@ -102,9 +109,9 @@ def test_lockstep_runs_are_bit_identical_in_processes_and_composed(tmp_path):
         res = run_experiment("--duration", "1.5", "--scenario", "nominal", "--out", str(out), *layout)
         assert res.returncode == 0, res.stdout + res.stderr
     assert (b / "logs" / "closed_loop.log").is_file() and not (b / "logs" / "qarm_sim.log").exists()
-    pa, pb = joint_positions(a), joint_positions(b)
-    assert pa.shape == pb.shape and pa.shape[0] >= 750
-    assert np.array_equal(pa, pb)
+    ua, ub = load_run(a).u, load_run(b).u  # the float commands (joint_effort_cmd's effort), not the encoders
+    assert ua.shape == ub.shape and ua.shape[0] >= 750
+    assert np.array_equal(ua, ub)
 
 
 def test_a_node_that_dies_is_named_and_the_recording_is_kept(tmp_path):
@@ -148,13 +155,15 @@ def test_wall_clock_run_counts_late_commands(tmp_path):
     res = run_experiment("--duration", "1.5", "--scenario", "nominal", "--clock", "wall", "--out", str(out))
     assert res.returncode == 0, res.stdout + res.stderr
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["late_commands"] >= 0
+    diag = load_run(out).diagnostics
+    assert metrics["late_commands"] == int(diag["late_commands"])  # what the sim counted, carried through
+    assert metrics["late_commands"] < 0.5 * metrics["sim_published"]["joint_states"]  # most commands arrive in time
     assert metrics["messages"]["/qarm/joint_states"] >= 700
     published = metrics["sim_published"]
     for topic in ("joint_states", "ground_truth", "diagnostics"):
         assert metrics["messages"][f"/qarm/{topic}"] == published[topic], topic
     assert metrics["messages"]["/clock"] == published["/clock"]
-    assert max(metrics["joint_error_max_rad"].values()) < 0.02
+    assert max(metrics["joint_error_max_rad"].values()) < 0.005
 
 
 def test_a_second_arm_runs_in_its_own_namespace_without_a_clock(tmp_path):

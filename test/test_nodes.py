@@ -41,14 +41,14 @@ def test_closed_loop_tracks_the_circle_in_lockstep(ros):
 
 def test_lockstep_is_deterministic(ros):
     _sim, probe = closed_loop(ros, 1.0)
-    first = [p for _s, p in sorted(set((s, tuple(p)) for s, p in probe.states))]
+    first = sorted(set((s, tuple(c)) for s, c in probe.cmds))  # the float commands, not quantised states
     executor, _add = ros
     # Second run: fresh nodes in the same process, after the first ones are gone.
     for n in list(executor.get_nodes()):
         executor.remove_node(n)
         n.destroy_node()
     _sim2, probe2 = closed_loop(ros, 1.0)
-    second = [p for _s, p in sorted(set((s, tuple(p)) for s, p in probe2.states))]
+    second = sorted(set((s, tuple(c)) for s, c in probe2.cmds))
     assert len(first) == len(second) > 400
     assert first == second
 

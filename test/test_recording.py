@@ -9,7 +9,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 import rclpy
 from mcap.reader import make_reader
@@ -153,10 +152,9 @@ def test_a_full_disk_stops_the_recording_loudly_and_nothing_else(ros, tmp_path):
         ros.spin_once(timeout_sec=0.0)
     spin_until(ros, lambda: rec.writer is None, 20, "the recorder to notice the full disk")
     assert rec.failed is not None and "disk full" in rec.failed
-    before = time.monotonic()
-    ros.spin_once(timeout_sec=0.1)  # the node is still alive and spinning
-    assert time.monotonic() - before < 5
-    np.testing.assert_equal(rec.writer, None)
+    # The node is still alive: it goes on answering (its status says why it stopped recording).
+    pub.publish(make_msg(500))
+    spin_until(ros, lambda: rec.failed is not None and rec.context.ok(), 5, "the recorder to stay up")
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

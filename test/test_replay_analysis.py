@@ -46,7 +46,7 @@ def test_replay_delivers_every_message_in_order(tmp_path):
     node = Node("listener", namespace="qarm")
     got: list[float] = []
     clocks: list[int] = []
-    sub = node.create_subscription(JointState, "joint_states", lambda m: got.append(m.position[0]), 1000)
+    node.create_subscription(JointState, "joint_states", lambda m: got.append(m.position[0]), 1000)
     node.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.nanosec), 1000)
     stop = threading.Event()
 
@@ -69,7 +69,6 @@ def test_replay_delivers_every_message_in_order(tmp_path):
         node.destroy_node()
         rclpy.try_shutdown()
     assert proc.returncode == 0
-    assert sub is not None
     assert got == [float(k) for k in range(300)]
     assert len(clocks) == 300
     assert "/qarm/joint_states: 300" in out

@@ -44,7 +44,7 @@ def test_node_params_merge_the_scenario_over_the_config():
     params = merged["/**/qarm_sim"]["ros__parameters"]
     assert params["payload_mass"] == 0.35 and params["record"] is False
     assert params["control_rate_hz"] == 500.0
-    yaml.safe_dump(merged)
+    assert yaml.safe_load(yaml.safe_dump(merged)) == merged  # writable as the node's params file, as is
 
 
 def test_the_oracle_is_told_what_the_twin_is():

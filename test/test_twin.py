@@ -96,10 +96,14 @@ def test_physics_rate_must_be_a_multiple():
 
 def test_joint_limits_are_hard_stops():
     twin = QArmTwin()
+    peak = 0.0
     for _ in range(1500):
         twin.set_u(np.array([0.0, 0.0, 12.0, 0.0]))  # drive the elbow forward, past +75 deg
         twin.step()
-    assert twin.q[2] < math.radians(75.0) + 0.02
+        peak = max(peak, float(twin.q[2]))
+    limit = math.radians(75.0)
+    assert limit - 0.02 < twin.q[2] < limit + 0.02  # it got there and stays at the stop
+    assert peak < limit + 0.02  # and never went through it
 
 
 def test_disturbance_enters_as_control_signal():

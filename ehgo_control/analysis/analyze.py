@@ -107,6 +107,7 @@ def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any
         "late_commands": int(run.diagnostics.get("late_commands", 0)),
         "ticks_before_first_command": int(run.diagnostics.get("ticks_before_first_command", 0)),
         "missed_commands": int(run.diagnostics.get("missed_commands", 0)),
+        "watchdog_trips": int(run.diagnostics.get("watchdog_trips", 0)),
         "duty_clipped_steps": int(run.diagnostics.get("duty_clipped_steps", 0)),
         "messages": run.counts,
         "missing_topics": sorted(run.missing),
