@@ -155,14 +155,29 @@ def test_a_mu_wrong_by_a_factor_of_two():
 def test_time_going_backwards_restarts_the_observer_and_a_gap_is_propagated():
     g = JointGains(30, 30, 0.01, 3, 3, 1, 0.4, 15)
     ctl = EhgoController([g], hold="foh")
-    ctl.step(0, [0.0], Reference.hold([0.0]))
-    ctl.step(2_000_000, [0.001], Reference.hold([0.0]))
+    u0 = ctl.step(0, [0.0], Reference.hold([0.0])).u[0]
+    u1 = ctl.step(2_000_000, [0.001], Reference.hold([0.0])).u[0]
     out = ctl.step(10_000_000, [0.005], Reference.hold([0.0]))  # three samples dropped: one 8 ms gap
     assert not out.restarted
-    from ehgo_control.observer import discretise
+    from ehgo_control.observer import Ehgo
 
-    assert 8_000_000 in ctl.observers[0]._cache
-    assert discretise(g, 0.008).ad.shape == (3, 3)
+    # The state after the gap is the exact propagation over 8 ms with the u that was applied...
+    ref = Ehgo(g, hold="foh")
+    ref.reset(0.0)
+    ref.propagate(2_000_000, float(u0), 0.0, 0.001)
+    ref.propagate(8_000_000, float(u1), 0.001, 0.005)
+    np.testing.assert_allclose([out.eta1[0], out.eta2[0], out.sigma[0]], ref.x, rtol=1e-12, atol=1e-15)
+    # ... which (exact discretisation, first-order hold) is also four 2 ms periods through the
+    # interpolated y, and not one period, as a controller that ignored the gap would take it.
+    four, one = Ehgo(g, hold="foh"), Ehgo(g, hold="foh")
+    for obs in (four, one):
+        obs.reset(0.0)
+        obs.propagate(2_000_000, float(u0), 0.0, 0.001)
+    for k in range(4):
+        four.propagate(2_000_000, float(u1), 0.001 + 0.001 * k, 0.002 + 0.001 * k)
+    one.propagate(2_000_000, float(u1), 0.001, 0.005)
+    np.testing.assert_allclose(four.x, ref.x, rtol=1e-9, atol=1e-12)
+    assert abs(one.x[1] - out.eta2[0]) > 0.1
     back = ctl.step(4_000_000, [0.2], Reference.hold([0.0]))  # a sim reset
     assert back.restarted
     assert back.eta1[0] == pytest.approx(0.2) and back.eta2[0] == 0.0 and back.sigma[0] == 0.0

@@ -70,3 +70,20 @@ def test_with_the_tuner_s_gains_the_verdict_compares_the_robust_pair():
     matrix.add_ratios(rows)
     assert rows[1]["ee_ratio_vs_ehgo"] == pytest.approx(2.0)
     assert matrix.main_gains(rows[2:4]) == "tuned"
+
+
+def test_the_performance_table_is_written_from_the_committed_benchmark_record(tmp_path):
+    """docs/performance.md's table comes from docs/benchmarks/latest.json alone, with its provenance."""
+    import json
+
+    from ehgo_control.experiment import benchmark_report
+
+    (tmp_path / "benchmarks").mkdir()
+    record = json.loads((ROOT / "docs" / "benchmarks" / "latest.json").read_text())
+    (tmp_path / "benchmarks" / "latest.json").write_text(json.dumps(record))
+    shutil.copy(ROOT / "docs" / "performance.md", tmp_path / "performance.md")
+    benchmark_report.write_table(tmp_path)
+    page = (tmp_path / "performance.md").read_text()
+    assert f"commit {record['provenance']['git_commit'][:12]}" in page
+    assert benchmark_report.performance_table(record["results"]) in page
+    assert page == (ROOT / "docs" / "performance.md").read_text()  # the committed page is that file's table

@@ -208,7 +208,8 @@ def test_position_mode_follows_the_reference_like_quanser_s_driver(ros):
     spin_until(executor, lambda: sim.twin.time >= 3.0 - 1e-9, 120, "the end")
     late = [s for s in probe.truth if s >= 2_000_000_000 and s in probe.ref]
     err = np.max([np.abs(np.subtract(probe.truth[s], probe.ref[s])) for s in late], axis=0)
-    assert np.all(err[:3] < 0.15)  # the servo's own profile and P loop lag the moving target
+    # The servo's own profile and P loop lag the moving target: 0.078 rad in the results' nominal run.
+    assert np.all(err[:3] < 0.1)
     assert sim.counters["commands"] >= 1400
 
 

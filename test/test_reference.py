@@ -41,10 +41,20 @@ def test_smooth_start_has_no_step_and_respects_its_bounds():
     r0 = start(0.0)
     assert np.allclose(r0.position, 0.0) and np.allclose(r0.velocity, 0.0) and np.allclose(r0.acceleration, 0.0)
     check_derivatives(start, np.linspace(0.05, start.duration + 0.5, 15))
-    ts = np.linspace(0, start.duration, 400)
-    blend_v = [np.max(np.abs(start(t).velocity - start.target(t).velocity * 1.0)) for t in ts]
-    path_v = max(np.max(np.abs(target(t).velocity)) for t in ts)
-    assert max(blend_v) <= 1.0 + path_v + 1e-6
+    # The blend's own part (r = (1 - s) q0 + s r_path: the terms in s' and s'') keeps within the bounds,
+    # and the duration is the shortest that does: one of the two bounds is reached.
+    own_v, own_a = [], []
+    for t in np.linspace(0.01, start.duration - 0.01, 400):
+        ref, r = target(t), start(t)
+        diff = ref.position - start.q0
+        k = int(np.argmax(np.abs(diff)))
+        s = (r.position[k] - start.q0[k]) / diff[k]
+        v = r.velocity - s * ref.velocity
+        sd = v[k] / diff[k]
+        own_v.append(np.max(np.abs(v)))
+        own_a.append(np.max(np.abs(r.acceleration - 2.0 * sd * ref.velocity - s * ref.acceleration)))
+    assert max(own_v) <= 1.0 + 1e-6 and max(own_a) <= 1.5 * (1 + 1e-3)
+    assert max(max(own_v) / 1.0, max(own_a) / 1.5) > 0.9
     assert start.duration < 2.0  # over before the analysis' 2 s transient
     assert np.allclose(start(start.duration + 0.1).position, target(start.duration + 0.1).position)
 

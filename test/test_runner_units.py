@@ -61,3 +61,13 @@ def test_find_executable_uses_the_ament_index():
     assert path.name == "qarm_sim" and path.parent.name == "qarm_ehgo"
     with pytest.raises(ExperimentError, match="not found"):
         find_executable("no_such_node")
+
+
+def test_isolate_env_gives_a_private_domain_on_localhost_and_keeps_a_chosen_one():
+    from ehgo_control.experiment.nodes import isolate_env
+
+    domains = {isolate_env({})["ROS_DOMAIN_ID"] for _ in range(20)}
+    assert all(110 <= int(d) <= 200 for d in domains) and len(domains) > 1  # random, off the default 0
+    env = isolate_env({})
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert isolate_env({"ROS_DOMAIN_ID": "42"})["ROS_DOMAIN_ID"] == "42"

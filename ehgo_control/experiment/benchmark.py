@@ -27,21 +27,24 @@ def _timeit(fn: Any, n: int) -> float:
     return (time.perf_counter() - t0) / n
 
 
-def _batch_job(seconds: float, sampled: bool) -> float:
-    """One batch run of the nominal circle; its wall time in seconds."""
+def _batch_job(seconds: float, sampled: bool, epsilon_scale: float = 1.0) -> float:
+    """One batch run of the nominal circle, timed whole as a user pays it: the twin, the
+    controller and the reference (its table, when sampled: the cache is cleared first)."""
     from ehgo_control.controller import EhgoController
     from ehgo_control.experiment.batch import run_batch, sampled_circle
     from ehgo_control.reference import CartesianReference, CirclePath, SmoothStart
     from ehgo_control.ros_params import default_gains
     from qarm_sim.twin import QArmTwin
 
-    twin, ctl = QArmTwin(), EhgoController(default_gains(), hold="foh")
+    sampled_circle.cache_clear()
+    t0 = time.perf_counter()
+    gains = [g.with_values(epsilon=g.epsilon * epsilon_scale) for g in default_gains()]
+    twin, ctl = QArmTwin(), EhgoController(gains, hold="foh")
     path: Any
     if sampled:
         path = sampled_circle(twin.config.period_ns, round(seconds * twin.config.control_rate_hz))
     else:
         path = SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0])
-    t0 = time.perf_counter()
     run_batch(twin, ctl, path, seconds)
     return time.perf_counter() - t0
 
@@ -52,6 +55,7 @@ def _sweep_job(runs: int, seconds: float) -> float:
     from ehgo_control.ros_params import default_gains
     from qarm_sim.twin import QArmTwin
 
+    sampled_circle.cache_clear()  # the sweep pays for its reference table, as one run by one does
     t0 = time.perf_counter()
     twins = [QArmTwin() for _ in range(runs)]
     gains = [[g.with_values(epsilon=g.epsilon * (1.0 + 0.1 * i)) for g in default_gains()] for i in range(runs)]
@@ -93,10 +97,11 @@ def bench_cores() -> dict[str, float]:
     out["batch_real_time_factor"] = seconds / _batch_job(seconds, False)
     out["batch_sampled_reference_real_time_factor"] = seconds / _batch_job(seconds, True)
     # A sweep the size of --recovery's (16 EHGO runs of 4 s), timed whole: start-up included.
+    # The same 16 runs (the same epsilons) one by one, each paying for everything, against the sweep.
     runs = 16
     t0 = time.perf_counter()
-    for _ in range(runs):
-        _batch_job(seconds, True)
+    for i in range(runs):
+        _batch_job(seconds, True, 1.0 + 0.1 * i)
     out["sweep_one_by_one_real_time_factor"] = runs * seconds / (time.perf_counter() - t0)
     out["sweep_real_time_factor"] = runs * seconds / _sweep_job(runs, seconds)
     out["sweep_32_real_time_factor"] = 32 * seconds / _sweep_job(32, seconds)
@@ -138,7 +143,7 @@ def _loop_timing(folder: Path) -> tuple[float, dict[str, float]]:
 
 
 def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, executor: str,
-              realtime: int = 0) -> dict[str, Any]:
+              realtime: int = 0, backpressure: bool = True) -> dict[str, Any]:
     """One closed loop through DDS (nominal scenario), as run_experiment runs it; its figures."""
     from ehgo_control import scenarios
     from ehgo_control.experiment.runner import RunSpec, run_one
@@ -147,7 +152,7 @@ def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, ex
     seconds = 4.0 if clock == "lockstep" else 3.0
     extra = {"control_rate_hz": rate, "physics_rate_hz": 4 * rate}
     spec = RunSpec(scen, "tuned", seconds, clock, out=tmp / label, progress=False, composed=composed,
-                   extra_sim={**extra, "realtime_priority": realtime},
+                   extra_sim={**extra, "realtime_priority": realtime, "record_backpressure": backpressure},
                    extra_controller={"realtime_priority": realtime})
     spec.scenario = scenarios.Scenario(**{**scen.__dict__, "trajectory": {"control_rate_hz": rate}})
     with mock.patch.dict(os.environ, {"QARM_EXECUTOR": executor}):
@@ -165,8 +170,9 @@ def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, ex
             **latency, **{f"cpu_{k}": v for k, v in cpu.items()}}
 
 
-LOOPS: dict[str, tuple[Any, ...]] = {  # label: (clock, rate, composed, executor[, realtime priority])
+LOOPS: dict[str, tuple[Any, ...]] = {  # label: (clock, rate, composed, executor[, priority[, backpressure]])
     "processes_lockstep": ("lockstep", 500.0, False, "events"),
+    "processes_lockstep_no_backpressure": ("lockstep", 500.0, False, "events", 0, False),
     "processes_lockstep_single": ("lockstep", 500.0, False, "single"),
     "composed_lockstep": ("lockstep", 500.0, True, "events"),
     "processes_wall_500hz": ("wall", 500.0, False, "events"),
@@ -316,18 +322,24 @@ def bench_reading(folder: Path) -> dict[str, float]:
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    store = get_typestore(Stores.ROS2_JAZZY)
-    t0 = time.perf_counter()
-    rows = []
-    with AnyReader([folder], default_typestore=store) as reader:
-        con = [c for c in reader.connections if c.topic == "/qarm/joint_states"]
-        for c, _t, raw in reader.messages(connections=con):
-            rows.append(reader.deserialize(raw, c.msgtype).position)
-    deser = len(rows) / (time.perf_counter() - t0)
     from ehgo_control.recording.bag_reader import joint_state_arrays
 
+    store = get_typestore(Stores.ROS2_JAZZY)
+
+    def read_rosbags() -> list[Any]:
+        rows = []
+        with AnyReader([folder], default_typestore=store) as reader:
+            con = [c for c in reader.connections if c.topic == "/qarm/joint_states"]
+            for c, _t, raw in reader.messages(connections=con):
+                rows.append(reader.deserialize(raw, c.msgtype).position)
+        return rows
+
     file = next(folder.glob("*.mcap"))
-    joint_state_arrays(file)  # warm the page cache and imports, as rosbags' run did above
+    read_rosbags()  # both sides warmed alike: page cache, imports, type store
+    joint_state_arrays(file)
+    t0 = time.perf_counter()
+    rows = read_rosbags()
+    deser = len(rows) / (time.perf_counter() - t0)
     t0 = time.perf_counter()
     _stamps, pos = joint_state_arrays(file)
     raw = len(pos) / (time.perf_counter() - t0)

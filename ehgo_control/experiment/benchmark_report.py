@@ -32,6 +32,7 @@ def _cpu_per_step(run: dict[str, Any]) -> float:
 def performance_table(b: dict[str, Any]) -> str:
     c, lp, rec, rd, ec, mc = b["cores"], b["loops"], b["recorder"], b["reading"], b["echo"], b["monte_carlo"]
     pl, ps, cl = lp["processes_lockstep"], lp["processes_lockstep_single"], lp["composed_lockstep"]
+    pn = lp["processes_lockstep_no_backpressure"]
     p5, p5s, c5 = lp["processes_wall_500hz"], lp["processes_wall_500hz_single"], lp["composed_wall_500hz"]
     p5r = lp["processes_wall_500hz_fifo50"]
     p1, c1 = lp["processes_wall_1000hz"], lp["composed_wall_1000hz"]
@@ -39,12 +40,14 @@ def performance_table(b: dict[str, Any]) -> str:
         ("controller compute, 4 joints (EHGO + law)", f"{c['controller_step_us']:.1f} us/step", "", "< 20 us"),
         ("sim step (4 MuJoCo substeps + sensors)", f"{c['sim_step_us']:.1f} us/step", "", ""),
         ("circle reference point (IK, Jacobian solves)", f"{c['circle_reference_us']:.1f} us", "", ""),
-        ("batch mode, one run (sim + controller, reference sampled once)",
+        ("batch mode, one run of 4 s (sim + controller, reference table built once; each side timed whole, "
+         "set-up and table included)",
          f"x{c['batch_sampled_reference_real_time_factor']:.1f} real time",
          f"reference evaluated every step: x{c['batch_real_time_factor']:.1f}", "x100"),
         ("batch sweep, 16 runs of 4 s stepped as one (run_sweep, one process)",
          f"x{c['sweep_real_time_factor']:.1f} real time in total (32 runs: x{c['sweep_32_real_time_factor']:.1f})",
-         f"the same 16 runs one by one (run_batch): x{c['sweep_one_by_one_real_time_factor']:.1f}", "x100"),
+         f"the same 16 runs (same epsilons) one by one (run_batch), each paying for its table: "
+         f"x{c['sweep_one_by_one_real_time_factor']:.1f}", "x100"),
         (f"Monte-Carlo, {mc['twins']:.0f} twins x {mc['sim_s_per_twin']:g} s, EHGO (scripts/robustness, chunks "
          f"of 16 by run_sweep), {mc['workers']:.0f} workers",
          f"Dask LocalCluster: {mc['cluster_twin_s_per_s']:.0f} twin-s/s, {_pct(mc['dask_overhead_vs_pool'])} "
@@ -55,6 +58,9 @@ def performance_table(b: dict[str, Any]) -> str:
         ("lockstep, 3 node processes (+ recorder), EventsExecutor",
          f"{pl['steps_per_s']:.0f} steps/s, x{pl['real_time_factor']:.2f} real time",
          f"SingleThreadedExecutor: {ps['steps_per_s']:.0f} steps/s, x{ps['real_time_factor']:.2f}", "x5"),
+        ("lockstep backpressure (the sim holds while the recorder is 75 messages behind: nothing lost)",
+         f"x{pl['real_time_factor']:.2f} real time with it", f"without (record_backpressure false): "
+         f"x{pn['real_time_factor']:.2f}, same run", ""),
         ("floor: a bare JointState echo between two processes (no work, no recorder)",
          f"{ec['round_trips_per_s']:.0f} round trips/s: at most x{ec['round_trips_per_s'] / 500:.1f} at 500 Hz",
          "one lockstep step needs at least one such round trip", ""),
