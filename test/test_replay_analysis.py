@@ -85,14 +85,25 @@ def test_fast_joint_state_reader_matches_deserialisation(tmp_path):
     assert np.array_equal(stamps, np.arange(1200) * 2_000_000)
 
 
-def test_replay_paces_by_sim_time(tmp_path):
+@pytest.mark.parametrize("rate", [1.0, 4.0])
+def test_replay_paces_by_sim_time(tmp_path, monkeypatch, rate):
+    """On a clock that moves only when replay sleeps, what it sleeps is the sim time over the rate."""
+    import ehgo_control.analysis.replay as replay_module
+
     folder = tmp_path / "syn"
-    synthetic_bag(folder, n=250)  # 0.5 s of sim time
-    t0 = time.monotonic()
-    counts = replay(folder, rate=1.0, quiet=True, wait_s=0.0)
-    took = time.monotonic() - t0
+    synthetic_bag(folder, n=250)  # 0.498 s of sim time between the first and the last message
+    clock = {"now": 1000.0}
+    slept: list[float] = []
+
+    def sleep(dt: float) -> None:
+        slept.append(dt)
+        clock["now"] += dt
+
+    fake = type("FakeTime", (), {"monotonic": staticmethod(lambda: clock["now"]), "sleep": staticmethod(sleep)})
+    monkeypatch.setattr(replay_module, "time", fake)
+    counts = replay(folder, rate=rate, quiet=True, wait_s=0.0)
     assert counts["/qarm/joint_states"] == 250
-    assert 0.45 < took < 3.0
+    assert sum(slept) == pytest.approx(0.498 / rate, abs=1e-6)
 
 
 def test_metrics_on_a_synthetic_run_with_known_errors():
