@@ -89,7 +89,7 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "record": (True, "start a recorder for this namespace (every run is recorded)"),
     "record_dir": ("", "recording folder; empty: runs/<UTC time>_<scenario>/"),
     "record_backpressure": (True, "lockstep: hold while the recorder is over 75 messages behind (its "
-                                  "recorder_progress): none is lost to a slow recorder; false only to measure the cost"),
+                                  "recorder_progress): none is lost to a slow recorder; false to measure the cost"),
     "recorder_nice": (10, "niceness added to the recorder process (0-19): it buffers, the loop does not"),
     "scenario": ("manual", "scenario name, recorded with the run"),
     "step_count": (1, "periods the step service advances"),
