@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -35,6 +36,7 @@ class SimServices:
         res.success, res.message = True, "paused" if node.paused else "running"
         node.get_logger().info(f"pause service: {res.message} at t = {node.twin.time:.3f} s")
         if not node.paused and node.sim_clock.lockstep:
+            node.sim_clock.waiting_since = time.monotonic()  # the wait for a command starts now, not when paused
             node.publish_state()
         return res
 

@@ -103,7 +103,10 @@ def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any
         **after,
         "effort": effort,
         "whole_run": whole,
-        "missing_samples": missing_samples(run.t, run.period_s),
+        # In lockstep every step answers a command, so a step without one in the bag was lost;
+        # on the wall clock the sim steps before the controller is up (counted by the sim apart).
+        "missing_samples": max(missing_samples(run.t, run.period_s), run.unaligned + (
+            run.unaligned_before if run.param("qarm_sim", "clock_mode", "lockstep") == "lockstep" else 0)),
         "late_commands": int(run.diagnostics.get("late_commands", 0)),
         "ticks_before_first_command": int(run.diagnostics.get("ticks_before_first_command", 0)),
         "missed_commands": int(run.diagnostics.get("missed_commands", 0)),

@@ -137,8 +137,11 @@ class GraphWatcher:
                      else self.node.get_publishers_info_by_topic(full))
             have = {i.node_name for i in infos}
             missing += [f"{n} on {topic}" for n in sorted(nodes - have)]
-        for topic in self.recorded_topics():
-            if int(self.recorder.get(f"matched:{topic}", "0")) < 1:
+        loop = ["reference", "joint_effort_cmd"] if own else (
+            ["reference", "controller_state", "observer_state"]
+            + (["joint_position_cmd"] if controller == "position" else ["joint_effort_cmd"]))
+        for topic in self.recorded_topics() + [f"{self.ns}/{t}" for t in loop]:
+            if int(self.recorder.get(f"matched:{topic}", "0")) < 1:  # else its first messages go unrecorded
                 missing.append(f"recorder matched to {topic}")
         for srv in ("pause",):
             if not any(name == f"{self.ns}/{srv}" for name, _ in self.node.get_service_names_and_types()):

@@ -50,6 +50,8 @@ class RunData:
     recovered: bool = False
     missing: list[str] = field(default_factory=list)
     segments: int = 1  # runs of sim time; a reset (sim time going back) starts a new one; the last is kept
+    unaligned: int = 0  # sim steps (ground truth) between the first and last sample lacking a command or reference
+    unaligned_before: int = 0  # those before the first sample (the wall clock steps before the controller is up)
     parameter_changes: list[dict[str, Any]] = field(default_factory=list)  # runtime changes, with sim time
 
     def param(self, node: str, name: str, default: Any) -> Any:
@@ -302,8 +304,12 @@ def align_series(path: Path, series: dict[str, dict[int, Any]], counts: dict[str
         cols["y"].append(by_name(list(m.name), m.position) if m is not None else nan)
     arrays = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
     t = (np.asarray(stamps, dtype=np.int64) - stamps[0]) * 1e-9 + stamps[0] * 1e-9
+    aligned = set(stamps)
+    lacking = [s for s in series["ground_truth"] if s <= stamps[-1] and s not in aligned]
+    before = sum(1 for s in lacking if s < stamps[0])
     return RunData(path=path, joints=joints, t=t, counts=counts, run_info=run_info, parameters=params,
-                   diagnostics=diag or {}, recovered=recovered, missing=missing or [], **arrays)
+                   diagnostics=diag or {}, recovered=recovered, missing=missing or [],
+                   unaligned=len(lacking) - before, unaligned_before=before, **arrays)
 
 
 def _cdr_align(off: int, a: int) -> int:
