@@ -203,12 +203,15 @@ def update_docs(data: dict[str, Any], out: Path, repo: Path = REPO) -> None:
         "![CDF of the tool error](figures/robustness_cdf.png)", "", "Worst twin of each controller:", "",
         *worst_lines, ""])
     replace_block(repo / "docs" / "robustness.md", BEGIN, END, block)
-    ehgo, pid = data["summary"].get("ehgo/tuned"), data["summary"].get("pid/tuned")
+    gains = "robust" if {"ehgo/robust", "pid/robust"} <= set(data["summary"]) else "tuned"
+    ehgo, pid = data["summary"].get(f"ehgo/{gains}"), data["summary"].get(f"pid/{gains}")
     if ehgo and pid:
-        line = (f"- Over {data['twins']} uncertain twins ([docs/robustness.md](docs/robustness.md)): tool error "
-                f"p95 {ehgo['ee_error_max_mm']['p95']:.1f} mm for the EHGO, {pid['ee_error_max_mm']['p95']:.1f} mm "
-                f"for the PID; {100 * ehgo['meets_claims']:.0f} % and {100 * pid['meets_claims']:.0f} % of the "
-                f"twins meet the paper's bounds.")
+        line = (f"- Over {data['twins']} uncertain twins ([docs/robustness.md](docs/robustness.md)), {gains} gains: "
+                f"tool error p95 {ehgo['ee_error_max_mm']['p95']:.1f} mm for the EHGO, "
+                f"{pid['ee_error_max_mm']['p95']:.1f} mm for the PID, at a median TV(u) of "
+                f"{ehgo['u_tv_per_s']['p50']:.0f} and {pid['u_tv_per_s']['p50']:.0f} per s; "
+                f"{100 * ehgo['meets_claims']:.0f} % and {100 * pid['meets_claims']:.0f} % of the twins meet the "
+                "paper's bounds.")
         replace_block(repo / "README.md", BEGIN, END, line)
 
 
