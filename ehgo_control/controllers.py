@@ -42,7 +42,8 @@ class Controller(Protocol):
 def load_factory(spec: str) -> Callable[[], Controller]:
     """A user's controller factory from "package.module:Name" or "path/to/file.py:Name".
 
-    Name is a class or function that, called with no argument, returns a fresh Controller.
+    Name is a class or function that, called with no argument (or, when tuned, with the tuned
+    parameters as keywords), returns a fresh Controller.
     """
     where, sep, name = spec.rpartition(":")
     if not sep or not where or not name:
@@ -92,6 +93,6 @@ def make_controller(mode: str, values: Mapping[str, Any], oracle_twin: QArmTwin 
         return ComputedTorque(twin, gains_from(v), twin.config.xi, twin.config.disturbance)
     if mode == "position":
         return None
-    if mode == "own":
-        return load_factory(str(v["factory"]))()
+    if mode == "own":  # a user's controller; "params" (the tuner's trial) go to its factory as keywords
+        return load_factory(str(v["factory"]))(**dict(v.get("params") or {}))
     raise ValueError(f"mode must be one of {MODES}, got {mode!r}")

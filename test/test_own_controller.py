@@ -90,3 +90,24 @@ def test_names_of_controller_commands():
     assert own_name("ros2 run my_pkg my_controller --ros-args -p a:=1") == "my_controller"
     assert own_name("python3 /x/y/pd_gravity.py") == "pd_gravity"
     assert own_name("/opt/bin/ctl") == "ctl"
+
+
+def test_the_tuner_tunes_it_through_the_batch_protocol(tmp_path):
+    from ehgo_control.experiment import tune
+
+    train = tmp_path / "train.yaml"
+    train.write_text("scenarios: [nominal, disturbance]\nduration_s: 1.0\ntransient_s: 0.5\n")
+    out = tmp_path / "pd_best.yaml"
+    rc = tune.main(["--controller-class", f"{EXAMPLE / 'pd_gravity.py'}:PdGravity", "--space",
+                    str(EXAMPLE / "space.yaml"), "--trials", "3", "--train", str(train), "--no-progress",
+                    "--storage", f"sqlite:///{tmp_path / 'own.db'}", "--out", str(out)])
+    assert rc == 0
+    import yaml
+
+    best = yaml.safe_load(out.read_text())
+    assert set(best["params"]) == {"omega", "filter_rad_s"} and 5.0 <= best["params"]["omega"] <= 60.0
+    assert best["worst_error_mm"] > 0
+    # The written keywords rebuild the controller a batch run uses.
+    ctl = load_factory(best["factory"])(**best["params"])
+    assert ctl.kp == pytest.approx(best["params"]["omega"] ** 2)
+    assert tune.main(["--controller-class", f"{EXAMPLE / 'pd_gravity.py'}:PdGravity", "--trials", "1"]) == 2

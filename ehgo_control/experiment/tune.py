@@ -28,6 +28,7 @@ from typing import Any
 import optuna
 import yaml
 
+from ehgo_control.controllers import load_factory
 from ehgo_control.experiment import tuning
 from ehgo_control.experiment.docs_blocks import replace_block
 from ehgo_control.experiment.robustness import connect
@@ -47,10 +48,12 @@ def storage_url(study: str, storage: str | None) -> str:
     return f"sqlite:///{folder / study}.db"
 
 
-def objective(controller: str, base: dict[str, Any], train: tuning.TrainingSet, client: Any = None) -> Any:
+def objective(controller: str, base: dict[str, Any], train: tuning.TrainingSet, client: Any = None,
+              space: dict[str, tuple[float, float]] | None = None) -> Any:
+    space = space or tuning.SPACES[controller]
+
     def run(trial: optuna.Trial) -> tuple[float, float]:
-        params = {name: trial.suggest_float(name, lo, hi, log=True)
-                  for name, (lo, hi) in tuning.SPACES[controller].items()}
+        params = {name: trial.suggest_float(name, lo, hi, log=True) for name, (lo, hi) in space.items()}
         result = tuning.evaluate(controller, tuning.gain_values(controller, params, base), train, client)
         trial.set_user_attr("per_scenario", result["per_scenario"])
         return result["worst_error_mm"], result["worst_tv_per_s"]
@@ -59,27 +62,37 @@ def objective(controller: str, base: dict[str, Any], train: tuning.TrainingSet, 
 
 def run_study(args: argparse.Namespace) -> int:
     train = tuning.load_training(args.train or config_dir() / "tuning" / "train.yaml")
-    study_name = args.study or f"{args.controller}_robust"
-    base = controller_values(args.base)
+    own = args.controller_class is not None
+    if own != (args.space is not None):
+        raise tuning.TrainingError("a controller of your own needs both --controller-class and --space")
+    controller = "own" if own else args.controller
+    study_name = args.study or ("own_robust" if own else f"{args.controller}_robust")
+    if own:
+        load_factory(args.controller_class)
+        base: dict[str, Any] = {"factory": args.controller_class}
+        space = tuning.load_space(args.space)
+    else:
+        base, space = controller_values(args.base), tuning.SPACES[args.controller]
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     url = storage_url(study_name, args.storage)
     study = optuna.create_study(study_name=study_name, storage=url,
                                 directions=["minimize", "minimize"], load_if_exists=True,
                                 sampler=optuna.samplers.TPESampler(seed=args.seed))
-    for key, value in (("controller", args.controller), ("base", args.base), ("train", train.source),
+    for key, value in (("controller", controller), ("base", args.controller_class or args.base),
+                       ("train", train.source),
                        ("scenarios", train.names), ("duration_s", train.duration_s)):
         if key not in study.user_attrs:
             study.set_user_attr(key, value)
-    if study.user_attrs["controller"] != args.controller:
-        raise tuning.TrainingError(f"study {study_name} tunes {study.user_attrs['controller']}, not {args.controller}")
+    if study.user_attrs["controller"] != controller:
+        raise tuning.TrainingError(f"study {study_name} tunes {study.user_attrs['controller']}, not {controller}")
     before = len(study.trials)
-    print(f"tune: study {study_name} ({args.controller}, {before} trials so far), {args.trials} more trials"
+    print(f"tune: study {study_name} ({controller}, {before} trials so far), {args.trials} more trials"
           + (f" or {args.timeout:g} s" if args.timeout else "") + f", {len(train.names)} scenarios x "
           f"{train.duration_s:g} s each; storage {url}", flush=True)
     client, cluster = connect(args.workers, args.scheduler)
     try:
-        study.optimize(objective(args.controller, base, train, client), n_trials=args.trials, timeout=args.timeout,
-                       show_progress_bar=not args.no_progress)
+        study.optimize(objective(controller, base, train, client, space), n_trials=args.trials,
+                       timeout=args.timeout, show_progress_bar=not args.no_progress)
     finally:
         if client is not None:
             client.close()
@@ -88,9 +101,14 @@ def run_study(args: argparse.Namespace) -> int:
     front = front_of(study)
     pick = front["compromise"]
     out = Path(args.out or Path("runs") / "tuning" / f"{study_name}_best.yaml")
-    write_gains(out, {args.controller: (study, pick)}, base_file=args.base)
+    if own:  # its factory's keywords, for the user's own node or batch runs
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(yaml.safe_dump({"factory": args.controller_class, "params": pick.params,
+                                       "worst_error_mm": pick.values[0], "worst_tv_per_s": pick.values[1]}))
+    else:
+        write_gains(out, {args.controller: (study, pick)}, base_file=args.base)
     figure = out.with_name(f"{study_name}_front.png")
-    draw_fronts({args.controller: front}, figure)
+    draw_fronts({controller: front}, figure)
     print(f"tune: {len(study.trials) - before} trials run; front of {len(front['trials'])} points")
     print(f"best compromise: trial {pick.number}, worst tool error {pick.values[0]:.2f} mm, worst TV(u) "
           f"{pick.values[1]:.0f}/s; gains: {out} (use with --gains {out}); front: {figure}")
@@ -231,6 +249,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--storage", default=None,
                     help="Optuna storage URL (default sqlite:///runs/tuning/<study>.db)")
     ap.add_argument("--train", type=Path, default=None, help="training set (default config/tuning/train.yaml)")
+    ap.add_argument("--controller-class", default=None, metavar="MODULE:NAME",
+                    help="tune your own controller (batch protocol): its factory, called with the trial's keywords")
+    ap.add_argument("--space", type=Path, default=None,
+                    help="with --controller-class: YAML of keyword -> [low, high] (log-uniform)")
     ap.add_argument("--base", default="tuned", help="gain set the tuned gains replace (default tuned)")
     ap.add_argument("--out", default=None, help="gains file to write (default runs/tuning/<study>_best.yaml); "
                                                 "with --compare, the folder of the figure")
@@ -246,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.trials < 1 or (args.timeout is not None and args.timeout <= 0):
             raise tuning.TrainingError("--trials must be >= 1 and --timeout > 0")
         return compare(args) if args.compare else run_study(args)
-    except (tuning.TrainingError, optuna.exceptions.OptunaError, KeyError) as exc:
+    except (tuning.TrainingError, optuna.exceptions.OptunaError, KeyError, ValueError) as exc:
         print(f"tune: error: {exc}", file=sys.stderr)
         return 2
 

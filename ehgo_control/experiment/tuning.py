@@ -56,9 +56,34 @@ def pid_gains(omega: float, kappa: float) -> tuple[float, float, float]:
     return w * w + 2.0 * w * wi, w * w * wi, 2.0 * w + wi
 
 
+def load_space(path: Path | str) -> dict[str, tuple[float, float]]:
+    """A user's search space: a YAML mapping of factory keyword -> [low, high] (searched log-uniform, > 0)."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise TrainingError(f"{path}: cannot be read as YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(data, dict) or not data:
+        raise TrainingError(f"{path}: expected a mapping of parameter -> [low, high]")
+    out = {}
+    for name, bounds in data.items():
+        ok = (isinstance(bounds, list) and len(bounds) == 2
+              and all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in bounds))
+        if not ok or not 0 < bounds[0] < bounds[1] or not all(math.isfinite(b) for b in bounds):
+            raise TrainingError(f"{path}: {name}: expected [low, high] with 0 < low < high, got {bounds!r}")
+        out[str(name)] = (float(bounds[0]), float(bounds[1]))
+    return out
+
+
 def gain_values(controller: str, params: Mapping[str, float], base: Mapping[str, Any]) -> dict[str, Any]:
-    """The controller's flat `<joint>.<gain>` values for one trial, over `base` (a gain set's values)."""
+    """The controller's flat `<joint>.<gain>` values for one trial, over `base` (a gain set's values).
+
+    For "own" (a user's controller), `base` holds its factory and the trial's params go to it.
+    """
     out = dict(base)
+    if controller == "own":
+        out["params"] = dict(params)
+        return out
     if controller == "ehgo":
         g1, g2, g3 = observer_gammas(float(params["sigma_ratio"]))
         for j in ARM:
