@@ -162,3 +162,35 @@ def test_not_mcap_and_missing_topics_are_clear_errors(tmp_path):
     out = subprocess.run([sys.executable, "-m", "ehgo_control.analysis.analyze", str(bad)],
                          capture_output=True, text=True)
     assert out.returncode == 1 and "Traceback" not in out.stderr and "not an MCAP file" in out.stderr
+
+
+def test_replay_into_another_namespace_without_the_commands_drives_a_live_controller(tmp_path, qarm_ros):
+    """replay_run --exclude the controller's topics --namespace /arm9: a controller started there
+    answers the recorded states; none of the recorded commands is republished."""
+    from ehgo_control.testing.harness import controller_node
+    from qarm_sim.ros_common import reliable_qos
+
+    repo = Path(__file__).resolve().parents[1]
+    run = tmp_path / "run"
+    res = subprocess.run([str(repo / "scripts" / "run_experiment"), "--scenario", "nominal", "--duration", "1.5",
+                          "--out", str(run), "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-1500:]
+    ctl = qarm_ros.add(controller_node("ehgo", "tuned", {}, namespace="arm9", wait_for_reference=False))
+    probe = qarm_ros.add(Node("cmd_probe", namespace="arm9"))
+    cmds: list[int] = []
+    sub = probe.create_subscription(JointState, "joint_effort_cmd", lambda m: cmds.append(m.header.stamp.nanosec),
+                                    reliable_qos(1000))
+    replayer = subprocess.Popen([str(repo / "scripts" / "replay_run"), str(run), "--namespace", "/arm9", "--exclude",
+                                 "joint_effort_cmd", "observer_state", "controller_state", "--rate", "2"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        qarm_ros.spin_until(lambda: replayer.poll() is not None, 120, "the replay to finish")
+        qarm_ros.spin_until(lambda: len(cmds) >= 50, 30, "the live controller's commands")
+    finally:
+        if replayer.poll() is None:
+            replayer.kill()
+    out, err = replayer.communicate()
+    assert replayer.returncode == 0, err[-1500:]
+    assert "/qarm/joint_states: 75" in out and "joint_effort_cmd" not in out  # republished, and not that one
+    assert sub.get_publisher_count() == 1  # the only command publisher on /arm9 is the live controller
+    assert ctl.samples >= 50
