@@ -164,3 +164,20 @@ def test_a_worst_twin_re_runs_through_ros_with_the_batch_numbers(tmp_path):
     assert res.returncode == 0, res.stderr
     metrics = json.loads((run / "metrics.json").read_text())
     assert 1000.0 * metrics["ee_error_max_m"] == pytest.approx(worst["ee_error_max_mm"], rel=0.02)
+
+
+def test_the_command_runs_on_any_dask_scheduler_by_its_address(tmp_path):
+    """--scheduler tcp://...: a scheduler started elsewhere (here a LocalCluster's), the same results."""
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        rc = robustness.main(["--twins", "3", "--duration", "1.0", "--controllers", "ehgo/tuned",
+                              "--scheduler", cluster.scheduler_address, "--out", str(tmp_path / "far"),
+                              "--no-progress"])
+    assert rc == 0
+    rc = robustness.main(["--twins", "3", "--duration", "1.0", "--controllers", "ehgo/tuned", "--out",
+                          str(tmp_path / "here"), "--no-progress"])
+    assert rc == 0
+    far = json.loads((tmp_path / "far" / "robustness.json").read_text())
+    here = json.loads((tmp_path / "here" / "robustness.json").read_text())
+    assert far["scores"] == here["scores"] and far["layout"].startswith("Dask scheduler tcp://")
