@@ -1,6 +1,8 @@
 """Baselines in batch mode, the fairness figures, the recovery sweep, the position servo."""
 
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -105,3 +107,17 @@ def test_position_mode_follows_a_step_on_the_twin():
     for _ in range(2500):
         twin.step()
     assert np.allclose(twin.q, [0.3, 0.2, -0.2, 0.5], atol=0.03)
+
+
+def test_the_paper_s_gains_with_mu_ten_times():
+    """docs/design.md's figures for config/ehgo_paper_mu10.yaml under the paper's disturbance."""
+    from ehgo_control import scenarios
+    from ehgo_control.experiment import monte_carlo as mc
+    from ehgo_control.ros_params import controller_values
+
+    values = controller_values(str(Path(__file__).resolve().parents[1] / "config" / "ehgo_paper_mu10.yaml"))
+    scores, _ = mc.run_chunk("ehgo", values, [scenarios.load("disturbance").sim], 10.0, 2.0, {})
+    assert [round(v, 3) for v in scores[0]["joint_error_max_rad"]] == [0.011, 0.007, 0.019]
+    assert round(1000 * scores[0]["ee_error_max_m"], 1) == 7.4
+    paper = mc.run_chunk("ehgo", controller_values("paper"), [scenarios.load("disturbance").sim], 10.0, 2.0, {})[0]
+    assert paper[0]["ee_error_max_m"] > 5 * scores[0]["ee_error_max_m"]  # mu is what makes the difference
