@@ -48,6 +48,22 @@ def storage_url(study: str, storage: str | None) -> str:
     return f"sqlite:///{folder / study}.db"
 
 
+def open_study(name: str, url: str, seed: int) -> optuna.Study:
+    """Create or join the study. Workers started together race to create the storage's tables or the
+    study; the loser of that race (a unique-constraint error) joins what the winner made."""
+    import time
+
+    for attempt in range(6):
+        try:
+            return optuna.create_study(study_name=name, storage=url, directions=["minimize", "minimize"],
+                                       load_if_exists=True, sampler=optuna.samplers.TPESampler(seed=seed))
+        except Exception as exc:
+            if attempt == 5 or not ("IntegrityError" in repr(exc) or "UNIQUE constraint" in str(exc)):
+                raise
+            time.sleep(0.2 * (attempt + 1))
+    raise AssertionError("unreachable")
+
+
 def objective(controller: str, base: dict[str, Any], train: tuning.TrainingSet, client: Any = None,
               space: dict[str, tuple[float, float]] | None = None) -> Any:
     space = space or tuning.SPACES[controller]
@@ -75,9 +91,7 @@ def run_study(args: argparse.Namespace) -> int:
         base, space = controller_values(args.base), tuning.SPACES[args.controller]
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     url = storage_url(study_name, args.storage)
-    study = optuna.create_study(study_name=study_name, storage=url,
-                                directions=["minimize", "minimize"], load_if_exists=True,
-                                sampler=optuna.samplers.TPESampler(seed=args.seed))
+    study = open_study(study_name, url, args.seed)
     for key, value in (("controller", controller), ("base", args.controller_class or args.base),
                        ("train", train.source),
                        ("scenarios", train.names), ("duration_s", train.duration_s)):
