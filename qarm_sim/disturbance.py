@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,6 +26,18 @@ class Disturbance:
     frequency: list[float] = field(default_factory=lambda: [0.75] * N_ARM)
     phase: list[float] = field(default_factory=lambda: [0.0] * N_ARM)
     enabled: list[bool] = field(default_factory=lambda: [False] * N_ARM)
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any]) -> Disturbance:
+        """From the sim's disturbance_* parameter names; absent ones keep their defaults."""
+        base = cls()
+
+        def floats(name: str, default: list[float]) -> list[float]:
+            return [float(v) for v in p.get(f"disturbance_{name}", default)]
+
+        return cls(amplitude=floats("amplitude", base.amplitude), frequency=floats("frequency", base.frequency),
+                   phase=floats("phase", base.phase),
+                   enabled=[bool(v) for v in p.get("disturbance_enabled", base.enabled)])
 
     def __post_init__(self) -> None:
         for name in ("amplitude", "frequency", "phase", "enabled"):

@@ -155,15 +155,6 @@ class QArmSimNode(Node):
         )
 
     # -- configuration ---------------------------------------------------------------------
-    @staticmethod
-    def _disturbance(p: dict[str, Any]) -> Disturbance:
-        return Disturbance(
-            amplitude=[float(v) for v in p["disturbance_amplitude"]],
-            frequency=[float(v) for v in p["disturbance_frequency"]],
-            phase=[float(v) for v in p["disturbance_phase"]],
-            enabled=[bool(v) for v in p["disturbance_enabled"]],
-        )
-
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         new = dict(self.p) if hasattr(self, "p") else {}
         for prm in params:
@@ -183,7 +174,7 @@ class QArmSimNode(Node):
         if "step_count" in new and int(new["step_count"]) < 1:
             return SetParametersResult(successful=False, reason="step_count must be >= 1")
         try:
-            dist = self._disturbance(new) if hasattr(self, "p") else None
+            dist = Disturbance.from_params(new) if hasattr(self, "p") else None
         except ValueError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         if hasattr(self, "p"):

@@ -109,15 +109,7 @@ class TwinConfig:
         if "joint_modes" in p:
             out["modes"] = [str(v) for v in p["joint_modes"]]
         if any(f"disturbance_{f}" in p for f in ("amplitude", "frequency", "phase", "enabled")):
-            base = Disturbance()
-
-            def floats(name: str, default: list[float]) -> list[float]:
-                return [float(v) for v in p.get(f"disturbance_{name}", default)]
-
-            out["disturbance"] = Disturbance(
-                amplitude=floats("amplitude", base.amplitude), frequency=floats("frequency", base.frequency),
-                phase=floats("phase", base.phase),
-                enabled=[bool(v) for v in p.get("disturbance_enabled", base.enabled)])
+            out["disturbance"] = Disturbance.from_params(p)
         return cls(**out)
 
     @property

@@ -143,7 +143,7 @@ class Setting:
 
 def run(setting: Setting, out: Path, duration: float = 8.0, outage_at_s: float = 4.0) -> dict[str, Any]:
     """One wall-clock run across the link; the analysed metrics with the setting."""
-    from ehgo_control.analysis.analyze import analyze, run_metrics
+    from ehgo_control.analysis.analyze import run_metrics
     from ehgo_control.recording.bag_reader import load_run
 
     reason = missing_tools(loss=setting.loss_pct > 0, delay=setting.delay_ms > 0)
@@ -199,8 +199,8 @@ def run(setting: Setting, out: Path, duration: float = 8.0, outage_at_s: float =
                     p.wait(timeout=15)
                 except subprocess.TimeoutExpired:
                     p.kill()
-    metrics = analyze(out, figures=False, quiet=True)
-    last = run_metrics(load_run(out), transient_s=duration - 2.0)  # after any outage: the recovery
+    run_data = load_run(out)  # read once: the whole run, then its last 2 s (after any outage: the recovery)
+    metrics, last = run_metrics(run_data), run_metrics(run_data, transient_s=duration - 2.0)
     row = {"setting": setting.label, "delay_ms": setting.delay_ms, "loss_pct": setting.loss_pct,
            "outage_s": setting.outage_s, "late_commands": metrics["late_commands"],
            "late_share_pct": 100.0 * metrics["late_commands"] / (duration * 500.0),

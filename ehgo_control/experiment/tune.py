@@ -61,7 +61,7 @@ def open_study(name: str, url: str, seed: int) -> optuna.Study:
             if attempt == 5 or not ("IntegrityError" in repr(exc) or "UNIQUE constraint" in str(exc)):
                 raise
             time.sleep(0.2 * (attempt + 1))
-    raise AssertionError("unreachable")
+    raise tuning.TrainingError(f"study {name}: could not be opened in {url}")
 
 
 def objective(controller: str, base: dict[str, Any], train: tuning.TrainingSet, client: Any = None,

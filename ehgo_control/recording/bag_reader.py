@@ -162,7 +162,7 @@ def read_metadata(file: Path) -> tuple[dict[str, str], dict[str, dict[str, Any]]
 
 
 @dataclass
-class _RefPoint:
+class RefPoint:
     """One point of a reference window, shaped like a one-point JointTrajectory."""
 
     joint_names: list[str]
@@ -220,7 +220,7 @@ def load_run(path: Path | str) -> RunData:
                 if name == "reference":  # a window: every point is the reference at its own time
                     refs = series.setdefault(name, {})
                     for pt in msg.points:
-                        refs[stamp_to_ns(msg.header.stamp) + stamp_to_ns(pt.time_from_start)] = _RefPoint(
+                        refs[stamp_to_ns(msg.header.stamp) + stamp_to_ns(pt.time_from_start)] = RefPoint(
                             list(msg.joint_names), pt)
                     continue
                 series.setdefault(name, {})[stamp_to_ns(msg.header.stamp)] = msg

@@ -27,8 +27,9 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ehgo_control import scenarios
 from ehgo_control.analysis.analyze import run_metrics
-from ehgo_control.controllers import MODES, ORACLE_KEYS
-from ehgo_control.recording.bag_reader import RunData, align_series
+from ehgo_control.controllers import MODES
+from ehgo_control.experiment.runner import controller_overrides
+from ehgo_control.recording.bag_reader import RefPoint, RunData, align_series
 from ehgo_control.ros_params import gains_path, params_file_values
 from qarm_sim.ros_common import reliable_qos, stamp_to_ns
 from qarm_sim.specs import ARM_JOINTS, N_ARM
@@ -114,7 +115,7 @@ class Samples(Node):
             stamp = stamp_to_ns(msg.header.stamp)
             if name == "reference":  # a window: one reference per point, at its own time
                 for pt in msg.points:
-                    self.series.setdefault(name, {})[stamp + stamp_to_ns(pt.time_from_start)] = _Point(
+                    self.series.setdefault(name, {})[stamp + stamp_to_ns(pt.time_from_start)] = RefPoint(
                         list(msg.joint_names), pt)
                 return
             self.series.setdefault(name, {})[stamp] = msg
@@ -130,16 +131,6 @@ class Samples(Node):
         cmds = self.series.get("joint_effort_cmd", {})
         stamps = sorted(cmds)
         return np.array(stamps, dtype=np.int64), np.array([list(cmds[s].effort) for s in stamps], dtype=float)
-
-
-@dataclass
-class _Point:
-    joint_names: list[str]
-    point: Any
-
-    @property
-    def points(self) -> list[Any]:
-        return [self.point]
 
 
 @dataclass
@@ -160,9 +151,8 @@ def controller_node(controller: str, gains: str, sim: dict[str, Any], namespace:
 
     if controller not in MODES:
         raise ValueError(f"controller must be a Node or one of {MODES}, got {controller!r}")
-    values = config_values(gains_path(gains), "ehgo_controller", mode=controller, wait_for_reference=True)
-    if controller == "computed_torque":
-        values.update({key: sim[name] for key, name in ORACLE_KEYS.items() if name in sim})
+    values = config_values(gains_path(gains), "ehgo_controller", **controller_overrides(controller, sim),
+                           wait_for_reference=True)
     values.update(params)
     return EhgoControllerNode(as_parameters(values), namespace=namespace)
 
