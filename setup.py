@@ -5,13 +5,13 @@ from glob import glob
 from setuptools import find_packages, setup
 
 PACKAGE = "qarm_ehgo"
-EXECUTABLES = ["qarm_sim", "ehgo_controller", "trajectory", "recorder", "closed_loop"]
+EXECUTABLES = ["qarm_sim", "ehgo_controller", "trajectory", "recorder", "closed_loop", "foxglove_live"]
 
 setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=["qarm_sim", "qarm_sim.*", "ehgo_control", "ehgo_control.*"]),
-    package_data={"qarm_sim": ["models/*.xml"]},
+    package_data={"qarm_sim": ["models/*.xml", "models/*.urdf"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -19,6 +19,8 @@ setup(
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
         (f"share/{PACKAGE}/config/robustness", glob("config/robustness/*.yaml")),
         (f"share/{PACKAGE}/config/tuning", glob("config/tuning/*.yaml")),
+        (f"share/{PACKAGE}/config/foxglove", glob("config/foxglove/*.json")),
+        (f"share/{PACKAGE}/urdf", ["qarm_sim/models/qarm.urdf"]),
         # ros2 run looks for <prefix>/lib/<package>/<executable>; pip ignores
         # install_scripts, so the launchers travel as data files.
         (f"lib/{PACKAGE}", [f"scripts/{exe}" for exe in EXECUTABLES]),

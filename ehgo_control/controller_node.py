@@ -10,6 +10,10 @@ Publishes, one of each per joint state, stamped with that state's stamp:
   controller_state  trajectory_msgs/JointTrajectory, one point: positions = e1 (rad),
                     velocities = e2 (rad/s), accelerations = Gamma_k before saturation,
                     effort = u_k sent
+  sigma_true        sensor_msgs/JointState, on the twin only (publish_sigma_true): effort = the
+                    true sigma (eq. 3) of the period ending at the stamp, from ground_truth's
+                    mean acceleration and the u sent for the period; for display, the law never
+                    reads it
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ from ehgo_control.baselines import PidController
 from ehgo_control.controller import ControlStep, EhgoController, Reference
 from ehgo_control.controllers import MODES, make_controller, oracle_config
 from ehgo_control.gains import GainError
-from ehgo_control.observer import HOLDS
+from ehgo_control.observer import HOLDS, sigma_of
 from ehgo_control.reference_buffer import ReferenceBuffer, window_from_msg
 from ehgo_control.ros_params import (
     changed_joints,
@@ -65,6 +69,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
                                   "controller also does so whenever it learns that the sim runs in lockstep"),
     "reference_wait_s": (0.5, "wall seconds to wait for the reference before holding"),
     "diagnostics_rate_hz": (10.0, "rate (in sample time) of controller_status"),
+    "publish_sigma_true": (True, "on the twin, publish sigma_true from ground_truth next to sigma_hat "
+                                 "(display only; nothing is published where ground_truth is absent)"),
     "realtime_priority": (0, REALTIME_HELP),
     **default_gain_params(),
     **default_pid_params(),
@@ -92,7 +98,7 @@ def set_sim_time_default(node: Node) -> None:
 class EhgoControllerNode(Node):
     def __init__(self, overrides: list[Parameter] | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
         super().__init__("ehgo_controller", namespace=namespace, parameter_overrides=overrides or [])
-        declare_all(self, PARAMS, read_only=("mode", "observer_hold", "realtime_priority"))
+        declare_all(self, PARAMS, read_only=("mode", "observer_hold", "realtime_priority", "publish_sigma_true"))
         set_sim_time_default(self)
         self.values = {n: self.get_parameter(n).value for n in PARAMS}
         self.mode = self.values["mode"]
@@ -132,9 +138,13 @@ class EhgoControllerNode(Node):
         self._cmd = JointState(name=list(ARM_JOINTS))
         self._obs = JointState(name=list(ARM_JOINTS))
         self._state = JointTrajectory(joint_names=list(ARM_JOINTS), points=[JointTrajectoryPoint()])
-        if self.mode == "computed_torque":
+        self.sent_u: dict[int, np.ndarray] = {}  # stamp -> u sent, the last few, for sigma_true
+        self.pub_sigma = (self.create_publisher(JointState, "sigma_true", qos)
+                          if self.values["publish_sigma_true"] and self.mode != "position" else None)
+        self._sigma = JointState(name=list(ARM_JOINTS))
+        if self.mode == "computed_torque" or self.pub_sigma is not None:
             self.create_subscription(JointTrajectory, "ground_truth", self._on_ground_truth, qos)
-        else:
+        if self.mode != "computed_torque":
             self.create_subscription(JointState, "joint_states", self._on_joint_states, qos)
         self.create_subscription(JointTrajectory, "reference", self._on_reference, qos)
         self._sim_params = self.create_client(GetParameters, "qarm_sim/get_parameters")
@@ -195,17 +205,34 @@ class EhgoControllerNode(Node):
             self._compute(stamp, y)
 
     def _on_ground_truth(self, msg: JointTrajectory) -> None:
-        """computed_torque: the oracle acts on the true state, sample by sample."""
+        """computed_torque: the oracle acts on the true state, sample by sample; sigma_true."""
         try:
             order = [list(msg.joint_names).index(j) for j in ARM_JOINTS]
             pt = msg.points[0]
             q = np.array([pt.positions[i] for i in order])
             qd = np.array([pt.velocities[i] for i in order])
+            qdd = np.array([pt.accelerations[i] for i in order])
         except (ValueError, IndexError):
             self.problems("bad_ground_truth", "ground_truth lacks an arm joint")
             return
-        self.oracle_twin.set_state(q, qd)
-        self._sample(stamp_to_ns(msg.header.stamp), q)
+        stamp = stamp_to_ns(msg.header.stamp)
+        if self.pub_sigma is not None:
+            self._publish_sigma_true(stamp, qdd)
+        if self.mode == "computed_torque":
+            self.oracle_twin.set_state(q, qd)
+            self._sample(stamp, q)
+
+    def _publish_sigma_true(self, stamp: int, qdd: np.ndarray) -> None:
+        """sigma (eq. 3) over the period ending at `stamp`, under the u sent at the sample before."""
+        before = [s for s in self.sent_u if s < stamp]
+        if not before or self.pub_sigma is None:
+            return
+        u = self.sent_u[max(before)]
+        mu = np.array([float(self.values[f"{j}.mu"]) for j in ARM_JOINTS])
+        msg = self._sigma
+        set_stamp(msg.header.stamp, stamp)
+        msg.effort = sigma_of(qdd, u, mu).tolist()
+        self.pub_sigma.publish(msg)
 
     def _on_joint_states(self, msg: JointState) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
@@ -371,6 +398,10 @@ class EhgoControllerNode(Node):
             set_stamp(cmd.header.stamp, stamp_ns)
             cmd.effort = out.u.tolist()
             self.pub_cmd.publish(cmd)
+        if self.pub_sigma is not None:
+            self.sent_u[stamp_ns] = out.u.copy()
+            if len(self.sent_u) > 8:
+                del self.sent_u[min(self.sent_u)]
         obs = self._obs
         set_stamp(obs.header.stamp, stamp_ns)
         obs.position, obs.velocity, obs.effort = out.eta1.tolist(), out.eta2.tolist(), out.sigma.tolist()

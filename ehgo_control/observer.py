@@ -28,6 +28,11 @@ Vec = NDArray[np.float64]
 HOLDS = ("zoh", "foh")
 
 
+def sigma_of(qdd: Vec, u: Vec, mu: Vec) -> Vec:
+    """The lumped uncertainty the observer estimates, sigma = qdd - u / mu (eq. 3), from the truth."""
+    return np.asarray(qdd, dtype=float) - np.asarray(u, dtype=float) / np.asarray(mu, dtype=float)
+
+
 @dataclass(frozen=True)
 class Discretisation:
     """x+ = ad x + gu u + gy y0 + g1 (y1 - y0) over one gap (g1 is zero for zoh)."""

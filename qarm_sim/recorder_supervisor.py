@@ -23,7 +23,7 @@ from typing import Any
 from qarm_sim.ros_common import package_executable
 
 PROGRESS_TOPIC = "recorder_progress"  # std_msgs/UInt64MultiArray: taken counts of PROGRESS_OF
-PROGRESS_OF = ("joint_states", "ground_truth", "/clock")  # the sim's per-step topics (relative or absolute)
+PROGRESS_OF = ("joint_states", "ground_truth", "pwm_duty", "/clock")  # the sim's per-step topics (relative or absolute)
 PROGRESS_EVERY = 25  # the recorder reports every this many of them taken (all topics together)
 BACKLOG = 75  # lockstep holds while more than this are untaken; below the publishers' depth (100)
 

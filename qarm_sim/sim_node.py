@@ -9,7 +9,11 @@ Publishes (relative to the namespace, default /qarm):
                                           motor current (A) in effort, as Quanser's driver
   ground_truth   trajectory_msgs/JointTrajectory, one point: true q, qd, the mean qdd and
                                           the mean motor torque of the period ending at the stamp
+  pwm_duty       sensor_msgs/JointState   effort = the duty v_k = xi_k u_k applied over the period
+                                          ending at the stamp (after clipping at +-1)
   diagnostics    diagnostic_msgs/DiagnosticArray  duty, current, torque, clipping, counters
+  robot_markers  visualization_msgs/MarkerArray    the arm, tool, reference and trace (sim_visuals)
+  robot_description  std_msgs/String (transient local)  the URDF, qarm_sim/models/qarm.urdf
   /clock         rosgraph_msgs/Clock      sim time, the only time base
 Subscribes:
   joint_effort_cmd    sensor_msgs/JointState  PWM mode: effort = u_k, v_k = xi_k u_k; the stamp
@@ -55,6 +59,7 @@ from qarm_sim.ros_common import (
 from qarm_sim.sim_clock import SimClock
 from qarm_sim.sim_commands import CommandInterface
 from qarm_sim.sim_services import SimServices
+from qarm_sim.sim_visuals import RobotVisuals
 from qarm_sim.specs import ARM_JOINTS, GRIPPER_JOINT, N_ARM, PAPER_XI
 from qarm_sim.twin import QArmTwin, StepTruth, TwinConfig
 from qarm_sim.validation import finite_list
@@ -85,6 +90,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "max_sim_time": (0.0, "pause when sim time reaches this (s); 0 runs forever"),
     "start_paused": (False, "start paused (use the pause/step services)"),
     "diagnostics_rate_hz": (50.0, "diagnostics rate, sim time"),
+    "markers_rate_hz": (30.0, "robot_markers rate, sim time; 0 publishes none"),
+    "markers_trail_s": (8.0, "sim seconds of reference and tool trace drawn in robot_markers"),
     "publish_clock": (True, "publish sim time on /clock; false for a second arm in the same domain (one clock)"),
     "record": (True, "start a recorder for this namespace (every run is recorded)"),
     "record_dir": ("", "recording folder; empty: runs/<UTC time>_<scenario>/"),
@@ -99,7 +106,7 @@ RESTART_ONLY = {
     "control_rate_hz", "physics_rate_hz", "clock_mode", "mass_scale", "payload_mass", "encoder_noise_std",
     "coulomb_scale", "viscous_scale",
     "seed", "command_delay_steps", "initial_pose", "record", "record_dir", "recorder_nice", "scenario", "joint_modes",
-    "publish_clock", "realtime_priority",
+    "publish_clock", "realtime_priority", "markers_rate_hz", "markers_trail_s",
 }
 SUMMARY = "MuJoCo twin of the Quanser QArm with the hardware's topics (PWM and position modes)."
 
@@ -125,6 +132,7 @@ class QArmSimNode(Node):
         qos = reliable_qos(100)
         self.pub_js = self.create_publisher(JointState, "joint_states", qos)
         self.pub_truth = self.create_publisher(JointTrajectory, "ground_truth", qos)
+        self.pub_duty = self.create_publisher(JointState, "pwm_duty", qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", qos)
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", qos) if p["publish_clock"] else None
         self.counters = {"commands": 0, "late_commands": 0, "ticks_before_first_command": 0,
@@ -135,12 +143,18 @@ class QArmSimNode(Node):
             self.create_subscription(UInt64MultiArray, PROGRESS_TOPIC, self._on_recorder_progress, reliable_qos(10))
         self.commands = CommandInterface(self, qos)
         self.sim_services = SimServices(self)
+        if not float(p["markers_rate_hz"]) >= 0.0 or not float(p["markers_trail_s"]) > 0.0:
+            raise UserError(f"qarm_sim: markers_rate_hz must be >= 0 and markers_trail_s > 0, got "
+                            f"{p['markers_rate_hz']} and {p['markers_trail_s']}")
+        self.visuals = RobotVisuals(self, float(p["markers_rate_hz"]), float(p["markers_trail_s"]),
+                                    float(p["control_rate_hz"]))
 
         # Reused for every publish (publish() serializes at once); only values change.
         self._js = JointState(name=[*ARM_JOINTS, GRIPPER_JOINT])
         self._clock_msg = ClockMsg()
         self._truth = JointTrajectory(joint_names=list(ARM_JOINTS), points=[JointTrajectoryPoint()])
-        self.published = {"joint_states": 0, "ground_truth": 0, "diagnostics": 0, "/clock": 0}
+        self._duty = JointState(name=list(ARM_JOINTS))
+        self.published = {"joint_states": 0, "ground_truth": 0, "pwm_duty": 0, "diagnostics": 0, "/clock": 0}
         self.clip_steps = np.zeros(N_ARM, dtype=int)
         self.last_truth: StepTruth | None = None
         self.diag_every = max(1, round(p["control_rate_hz"] / max(p["diagnostics_rate_hz"], 1e-9)))
@@ -204,7 +218,8 @@ class QArmSimNode(Node):
             self.sim_clock.on_recorder_progress()
 
     def recorded_publishers(self) -> list[Any]:
-        return [self.pub_js, self.pub_truth, self.pub_diag] + ([self.pub_clock] if self.pub_clock else [])
+        extra = [p for p in (self.pub_clock, self.visuals.pub) if p is not None]
+        return [self.pub_js, self.pub_truth, self.pub_duty, self.pub_diag, *extra]
 
     def close(self) -> None:
         self.recorder.close()
@@ -237,6 +252,7 @@ class QArmSimNode(Node):
         if republish:
             return
         self._publish_truth(now)
+        self.visuals.after_state(self.counters["steps"], now, self.twin.q)
         if self.counters["steps"] % self.diag_every == 0:
             self.publish_diagnostics(ns_to_stamp(now))
 
@@ -253,6 +269,11 @@ class QArmSimNode(Node):
             pt.accelerations, pt.effort = tr.acceleration.tolist(), tr.torque.tolist()
         self.pub_truth.publish(msg)
         self.published["ground_truth"] += 1
+        duty = self._duty
+        set_stamp(duty.header.stamp, now)
+        duty.effort = tr.duty.tolist() if tr is not None and tr.stamp_ns == now else [0.0] * N_ARM
+        self.pub_duty.publish(duty)
+        self.published["pwm_duty"] += 1
 
     def publish_diagnostics(self, stamp: Any) -> None:
         tr = self.last_truth
@@ -277,6 +298,7 @@ class QArmSimNode(Node):
         summary = DiagnosticStatus(name="qarm_sim: interface", hardware_id="qarm_twin", level=DiagnosticStatus.OK)
         summary.message = "torque on" if self.twin.torque_enabled else "torque off (watchdog)"
         values = {**self.counters, **{f"published_{k}": v for k, v in self.published.items()}}
+        values["published_robot_markers"] = self.visuals.published
         values.update({f"rejected_{k}": v for k, v in self.commands.problems.counts.items()})
         values["sim_time"] = f"{self.twin.time:.6f}"
         values["led_rgb"] = ",".join(f"{v:.3f}" for v in self.commands.led)

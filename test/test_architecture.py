@@ -7,8 +7,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 # Lower layers first; a module may import only from its own layer or a lower one.
-LAYERS = ("qarm_sim", "ehgo_control", "ehgo_control.recording", "ehgo_control.analysis", "ehgo_control.experiment",
-          "ehgo_control.testing")
+LAYERS = ("qarm_sim", "ehgo_control", "ehgo_control.recording", "ehgo_control.viewing", "ehgo_control.analysis",
+          "ehgo_control.experiment", "ehgo_control.testing")
 
 
 def modules() -> dict[str, Path]:

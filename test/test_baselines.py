@@ -10,7 +10,7 @@ from ehgo_control.analysis.loop_figures import figures
 from ehgo_control.baselines import ComputedTorque, PidController, PidGains
 from ehgo_control.controller import EhgoController
 from ehgo_control.experiment.batch import run_batch
-from ehgo_control.experiment.recovery import _slopes, sweep
+from ehgo_control.experiment.recovery import SATURATION, _slopes, sweep
 from ehgo_control.gains import GainError, JointGains
 from ehgo_control.reference import CartesianReference, CirclePath, SmoothStart
 from ehgo_control.ros_params import DEFAULT_MU, default_pid_params
@@ -77,6 +77,13 @@ def test_recovery_error_falls_like_epsilon():
     for s in res["slopes"]["exact_encoder"][:2]:
         assert 0.6 < s["slope"] < 1.6
     assert res["peaking"]["without_saturation"]["max_abs_u"] >= res["peaking"]["with_saturation"]["max_abs_u"]
+
+
+def test_without_eq_19_the_smallest_epsilon_peaks_at_47_as_design_md_says():
+    """docs/design.md (Theorem 1, saturation): |u| = 47 at eps = 0.002 without eq. 19, within S with it."""
+    pk = sweep(alpha=10.0, seconds=2.0, epsilons=(0.002,))["peaking"]
+    assert round(pk["without_saturation"]["max_abs_u"]) == 47
+    assert pk["with_saturation"]["max_abs_u"] <= max(SATURATION)
 
 
 def test_slope_fit_stops_where_the_error_turns():

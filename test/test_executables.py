@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-EXES = ["qarm_sim", "ehgo_controller", "trajectory", "recorder", "closed_loop"]
+EXES = ["qarm_sim", "ehgo_controller", "trajectory", "recorder", "closed_loop", "foxglove_live"]
 
 
 def resolve(exe: str) -> Path:

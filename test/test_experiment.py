@@ -152,15 +152,18 @@ def test_bad_options_are_one_line_errors(bad):
 
 def test_wall_clock_run_counts_late_commands(tmp_path):
     out = tmp_path / "wall"
-    res = run_experiment("--duration", "1.5", "--scenario", "nominal", "--clock", "wall", "--out", str(out))
+    res = run_experiment("--duration", "1.5", "--scenario", "nominal", "--clock", "wall", "--real-time-factor", "0.5",
+                         "--out", str(out))
     assert res.returncode == 0, res.stdout + res.stderr
     metrics = json.loads((out / "metrics.json").read_text())
-    diag = load_run(out).diagnostics
+    run = load_run(out)
+    assert run.param("qarm_sim", "real_time_factor", None) == 0.5  # --real-time-factor reaches the sim
+    diag = run.diagnostics
     assert metrics["late_commands"] == int(diag["late_commands"])  # what the sim counted, carried through
     assert metrics["late_commands"] < 0.5 * metrics["sim_published"]["joint_states"]  # most commands arrive in time
     assert metrics["messages"]["/qarm/joint_states"] >= 700
     published = metrics["sim_published"]
-    for topic in ("joint_states", "ground_truth", "diagnostics"):
+    for topic in ("joint_states", "ground_truth", "pwm_duty", "diagnostics", "robot_markers"):
         assert metrics["messages"][f"/qarm/{topic}"] == published[topic], topic
     assert metrics["messages"]["/clock"] == published["/clock"]
     assert max(metrics["joint_error_max_rad"].values()) < 0.005

@@ -239,6 +239,16 @@ def test_the_recorder_runs_at_a_lower_priority_than_the_loop(ros, tmp_path):
         QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, recorder_nice=25))
 
 
+def test_the_wall_clock_ticks_at_the_control_rate_times_the_real_time_factor(ros):
+    _executor, add = ros
+    for rtf, rate in ((4.0, 500.0), (0.5, 1000.0)):
+        sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
+                                        real_time_factor=rtf, control_rate_hz=rate, physics_rate_hz=4 * rate),
+                              namespace=f"rtf{int(rtf * 10)}"))
+        assert sim.sim_clock.tick_period == pytest.approx(1.0 / (rate * rtf))
+        assert sim.sim_clock.wall_timer.timer_period_ns == round(1e9 / (rate * rtf))
+
+
 def test_a_late_wall_tick_restarts_the_period_instead_of_catching_up(ros, monkeypatch):
     executor, add = ros
     sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall")))

@@ -52,13 +52,13 @@ def record(ros, folder: Path, count: int) -> tuple[RecorderNode, int]:
     pub = src.create_publisher(JointState, "joint_states", 1000)
     wait_matched(ros, pub, 1)
     wait_matched(ros, rec.subs["/qarm/joint_states"], 1)  # both sides, or the first message can be lost
-    t0 = time.monotonic()
-    for k in range(count):  # at the QArm's 500 Hz
+    def taken() -> int:
+        return rec.writer.counts().get("/qarm/joint_states", 0) if rec.writer is not None else count
+
+    for k in range(count):  # paced by what the recorder took: never more than 500 ahead (depth 1000)
+        spin_until(ros, lambda k=k: taken() >= k - 500, 30, "the recorder to keep up")
         pub.publish(make_msg(k))
-        while time.monotonic() < t0 + (k + 1) / 500.0:
-            ros.spin_once(timeout_sec=0.0005)
-    spin_until(ros, lambda: rec.writer is None or rec.writer.counts().get("/qarm/joint_states", 0) >= count,
-               30, "the recorder to take every message")
+    spin_until(ros, lambda: taken() >= count, 30, "the recorder to take every message")
     return rec, count
 
 
@@ -98,28 +98,44 @@ def test_round_trip_with_rosbags_and_mcap_and_no_loss(ros, tmp_path):
     assert {"run_info", "rosbag2"} <= meta
 
 
-def test_sigkill_loses_at_most_about_a_second(tmp_path):
+def taken_by_status(msgs: list, topic: str = "/qarm/joint_states") -> int:
+    """Messages of `topic` the recorder reports on recorder_status as taken (latest report)."""
+    for arr in reversed(msgs):
+        for st in arr.status:
+            for kv in st.values:
+                if kv.key == topic:
+                    return int(kv.value)
+    return 0
+
+
+@pytest.mark.parametrize(("flush_period_s", "kept"), [(0.0, "all"), (1e6, "none")])
+def test_sigkill_keeps_every_message_taken_before_the_last_flush(tmp_path, flush_period_s, kept):
+    """The bound on a SIGKILL's loss is the flush period (0.5 s by default): flushing after every
+    write keeps every message the recorder had taken; never flushing keeps none of an open chunk."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
     folder = tmp_path / "killed"
-    rclpy.init()
-    node = Node("source", namespace="qarm")
-    pub = node.create_publisher(JointState, "joint_states", 1000)
+    count = 800  # < the publisher's depth (1000): none can be dropped before the recorder takes it
     proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.recording.recorder_node", "--ros-args",
-                             "-p", f"output_dir:={folder}"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                             "-p", f"output_dir:={folder}", "-p", f"flush_period_s:={flush_period_s}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    rclpy.init()
+    ex = SingleThreadedExecutor()
+    node = Node("source", namespace="qarm")
+    ex.add_node(node)
+    status: list[DiagnosticArray] = []
+    node.create_subscription(DiagnosticArray, "recorder_status", status.append, 10)
+    pub = node.create_publisher(JointState, "joint_states", 1000)
     try:
-        end = time.monotonic() + 30
-        while pub.get_subscription_count() < 1 and time.monotonic() < end:
-            time.sleep(0.05)
-        assert pub.get_subscription_count() == 1
-        sent = 0
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 3.0:  # 500 Hz for 3 s
-            pub.publish(make_msg(sent))
-            sent += 1
-            time.sleep(max(0.0, t0 + sent / 500.0 - time.monotonic()))
-        time.sleep(0.05)
+        wait_matched(ex, pub, 1, 30)
+        spin_until(ex, lambda: bool(status), 30, "the recorder's first status")
+        for k in range(count):
+            pub.publish(make_msg(k))
+        spin_until(ex, lambda: taken_by_status(status) >= count, 30, "the recorder to take every message")
         proc.send_signal(signal.SIGKILL)
         proc.wait()
     finally:
+        proc.kill()
         node.destroy_node()
         rclpy.try_shutdown()
     file = next(folder.glob("*.mcap"))
@@ -127,10 +143,11 @@ def test_sigkill_loses_at_most_about_a_second(tmp_path):
     out = recover(file)
     with AnyReader([out], default_typestore=STORE) as reader:
         con = [c for c in reader.connections if c.topic == "/qarm/joint_states"]
-        got = con[0].msgcount if con else 0
-        last = max(reader.deserialize(raw, c.msgtype).velocity[0] for c, _t, raw in reader.messages(connections=con))
-    assert got >= sent - 600, (got, sent)  # at most ~1 s at 500 Hz (+ margin) lost
-    assert int(last) == got - 1  # what survived is a complete prefix
+        got = [reader.deserialize(raw, c.msgtype).velocity[0] for c, _t, raw in reader.messages(connections=con)]
+    if kept == "all":
+        assert [int(v) for v in got] == list(range(count))  # every message taken, in order
+    else:
+        assert got == []  # the open chunk was never flushed: what a flush period bounds
 
 
 def test_a_full_disk_stops_the_recording_loudly_and_nothing_else(ros, tmp_path):

@@ -28,6 +28,7 @@ from ehgo_control.analysis.metrics import (
 )
 from ehgo_control.recording.bag_reader import RunData, RunReadError, load_run
 from ehgo_control.ros_params import default_gain_params
+from ehgo_control.viewing.video import VideoError, parse_size, write_video
 
 PAPER_NOMINAL = {"joint_error_max_rad": 0.01, "ee_error_max_pct": 3.0}
 PAPER_DISTURBED = {"joint_error_max_rad": 0.01, "ee_error_max_m": 0.01}
@@ -207,17 +208,38 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False) -> dict[str, 
     return metrics
 
 
+def add_video_options(ap: argparse.ArgumentParser) -> None:
+    g = ap.add_argument_group("video (MuJoCo offscreen, from ground_truth)")
+    g.add_argument("--video", action="store_true", help="render RUN/video.mp4 (or --video-out)")
+    g.add_argument("--video-out", type=Path, default=None, help="video file, .mp4 (H.264) or .gif")
+    g.add_argument("--fps", type=float, default=30.0, help="frames per second of sim time (default 30)")
+    g.add_argument("--size", default="640x480", help="WIDTHxHEIGHT, even (default 640x480)")
+    g.add_argument("--from", dest="video_from", type=float, default=None, help="first sim second drawn")
+    g.add_argument("--to", dest="video_to", type=float, default=None, help="last sim second drawn")
+    g.add_argument("--gl", default="auto", help="auto (EGL, then OSMesa), egl or osmesa")
+
+
+def video_from_args(path: Path, args: argparse.Namespace, progress: bool = True) -> Path:
+    folder = path if path.is_dir() else path.parent
+    out = args.video_out or folder / "video.mp4"
+    return write_video(load_run(path), out, args.fps, parse_size(args.size), args.video_from, args.video_to,
+                       args.gl, progress)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="analyze_run", description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path, help="run folders or .mcap files")
     ap.add_argument("--no-figures", action="store_true")
     ap.add_argument("--out", type=Path, default=None, help="where a comparison of several runs goes")
+    add_video_options(ap)
     args = ap.parse_args(argv)
     results, failed = [], 0
     for p in args.runs:
         try:
             results.append((p, analyze(p, figures=not args.no_figures)))
-        except RunReadError as exc:
+            if args.video:
+                print(f"video:   {video_from_args(p, args)}")
+        except (RunReadError, VideoError) as exc:
             print(f"analyze_run: error: {exc}", file=sys.stderr)
             failed += 1
     if len(results) > 1:

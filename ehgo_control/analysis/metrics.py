@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ehgo_control.observer import sigma_of
 from qarm_sim import kinematics
 
 Vec = NDArray[np.float64]
@@ -48,7 +49,7 @@ def true_sigma(t: Vec, qdd_prev: Vec, u: Vec, mu: Vec, period_s: float) -> Vec:
     """
     sigma = np.full_like(qdd_prev, np.nan)
     ok = consecutive(t, period_s)
-    sigma[ok] = qdd_prev[ok] - u[np.flatnonzero(ok) - 1] / mu[None, :]
+    sigma[ok] = sigma_of(qdd_prev[ok], u[np.flatnonzero(ok) - 1], mu[None, :])
     return sigma
 
 

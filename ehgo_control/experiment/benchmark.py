@@ -143,7 +143,8 @@ def _loop_timing(folder: Path) -> tuple[float, dict[str, float]]:
 
 
 def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, executor: str,
-              realtime: int = 0, backpressure: bool = True) -> dict[str, Any]:
+              realtime: int = 0, backpressure: bool = True, sim: dict[str, Any] | None = None,
+              controller: dict[str, Any] | None = None) -> dict[str, Any]:
     """One closed loop through DDS (nominal scenario), as run_experiment runs it; its figures."""
     from ehgo_control import scenarios
     from ehgo_control.experiment.runner import RunSpec, run_one
@@ -152,8 +153,9 @@ def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, ex
     seconds = 4.0 if clock == "lockstep" else 3.0
     extra = {"control_rate_hz": rate, "physics_rate_hz": 4 * rate}
     spec = RunSpec(scen, "tuned", seconds, clock, out=tmp / label, progress=False, composed=composed,
-                   extra_sim={**extra, "realtime_priority": realtime, "record_backpressure": backpressure},
-                   extra_controller={"realtime_priority": realtime})
+                   extra_sim={**extra, "realtime_priority": realtime, "record_backpressure": backpressure,
+                              **(sim or {})},
+                   extra_controller={"realtime_priority": realtime, **(controller or {})})
     spec.scenario = scenarios.Scenario(**{**scen.__dict__, "trajectory": {"control_rate_hz": rate}})
     with mock.patch.dict(os.environ, {"QARM_EXECUTOR": executor}):
         t0 = time.monotonic()
@@ -187,6 +189,30 @@ LOOPS: dict[str, tuple[Any, ...]] = {  # label: (clock, rate, composed, executor
 def bench_loops(tmp: Path) -> dict[str, Any]:
     """The closed loop through DDS: layouts (processes, composed) and executors, same run."""
     return {label: _loop_run(tmp, label, *cfg) for label, cfg in LOOPS.items()}
+
+
+VIEWING: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {  # label: (sim, controller) parameters
+    "with_markers": ({}, {}),
+    "no_markers": ({"markers_rate_hz": 0.0}, {}),
+    "no_markers_no_sigma_true": ({"markers_rate_hz": 0.0}, {"publish_sigma_true": False}),
+}
+
+
+def bench_viewing(tmp: Path, repeats: int = 3) -> dict[str, float]:
+    """What drawing costs the lockstep loop: robot_markers (30 Hz) and sigma_true on and off.
+
+    The variants are interleaved `repeats` times (this VM's speed drifts) and their medians compared.
+    """
+    rtf: dict[str, list[float]] = {k: [] for k in VIEWING}
+    for i in range(repeats):
+        for label, (sim, ctl) in VIEWING.items():
+            run = _loop_run(tmp, f"viewing_{label}_{i}", "lockstep", 500.0, False, "events", sim=sim, controller=ctl)
+            rtf[label].append(run["real_time_factor"])
+    med = {k: float(np.median(v)) for k, v in rtf.items()}
+    return {**{f"{k}_real_time_factor": v for k, v in med.items()},
+            "markers_cost": 1.0 - med["with_markers"] / med["no_markers"],
+            "markers_and_sigma_true_cost": 1.0 - med["with_markers"] / med["no_markers_no_sigma_true"],
+            "repeats": float(repeats)}
 
 
 def _echo_server() -> None:
@@ -421,6 +447,7 @@ def main(argv: list[str] | None = None) -> int:
         res["monte_carlo"] = bench_monte_carlo()
         res["echo"] = bench_echo()
         res["loops"] = bench_loops(args.out)
+        res["viewing"] = bench_viewing(args.out)
         res["recorder"] = bench_recorder()
         res["reading"] = bench_reading(args.out / "processes_lockstep")
     (args.out / "benchmark.json").write_text(json.dumps(res, indent=2))

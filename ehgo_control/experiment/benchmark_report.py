@@ -61,6 +61,12 @@ def performance_table(b: dict[str, Any]) -> str:
         ("lockstep backpressure (the sim holds while the recorder is 75 messages behind: nothing lost)",
          f"x{pl['real_time_factor']:.2f} real time with it", f"without (record_backpressure false): "
          f"x{pn['real_time_factor']:.2f}, same run", ""),
+        *([("drawing: robot_markers at 30 Hz (lockstep, 3 processes, medians of "
+            f"{vw['repeats']:.0f} interleaved runs)",
+            f"x{vw['with_markers_real_time_factor']:.2f} real time with them: {_pct(vw['markers_cost'])} slower",
+            f"without (markers_rate_hz 0): x{vw['no_markers_real_time_factor']:.2f}; without sigma_true too: "
+            f"x{vw['no_markers_no_sigma_true_real_time_factor']:.2f} "
+            f"({_pct(vw['markers_and_sigma_true_cost'])} for both)", "< 5 %")] if (vw := b.get("viewing")) else []),
         ("floor: a bare JointState echo between two processes (no work, no recorder)",
          f"{ec['round_trips_per_s']:.0f} round trips/s: at most x{ec['round_trips_per_s'] / 500:.1f} at 500 Hz",
          "one lockstep step needs at least one such round trip", ""),

@@ -12,10 +12,12 @@ from pathlib import Path
 from typing import Any
 
 from ehgo_control import scenarios
+from ehgo_control.analysis.analyze import add_video_options, video_from_args
 from ehgo_control.experiment.nodes import ExperimentError
 from ehgo_control.experiment.runner import CONTROLLERS, RunSpec, run_one
 from ehgo_control.recording.bag_reader import RunReadError
 from ehgo_control.scenarios import ScenarioError
+from ehgo_control.viewing.video import VideoError, parse_size
 
 INCOMPLETE = 3  # exit code of a run whose recording lacks messages: its claims are not judged
 
@@ -67,8 +69,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--recovery", action="store_true",
                     help="Theorem 1 (iii): sweep epsilon against the state-feedback reference (batch mode)")
     ap.add_argument("--alpha", type=float, default=10.0, help="with --recovery: alpha1 = alpha2")
+    add_video_options(ap)
     args = ap.parse_args(argv)
     try:
+        if args.video:
+            parse_size(args.size)  # refused before the run, not after it
         if args.recovery:
             from ehgo_control.experiment import recovery
 
@@ -87,8 +92,10 @@ def main(argv: list[str] | None = None) -> int:
               f"{spec.duration:g} s, {args.clock} clock{', composed' if args.composed else ''}")
         folder, metrics = run_one(spec)
         print_result(folder, metrics)
+        if args.video:
+            print(f"video:     {video_from_args(folder, args, progress=not args.no_progress)}")
         return 0 if metrics["recording_complete"] else INCOMPLETE
-    except (ExperimentError, ScenarioError, RunReadError) as exc:
+    except (ExperimentError, ScenarioError, RunReadError, VideoError) as exc:
         print(f"run_experiment: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -23,11 +23,12 @@ def parameter_tables() -> str:
     from ehgo_control.controller_node import PARAMS as CONTROLLER
     from ehgo_control.recording.recorder_node import PARAMS as RECORDER
     from ehgo_control.trajectory_node import PARAMS as TRAJECTORY
+    from ehgo_control.viewing.foxglove_live import PARAMS as LIVE
     from qarm_sim.sim_node import PARAMS as SIM
 
     out = []
     for exe, params in (("qarm_sim", SIM), ("ehgo_controller", CONTROLLER), ("trajectory", TRAJECTORY),
-                        ("recorder", RECORDER)):
+                        ("recorder", RECORDER), ("foxglove_live", LIVE)):
         out += [f"#### `{exe}`", "", "| parameter | default | meaning |", "|---|---|---|"]
         for name, (default, desc) in params.items():
             out.append(f"| `{name}` | `{default!r}` | {desc.replace('|', '/')} |")

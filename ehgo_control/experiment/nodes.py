@@ -104,7 +104,7 @@ class GraphWatcher:
 
     def recorded_topics(self) -> list[str]:
         """The sim's topics the recorder must hold every message of (/clock unless the sim keeps it off)."""
-        topics = [f"{self.ns}/joint_states", f"{self.ns}/ground_truth", f"{self.ns}/diagnostics"]
+        topics = [f"{self.ns}/{t}" for t in ("joint_states", "ground_truth", "pwm_duty", "diagnostics")]
         return topics + (["/clock"] if self.publish_clock else [])
 
     def matched(self, controller: str = "ehgo", own: bool = False) -> list[str]:
@@ -217,9 +217,9 @@ def wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float =
         watcher.spin(0.2)
         sim, rec = watcher.sim, watcher.recorder
         # The sim counts /clock by its full name and its own topics by their relative names.
-        want = {t: sim.get("published_" + (t if t == "/clock" else t.rsplit("/", 1)[-1]))
-                for t in watcher.recorded_topics()}
-        if rec and all(v is not None and rec.get(k) == v for k, v in want.items()):
+        topics = [*watcher.recorded_topics(), f"{watcher.ns}/robot_markers"]  # markers: 0 when off
+        want = {t: sim.get("published_" + (t if t == "/clock" else t.rsplit("/", 1)[-1])) for t in topics}
+        if rec and all(v is not None and int(rec.get(k, 0)) == int(v) for k, v in want.items()):
             return
     sys.stderr.write("warning: the recorder's counts did not reach the sim's before the timeout\n")
 

@@ -49,19 +49,22 @@ def storage_url(study: str, storage: str | None) -> str:
 
 
 def open_study(name: str, url: str, seed: int) -> optuna.Study:
-    """Create or join the study. Workers started together race to create the storage's tables or the
-    study; the loser of that race (a unique-constraint error) joins what the winner made."""
-    import time
+    """Create or join the study. Workers started together would race to create an SQLite
+    storage's tables (seen: "table trials already exists", a UNIQUE constraint on
+    alembic_version): creating is serialised by a lock file beside the database."""
+    import fcntl
 
-    for attempt in range(6):
-        try:
-            return optuna.create_study(study_name=name, storage=url, directions=["minimize", "minimize"],
-                                       load_if_exists=True, sampler=optuna.samplers.TPESampler(seed=seed))
-        except Exception as exc:
-            if attempt == 5 or not ("IntegrityError" in repr(exc) or "UNIQUE constraint" in str(exc)):
-                raise
-            time.sleep(0.2 * (attempt + 1))
-    raise tuning.TrainingError(f"study {name}: could not be opened in {url}")
+    def create() -> optuna.Study:
+        return optuna.create_study(study_name=name, storage=url, directions=["minimize", "minimize"],
+                                   load_if_exists=True, sampler=optuna.samplers.TPESampler(seed=seed))
+
+    if not url.startswith("sqlite:///"):
+        return create()
+    lock = Path(url[len("sqlite:///"):] + ".lock")
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "w") as f:  # closing it releases the lock
+        fcntl.flock(f, fcntl.LOCK_EX)
+        return create()
 
 
 def objective(controller: str, base: dict[str, Any], train: tuning.TrainingSet, client: Any = None,

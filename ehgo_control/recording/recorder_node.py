@@ -18,6 +18,7 @@ import json
 import os
 import subprocess
 import sys
+from collections.abc import Container, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +27,7 @@ from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import UInt64MultiArray
 
 from ehgo_control.recording.bag_writer import BagWriter
@@ -46,6 +47,7 @@ SUMMARY = "Records the namespace's topics to a rosbag2-compatible MCAP bag."
 KNOWN_TOPICS = {
     "joint_states": "sensor_msgs/msg/JointState",
     "ground_truth": "trajectory_msgs/msg/JointTrajectory",
+    "pwm_duty": "sensor_msgs/msg/JointState",
     "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "joint_effort_cmd": "sensor_msgs/msg/JointState",
     "joint_position_cmd": "std_msgs/msg/Float64MultiArray",
@@ -56,11 +58,50 @@ KNOWN_TOPICS = {
     "controller_state": "trajectory_msgs/msg/JointTrajectory",
     "controller_status": "diagnostic_msgs/msg/DiagnosticArray",
     "reference": "trajectory_msgs/msg/JointTrajectory",
+    "robot_markers": "visualization_msgs/msg/MarkerArray",
+    "robot_description": "std_msgs/msg/String",
+    "sigma_true": "sensor_msgs/msg/JointState",
     "/clock": "rosgraph_msgs/msg/Clock",
     "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
     "/rosout": "rcl_interfaces/msg/Log",
 }
 SKIP = {"recorder_status"}
+LATCHED = {"robot_description"}  # transient local: published once, before the recorder starts
+
+
+GLOBAL_TOPICS = ("/clock", "/parameter_events", "/rosout")
+
+
+def new_topics(node: Node, seen: Container[str], skip: Container[str] = SKIP) -> Iterator[tuple[str, str, list[Any]]]:
+    """Topics of the node's namespace (and GLOBAL_TOPICS) not in `seen`: (name, type, offered QoS)."""
+    ns = node.get_namespace().rstrip("/") + "/"
+    for topic, types in node.get_topic_names_and_types():
+        rel = topic[len(ns):] if topic.startswith(ns) else None
+        if topic in seen or rel in skip or not types:
+            continue
+        if rel is None and topic not in GLOBAL_TOPICS:
+            continue
+        yield topic, types[0], [i.qos_profile for i in node.get_publishers_info_by_topic(topic)]
+
+
+def subscription_qos(latched: bool, offered: list[Any] | None) -> QoSProfile:
+    """KEEP_ALL reliable (best effort if every publisher is); transient local for a latched topic."""
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
+    if offered and all(q.reliability == ReliabilityPolicy.BEST_EFFORT for q in offered):
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+    if latched:
+        qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
+    return qos
+
+
+def is_latched(relative: str, offered: list[Any] | None) -> bool:
+    return relative in LATCHED or bool(offered and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                                         for q in offered))
+
+
+def relative_name(node: Node, topic: str) -> str:
+    ns = node.get_namespace().rstrip("/") + "/"
+    return topic[len(ns):] if topic.startswith(ns) else topic
 
 
 def msg_class(type_name: str) -> Any:
@@ -162,10 +203,12 @@ class RecorderNode(Node):
             return
         # KEEP_ALL: a sample the recorder has not taken yet is never dropped on its side; the
         # sim's lockstep holds on the progress it reports (recorder_supervisor), so none is lost.
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
-        if offered and all(q.reliability == ReliabilityPolicy.BEST_EFFORT for q in offered):
-            qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
-        qos_list = [qos_dict(q) for q in offered] if offered else [qos_dict(reliable_qos(100))]
+        latched = is_latched(relative_name(self, topic), offered)
+        qos = subscription_qos(latched, offered)
+        default = reliable_qos(100)
+        if latched:
+            default.durability, default.depth = DurabilityPolicy.TRANSIENT_LOCAL, 1
+        qos_list = [qos_dict(q) for q in offered] if offered else [qos_dict(default)]
         if not self._guard(lambda w: w.add_topic(topic, type_name, qos_list)):
             return
 
@@ -189,15 +232,9 @@ class RecorderNode(Node):
             self.get_logger().warning("parent process is gone: finishing the bag")
             self.close()
             os._exit(0)
+        for topic, type_name, offered in new_topics(self, self.subs):
+            self._subscribe(topic, type_name, offered)
         ns = self.get_namespace().rstrip("/") + "/"
-        for topic, types in self.get_topic_names_and_types():
-            rel = topic[len(ns):] if topic.startswith(ns) else None
-            if topic in self.subs or rel in SKIP or not types:
-                continue
-            if rel is None and topic not in ("/clock", "/parameter_events", "/rosout"):
-                continue
-            offered = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
-            self._subscribe(topic, types[0], offered)
         for name, node_ns in self.get_node_names_and_namespaces():
             fqn = f"{node_ns.rstrip('/')}/{name}"
             if node_ns.rstrip("/") + "/" == ns and fqn not in self.param_nodes and name != "recorder":

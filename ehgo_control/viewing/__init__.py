@@ -1,0 +1,1 @@
+"""Seeing the arm: videos of recorded runs and the live Foxglove server."""

@@ -1,0 +1,122 @@
+"""ROS 2 node `foxglove_live`: the run's topics, live, on a Foxglove WebSocket server.
+
+foxglove_bridge is not on PyPI; this node does its job for one namespace with foxglove-sdk:
+it subscribes raw to every topic the recorder would record (the known ones at once, any
+other that appears under the namespace, /clock and /rosout), advertises each as a channel
+with its ROS 2 message definition (schema encoding ros2msg) and forwards the CDR bytes as
+received. Foxglove connects to ws://HOST:PORT ("Open connection", "Foxglove WebSocket").
+Latched topics (robot_description) are sent again every `latched_every_s` so that a client
+that connects later still gets them.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ehgo_control.recording.recorder_node import (
+    GLOBAL_TOPICS,
+    KNOWN_TOPICS,
+    is_latched,
+    msg_class,
+    new_topics,
+    relative_name,
+    subscription_qos,
+)
+from ehgo_control.recording.ros2_schema import message_definition
+from qarm_sim.ros_common import DEFAULT_NAMESPACE, UserError, declare_all, run_node
+
+PARAMS: dict[str, tuple[Any, str]] = {
+    "host": ("127.0.0.1", "address the WebSocket server binds to (0.0.0.0: every interface)"),
+    "port": (8765, "WebSocket port (0: any free port, said in the log)"),
+    "exclude": ([""], "topics (relative or absolute) not served"),
+    "latched_every_s": (2.0, "wall seconds between re-sends of latched topics (robot_description)"),
+}
+SUMMARY = "Serves the namespace's topics to Foxglove over its WebSocket protocol (foxglove-sdk)."
+SKIP = {"recorder_status", "recorder_progress"}
+
+
+class FoxgloveLiveNode(Node):
+    raw_subscriptions = True  # CDR bytes in, the same bytes out
+
+    def __init__(self, overrides: list[Parameter] | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
+        import foxglove
+
+        super().__init__("foxglove_live", namespace=namespace, parameter_overrides=overrides or [])
+        declare_all(self, PARAMS, read_only=PARAMS)
+        p = {n: self.get_parameter(n).value for n in PARAMS}
+        if not 0 <= int(p["port"]) <= 65535:
+            raise UserError(f"foxglove_live: port must be within 0..65535, got {p['port']}")
+        if not float(p["latched_every_s"]) > 0:
+            raise UserError(f"foxglove_live: latched_every_s must be > 0, got {p['latched_every_s']}")
+        self.excluded = {self.resolve_topic_name(t) for t in p["exclude"] if t}
+        self.fox = foxglove.Context()
+        try:
+            self.server = foxglove.start_server(name=f"qarm_ehgo {self.get_namespace()}", host=p["host"],
+                                                port=int(p["port"]), context=self.fox)
+        except Exception as exc:  # the port is taken, or the host is not ours
+            raise UserError(f"foxglove_live: cannot serve on {p['host']}:{p['port']}: {exc}") from None
+        self.port = int(self.server.port)
+        self.channels: dict[str, Any] = {}
+        self.subs: dict[str, Any] = {}
+        self.forwarded: dict[str, int] = {}
+        self.latched: dict[str, bytes] = {}
+        for rel, type_name in KNOWN_TOPICS.items():
+            topic = self.resolve_topic_name(rel)
+            if rel.startswith("/") and rel not in GLOBAL_TOPICS:
+                continue
+            self._serve(topic, type_name, None)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.5, self._discover, clock=steady)
+        self.create_timer(float(p["latched_every_s"]), self._resend_latched, clock=steady)
+        self.get_logger().info(f"Foxglove: open ws://{p['host']}:{self.port} (namespace {self.get_namespace()})")
+
+    def _serve(self, topic: str, type_name: str, offered: list[Any] | None) -> None:
+        import foxglove
+
+        if topic in self.subs or topic in self.excluded or topic == "/parameter_events":
+            return
+        try:
+            cls = msg_class(type_name)
+            schema = message_definition(type_name).encode()
+        except (ImportError, AttributeError, ValueError, FileNotFoundError) as exc:
+            self.get_logger().warning(f"cannot serve {topic} ({type_name}): {exc}")
+            self.subs[topic] = None
+            return
+        channel = foxglove.Channel(topic, message_encoding="cdr", context=self.fox,
+                                   schema=foxglove.Schema(name=type_name, encoding="ros2msg", data=schema))
+        latched = is_latched(relative_name(self, topic), offered)
+        self.channels[topic] = channel
+        self.forwarded[topic] = 0
+
+        def forward(data: bytes, topic: str = topic, channel: Any = channel, latched: bool = latched) -> None:
+            channel.log(bytes(data), log_time=self.get_clock().now().nanoseconds)
+            self.forwarded[topic] += 1
+            if latched:
+                self.latched[topic] = bytes(data)
+
+        self.subs[topic] = self.create_subscription(cls, topic, forward, subscription_qos(latched, offered),
+                                                    raw=True)
+
+    def _discover(self) -> None:
+        for topic, type_name, offered in new_topics(self, self.subs, SKIP):
+            self._serve(topic, type_name, offered)
+
+    def _resend_latched(self) -> None:
+        for topic, data in self.latched.items():
+            self.channels[topic].log(data, log_time=self.get_clock().now().nanoseconds)
+
+    def close(self) -> None:
+        self.server.stop()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node("foxglove_live", SUMMARY, PARAMS, FoxgloveLiveNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
