@@ -249,6 +249,34 @@ def test_the_wall_clock_ticks_at_the_control_rate_times_the_real_time_factor(ros
         assert sim.sim_clock.wall_timer.timer_period_ns == round(1e9 / (rate * rtf))
 
 
+def test_a_wall_tick_without_the_answer_to_the_latest_state_counts_a_late_command(ros, monkeypatch):
+    executor, add = ros
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
+                                    command_timeout_s=10.0)))
+    probe = add(Probe())
+    pub = probe.create_publisher(JointState, "joint_effort_cmd", 10)
+    wait_matched(executor, pub, 1)
+    spin_until(executor, lambda: sim.counters["steps"] > 3, 10, "steps")
+    sim.sim_clock.wall_timer.cancel()  # tick by hand from here on
+    monkeypatch.setattr(sim.sim_clock.wall_timer, "reset", lambda: None)
+    before = dict(sim.counters)
+    sim.sim_clock.wall_tick()  # no controller yet: not late, counted apart
+    assert sim.counters["ticks_before_first_command"] == before["ticks_before_first_command"] + 1
+    assert sim.counters["late_commands"] == 0
+
+    def answer() -> None:
+        msg = JointState(name=list(ARM_JOINTS), effort=[0.0] * 4)
+        set_stamp(msg.header.stamp, sim.twin.time_ns)
+        pub.publish(msg)
+        spin_until(executor, lambda: sim.commands.last_cmd_stamp == sim.twin.time_ns, 10, "the answer")
+
+    answer()
+    sim.sim_clock.wall_tick()  # answered in time
+    assert sim.counters["late_commands"] == 0
+    sim.sim_clock.wall_tick()  # the answer to the state of the last tick never came
+    assert sim.counters["late_commands"] == 1
+
+
 def test_a_late_wall_tick_restarts_the_period_instead_of_catching_up(ros, monkeypatch):
     executor, add = ros
     sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall")))
