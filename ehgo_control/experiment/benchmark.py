@@ -198,18 +198,51 @@ VIEWING: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {  # label: (sim, co
 }
 
 
-def bench_viewing(tmp: Path, repeats: int = 3) -> dict[str, float]:
-    """What drawing costs the lockstep loop: robot_markers (30 Hz) and sigma_true on and off.
+def _draw_us(publishes: int = 300) -> tuple[float, int]:
+    """Wall us of one robot_markers update (FK of every geom, the message, its publish) in steady
+    state, and every how many control steps it comes."""
+    import rclpy
+    from rclpy.node import Node
 
-    The variants are interleaved `repeats` times (this VM's speed drifts) and their medians compared.
+    from qarm_sim.sim_visuals import RobotVisuals
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = Node("bench_draw", namespace="qarm", context=context)
+        visuals = RobotVisuals(node, 30.0, 8.0, 500.0)
+        visuals.reference_q = [0.1, 0.2, -0.3]
+        q = np.array([0.1, 0.2, -0.3, 0.0])
+        for k in range(2 * publishes):  # the trails fill up first
+            visuals.after_state(k * visuals.every, k * 2_000_000, q)
+        t0 = time.perf_counter()
+        for k in range(publishes):
+            visuals.after_state(k * visuals.every, k * 2_000_000, q)
+        per_draw = (time.perf_counter() - t0) / publishes
+        node.destroy_node()
+        return 1e6 * per_draw, visuals.every
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def bench_viewing(tmp: Path, loop_step_us: float, repeats: int = 5) -> dict[str, float]:
+    """What drawing costs the lockstep loop, two ways.
+
+    Direct: the time of one robot_markers update (at 30 Hz, every 17th step) per control step,
+    against the loop's step time in this run (processes_lockstep). End to end: lockstep runs with
+    markers (and sigma_true) on and off, interleaved `repeats` times; their medians. On this VM the
+    end-to-end spread between runs of one variant is larger than the effect.
     """
+    draw, every = _draw_us()
     rtf: dict[str, list[float]] = {k: [] for k in VIEWING}
     for i in range(repeats):
         for label, (sim, ctl) in VIEWING.items():
             run = _loop_run(tmp, f"viewing_{label}_{i}", "lockstep", 500.0, False, "events", sim=sim, controller=ctl)
             rtf[label].append(run["real_time_factor"])
     med = {k: float(np.median(v)) for k, v in rtf.items()}
-    return {**{f"{k}_real_time_factor": v for k, v in med.items()},
+    return {"draw_us": draw, "draw_us_per_step": draw / every, "draw_share_of_step": draw / every / loop_step_us,
+            **{f"{k}_real_time_factor": v for k, v in med.items()},
+            **{f"{k}_real_time_factor_spread": float(np.max(v) - np.min(v)) for k, v in rtf.items()},
             "markers_cost": 1.0 - med["with_markers"] / med["no_markers"],
             "markers_and_sigma_true_cost": 1.0 - med["with_markers"] / med["no_markers_no_sigma_true"],
             "repeats": float(repeats)}
@@ -447,7 +480,7 @@ def main(argv: list[str] | None = None) -> int:
         res["monte_carlo"] = bench_monte_carlo()
         res["echo"] = bench_echo()
         res["loops"] = bench_loops(args.out)
-        res["viewing"] = bench_viewing(args.out)
+        res["viewing"] = bench_viewing(args.out, 1e6 / res["loops"]["processes_lockstep"]["steps_per_s"])
         res["recorder"] = bench_recorder()
         res["reading"] = bench_reading(args.out / "processes_lockstep")
     (args.out / "benchmark.json").write_text(json.dumps(res, indent=2))

@@ -61,12 +61,15 @@ def performance_table(b: dict[str, Any]) -> str:
         ("lockstep backpressure (the sim holds while the recorder is 75 messages behind: nothing lost)",
          f"x{pl['real_time_factor']:.2f} real time with it", f"without (record_backpressure false): "
          f"x{pn['real_time_factor']:.2f}, same run", ""),
-        *([("drawing: robot_markers at 30 Hz (lockstep, 3 processes, medians of "
-            f"{vw['repeats']:.0f} interleaved runs)",
-            f"x{vw['with_markers_real_time_factor']:.2f} real time with them: {_pct(vw['markers_cost'])} slower",
-            f"without (markers_rate_hz 0): x{vw['no_markers_real_time_factor']:.2f}; without sigma_true too: "
-            f"x{vw['no_markers_no_sigma_true_real_time_factor']:.2f} "
-            f"({_pct(vw['markers_and_sigma_true_cost'])} for both)", "< 5 %")] if (vw := b.get("viewing")) else []),
+        *([("drawing: robot_markers at 30 Hz (FK of every geom, the MarkerArray, its publish), per control step",
+            f"{vw['draw_us_per_step']:.0f} us per step ({vw['draw_us']:.0f} us every 17th): "
+            f"{_pct(vw['draw_share_of_step'])} of the lockstep step ({1e6 / pl['steps_per_s']:.0f} us)",
+            f"end to end, medians of {vw['repeats']:.0f} interleaved lockstep runs: "
+            f"x{vw['with_markers_real_time_factor']:.2f} with, "
+            f"x{vw['no_markers_real_time_factor']:.2f} without (markers_rate_hz 0), "
+            f"x{vw['no_markers_no_sigma_true_real_time_factor']:.2f} without sigma_true too; one variant's runs "
+            f"spread by up to x{max(v for k, v in vw.items() if k.endswith('_spread')):.2f}", "< 5 %")]
+          if (vw := b.get("viewing")) else []),
         ("floor: a bare JointState echo between two processes (no work, no recorder)",
          f"{ec['round_trips_per_s']:.0f} round trips/s: at most x{ec['round_trips_per_s'] / 500:.1f} at 500 Hz",
          "one lockstep step needs at least one such round trip", ""),
