@@ -5,10 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from ehgo_control.gains import GAIN_NAMES, GainError, JointGains
 from qarm_sim.specs import ARM_JOINTS
+from qarm_sim.validation import yaml_mapping
 
 # Derived defaults (config/ehgo_tuned.yaml documents them); a params file overrides.
 DEFAULT_MU = (0.3822, 0.4858, 0.2167, 0.0504)
@@ -95,12 +94,7 @@ def gains_path(gains: str) -> Path:
 
 def params_file_values(path: Path, node: str) -> dict[str, Any]:
     """The ros__parameters a ROS 2 params file gives the node named `node` (any namespace, `/**/` too)."""
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise GainError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    if not isinstance(data, dict):
-        raise GainError(f"{path}: expected a mapping of node names to ros__parameters")
+    data = yaml_mapping(path, GainError, "node names to ros__parameters")
     out: dict[str, Any] = {}
     for key, value in data.items():
         if str(key).rstrip("/").split("/")[-1] == node:

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
+from qarm_sim.validation import yaml_mapping
 
 KEYS = {"description", "duration_s", "transient_s", "sim", "trajectory", "controller", "claims"}
 
@@ -52,12 +52,7 @@ def load(name_or_path: str) -> Scenario:
         path = config_dir() / "scenarios" / f"{name_or_path}.yaml"
     if not path.is_file():
         raise ScenarioError(f"unknown scenario {name_or_path!r}; available: {', '.join(available())}")
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError:
-        raise ScenarioError(f"{path}: not valid YAML") from None
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{path}: expected a mapping of {sorted(KEYS)}")
+    data = yaml_mapping(path, ScenarioError, str(sorted(KEYS)))
     unknown = sorted(set(data) - KEYS)
     if unknown:
         raise ScenarioError(f"{path}: unknown key(s) {unknown}; known: {sorted(KEYS)}")

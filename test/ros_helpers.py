@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from pathlib import Path
 from typing import Any
 
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -16,58 +13,30 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from ehgo_control.controller_node import EhgoControllerNode
+from ehgo_control.testing.harness import Ros, as_parameters, config_values, ros_session
 from ehgo_control.trajectory_node import TrajectoryNode
 from qarm_sim.ros_common import stamp_to_ns
 from qarm_sim.sim_node import QArmSimNode
 
-CONFIG = Path(__file__).resolve().parents[1] / "config"
-
 
 @contextmanager
 def running(make_executor: Callable[[], Any]) -> Iterator[tuple[Any, Callable[[Node], Node]]]:
-    """rclpy up and an executor; yields (executor, add). On exit every node added goes, then rclpy."""
-    import rclpy
-
-    rclpy.init()
-    executor = make_executor()
-    nodes: list[Node] = []
-
-    def add(node: Node) -> Node:
-        nodes.append(node)
-        executor.add_node(node)
-        return node
-
-    try:
-        yield executor, add
-    finally:
-        for n in nodes:
-            executor.remove_node(n)
-            n.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown()
+    """The plugin's ros_session, as (executor, add)."""
+    with ros_session(make_executor) as ros:
+        yield ros.executor, ros.add
 
 
 def overrides(file: str | None, node: str, **extra: Any) -> list[Parameter]:
-    values: dict[str, Any] = {}
-    if file:
-        data = yaml.safe_load((CONFIG / file).read_text())
-        values.update(data[f"/**/{node}"]["ros__parameters"])
-    values.update(extra)
-    return [Parameter(k, value=v) for k, v in values.items()]
+    """`node`'s parameters from a file of config/ (or none), with `extra` on top."""
+    return as_parameters(config_values(file, node, **extra) if file else extra)
 
 
 def spin_until(executor: Any, condition: Callable[[], bool], timeout: float = 30.0, what: str = "") -> None:
-    """Spin until `condition()` holds; fail with `what` after `timeout` wall seconds."""
-    end = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > end:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what or condition}")
-        executor.spin_once(timeout_sec=0.01)
+    Ros(executor).spin_until(condition, timeout, what)
 
 
 def wait_matched(executor: Any, pub_or_sub: Any, count: int = 1, timeout: float = 20.0) -> None:
-    get = getattr(pub_or_sub, "get_subscription_count", None) or pub_or_sub.get_publisher_count
-    spin_until(executor, lambda: get() >= count, timeout, f"{count} match(es) on {pub_or_sub.topic_name}")
+    Ros(executor).wait_matched(pub_or_sub, count, timeout)
 
 
 class Probe(Node):

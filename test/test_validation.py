@@ -13,6 +13,7 @@ from qarm_sim.validation import (
     gripper_goal,
     led_rgb,
     position_command,
+    yaml_mapping,
 )
 
 NAMES = ["base_joint", "shoulder_joint", "arm_joint", "wrist_joint"]
@@ -71,3 +72,19 @@ def test_the_watchdog_expires_after_its_timeout_of_sim_time():
     dog.fed(1_000)
     assert not dog.expired(1_000 + 100, 100)
     assert dog.expired(1_000 + 101, 100)
+
+
+def test_every_config_file_reader_says_which_file_and_why_in_one_line(tmp_path):
+    class Bad(ValueError):
+        pass
+
+    empty, listed, broken = tmp_path / "empty.yaml", tmp_path / "list.yaml", tmp_path / "broken.yaml"
+    empty.write_text("")
+    listed.write_text("- 1\n- 2\n")
+    broken.write_text("a: [1, 2\n")
+    assert yaml_mapping(empty, Bad, "x") == {}
+    for path, reason in ((tmp_path / "missing.yaml", "cannot be read"), (broken, "not valid YAML"),
+                         (listed, "expected a mapping of scenario keys")):
+        with pytest.raises(Bad) as err:
+            yaml_mapping(path, Bad, "scenario keys")
+        assert str(path) in str(err.value) and reason in str(err.value) and "\n" not in str(err.value)

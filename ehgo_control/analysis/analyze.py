@@ -67,7 +67,7 @@ def run_sigma(run: RunData) -> np.ndarray:
     return true_sigma(run.t, run.qdd_prev, run.u, mu, run.period_s)
 
 
-def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any]:
+def run_metrics(run: RunData, transient_s: float | None = None, sigma: np.ndarray | None = None) -> dict[str, Any]:
     info = run.run_info
     scenario_name = info.get("scenario", "manual")
     scen = None
@@ -82,7 +82,7 @@ def run_metrics(run: RunData, transient_s: float | None = None) -> dict[str, Any
     sat = np.array([float(ctl.get(f"{j}.saturation", math.inf)) for j in run.joints])
     radius = float(run.param("trajectory", "circle_radius", 0.1))
     xi = np.array([float(v) for v in run.param("qarm_sim", "xi", [1.0] * len(run.joints))])
-    sigma = run_sigma(run)
+    sigma = run_sigma(run) if sigma is None else sigma
     t = run.t - run.t[0]
     args = (run.joints, t, run.q, run.r, run.qd, run.eta2, sigma, run.sigma_hat, run.u, run.u_raw, sat)
     after = tracking_metrics(*args, from_t=transient, radius=radius)
@@ -186,12 +186,13 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
 
 def analyze(path: Path, figures: bool = True, quiet: bool = False) -> dict[str, Any]:
     run = load_run(path)
-    metrics = run_metrics(run)
+    sigma = run_sigma(run)
+    metrics = run_metrics(run, sigma=sigma)
     folder = path if path.is_dir() else path.parent
     if figures:
         from ehgo_control.analysis.figures import draw_all
 
-        metrics["figures"] = draw_all(run, run_sigma(run), folder / "figures",
+        metrics["figures"] = draw_all(run, sigma, folder / "figures",
                                       f"{metrics['scenario']} / {metrics['gains']}")
     out = folder / "metrics.json"
     out.write_text(json.dumps(metrics, indent=2, default=str))

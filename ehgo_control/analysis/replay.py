@@ -130,20 +130,16 @@ def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclu
 
 def observer_only(path: Path, gains_file: Path | None = None) -> dict[str, Any]:
     """Re-run the EHGO offline on the recorded y and u; compare with recorded and true values."""
-    import yaml
-
     from ehgo_control.analysis.analyze import controller_params
     from ehgo_control.analysis.metrics import rms, true_sigma
     from ehgo_control.observer import Ehgo
     from ehgo_control.recording.bag_reader import load_run
-    from ehgo_control.ros_params import gains_from
+    from ehgo_control.ros_params import gains_from, params_file_values
 
     run = load_run(path)
     params = controller_params(run)
-    if gains_file is not None:
-        data = yaml.safe_load(gains_file.read_text()) or {}
-        for value in data.values():
-            params = {**params, **value.get("ros__parameters", {})}
+    if gains_file is not None:  # the controller's own section only, as ros2 would apply it
+        params = {**params, **params_file_values(gains_file, "ehgo_controller")}
     gains = gains_from(params)
     hold = str(params.get("observer_hold", "foh"))
     observers = [Ehgo(g, hold) for g in gains]

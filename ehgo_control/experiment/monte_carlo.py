@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from ehgo_control.analysis.metrics import effort_metrics, tool_points
 from ehgo_control.controllers import make_controller
@@ -28,6 +27,7 @@ from ehgo_control.reference import SampledReference
 from ehgo_control.ros_params import gains_from
 from qarm_sim.specs import ARM_JOINTS, N_ARM
 from qarm_sim.twin import QArmTwin, TwinConfig
+from qarm_sim.validation import yaml_mapping
 
 KINDS = ("uniform", "integers", "value")
 FILE_KEYS = {"seed", "duration_s", "transient_s", "chunk", "claims", "draw"}
@@ -130,14 +130,7 @@ SIM_NAMES = {"mass_scale", "payload_mass", "coulomb_scale", "viscous_scale", "en
 def load(path: Path | str) -> Distributions:
     """Read and check a robustness file; a bad one raises DistributionError naming the key."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except OSError as exc:
-        raise DistributionError(f"{path}: cannot be read ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise DistributionError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    if not isinstance(data, dict):
-        raise DistributionError(f"{path}: expected a mapping of {sorted(FILE_KEYS)}")
+    data = yaml_mapping(path, DistributionError, str(sorted(FILE_KEYS)))
     unknown = sorted(set(data) - FILE_KEYS)
     if unknown:
         raise DistributionError(f"{path}: unknown key(s) {unknown}; known: {sorted(FILE_KEYS)}")

@@ -24,11 +24,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from ehgo_control import scenarios
 from ehgo_control.experiment import monte_carlo as mc
 from qarm_sim.specs import ARM_JOINTS
+from qarm_sim.validation import yaml_mapping
 
 ARM = ARM_JOINTS[:3]
 # name: (low, high); all drawn log-uniform.
@@ -59,11 +58,8 @@ def pid_gains(omega: float, kappa: float) -> tuple[float, float, float]:
 def load_space(path: Path | str) -> dict[str, tuple[float, float]]:
     """A user's search space: a YAML mapping of factory keyword -> [low, high] (searched log-uniform, > 0)."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise TrainingError(f"{path}: cannot be read as YAML ({str(exc).splitlines()[0]})") from None
-    if not isinstance(data, dict) or not data:
+    data = yaml_mapping(path, TrainingError, "parameter -> [low, high]")
+    if not data:
         raise TrainingError(f"{path}: expected a mapping of parameter -> [low, high]")
     out = {}
     for name, bounds in data.items():
@@ -113,14 +109,7 @@ class TrainingSet:
 
 def load_training(path: Path | str) -> TrainingSet:
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except OSError as exc:
-        raise TrainingError(f"{path}: cannot be read ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise TrainingError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    if not isinstance(data, dict):
-        raise TrainingError(f"{path}: expected a mapping of {sorted(TRAIN_KEYS)}")
+    data = yaml_mapping(path, TrainingError, str(sorted(TRAIN_KEYS)))
     unknown = sorted(set(data) - TRAIN_KEYS)
     if unknown:
         raise TrainingError(f"{path}: unknown key(s) {unknown}; known: {sorted(TRAIN_KEYS)}")
