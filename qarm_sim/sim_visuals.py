@@ -60,15 +60,13 @@ class RobotVisuals:
     """Publishes the markers every `every` control periods and the URDF once."""
 
     def __init__(self, node: Any, rate_hz: float, trail_s: float, control_rate_hz: float) -> None:
-        self.node = node
-        self.enabled = rate_hz > 0.0
-        self.every = max(1, round(control_rate_hz / rate_hz)) if self.enabled else 0
         self.pub_description = node.create_publisher(String, "robot_description", description_qos())
         self.pub_description.publish(String(data=urdf_text()))
-        self.pub = node.create_publisher(MarkerArray, "robot_markers", reliable_qos(100)) if self.enabled else None
         self.published = 0
-        if not self.enabled:
+        self.pub = node.create_publisher(MarkerArray, "robot_markers", reliable_qos(100)) if rate_hz > 0 else None
+        if self.pub is None:
             return
+        self.every = max(1, round(control_rate_hz / rate_hz))
         length = max(2, round(trail_s * control_rate_hz / (self.every * TRAIL_EVERY)))
         self.reference: deque[Point] = deque(maxlen=length)
         self.trace: deque[Point] = deque(maxlen=length)

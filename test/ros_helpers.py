@@ -83,3 +83,12 @@ def closed_loop(ros, seconds=3.0, **sim_extra):
     if sim_extra.get("clock_mode", "lockstep") == "lockstep":  # the answer to the final state too
         spin_until(executor, lambda: any(s == sim.twin.time_ns for s, _ in probe.cmds[-3:]), 30, "the last command")
     return sim, probe
+
+
+def wall_sim_and_commander(executor: Any, add: Callable[[Node], Node], **sim_params: Any) -> tuple[Any, Any]:
+    """An unrecorded wall-clock sim and a joint_effort_cmd publisher (of a Probe) matched to it."""
+    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall", **sim_params)))
+    probe = add(Probe())
+    pub = probe.create_publisher(JointState, "joint_effort_cmd", 10)
+    wait_matched(executor, pub, 1)
+    return sim, pub

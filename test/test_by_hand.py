@@ -12,7 +12,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import Log
 from rcl_interfaces.srv import DescribeParameters
 from rclpy.executors import SingleThreadedExecutor
-from ros_helpers import Probe, overrides, running, spin_until, wait_matched
+from ros_helpers import Probe, overrides, running, spin_until, wait_matched, wall_sim_and_commander
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -118,11 +118,7 @@ def test_a_controller_started_before_the_trajectory_waits_and_stays_ok(ros):
 
 def test_one_stamp_rule_stale_and_future_commands_are_refused_in_both_clocks(ros):
     executor, add = ros
-    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
-                                    real_time_factor=4.0)))
-    probe = add(Probe())
-    pub = probe.create_publisher(JointState, "joint_effort_cmd", 10)
-    wait_matched(executor, pub, 1)
+    sim, pub = wall_sim_and_commander(executor, add, real_time_factor=4.0)
     spin_until(executor, lambda: sim.twin.time > 0.5, 30, "0.5 s of sim time")
     counts = sim.commands.problems.counts
     pub.publish(JointState(name=list(ARM_JOINTS), effort=[0.0] * 4))  # stamped 0, 0.5 s ago

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 from rclpy.executors import SingleThreadedExecutor
-from ros_helpers import Probe, closed_loop, overrides, running, spin_until, wait_matched
+from ros_helpers import Probe, closed_loop, overrides, running, spin_until, wait_matched, wall_sim_and_commander
 from sensor_msgs.msg import JointState
 
 from ehgo_control.controller_node import EhgoControllerNode
@@ -55,11 +55,7 @@ def test_lockstep_is_deterministic(ros):
 
 def test_watchdog_turns_the_torque_off_once(ros):
     executor, add = ros
-    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
-                                    command_timeout_s=0.02)))
-    probe = add(Probe())
-    pub = probe.create_publisher(JointState, "joint_effort_cmd", 10)
-    wait_matched(executor, pub, 1)
+    sim, pub = wall_sim_and_commander(executor, add, command_timeout_s=0.02)
     spin_until(executor, lambda: sim.counters["steps"] > 5, 10, "steps")
     # No controller yet: those ticks are counted apart, not as late commands.
     assert sim.counters["late_commands"] == 0 and sim.counters["ticks_before_first_command"] >= 5
@@ -84,11 +80,7 @@ def test_watchdog_turns_the_torque_off_once(ros):
 def test_sim_rejects_bad_commands_and_keeps_running(ros, names, effort, kind):
     executor, add = ros
     # A long watchdog: only the bad command may leave u as it was, not a torque-off in between.
-    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
-                                    command_timeout_s=1000.0)))
-    probe = add(Probe())
-    pub = probe.create_publisher(JointState, "joint_effort_cmd", 10)
-    wait_matched(executor, pub, 1)
+    sim, pub = wall_sim_and_commander(executor, add, command_timeout_s=1000.0)
     good = JointState(name=list(ARM_JOINTS), effort=[0.5, 0.5, 0.5, 0.0])
     set_stamp(good.header.stamp, sim.twin.time_ns)  # answers the latest state
     pub.publish(good)
@@ -251,11 +243,7 @@ def test_the_wall_clock_ticks_at_the_control_rate_times_the_real_time_factor(ros
 
 def test_a_wall_tick_without_the_answer_to_the_latest_state_counts_a_late_command(ros, monkeypatch):
     executor, add = ros
-    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
-                                    command_timeout_s=10.0)))
-    probe = add(Probe())
-    pub = probe.create_publisher(JointState, "joint_effort_cmd", 10)
-    wait_matched(executor, pub, 1)
+    sim, pub = wall_sim_and_commander(executor, add, command_timeout_s=10.0)
     spin_until(executor, lambda: sim.counters["steps"] > 3, 10, "steps")
     sim.sim_clock.wall_timer.cancel()  # tick by hand from here on
     monkeypatch.setattr(sim.sim_clock.wall_timer, "reset", lambda: None)

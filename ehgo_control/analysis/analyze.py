@@ -28,7 +28,7 @@ from ehgo_control.analysis.metrics import (
 )
 from ehgo_control.recording.bag_reader import RunData, RunReadError, load_run
 from ehgo_control.ros_params import default_gain_params
-from ehgo_control.viewing.video import VideoError, parse_size, write_video
+from ehgo_control.viewing.video import BACKENDS, VideoError, VideoOptions, parse_size, write_video
 
 PAPER_NOMINAL = {"joint_error_max_rad": 0.01, "ee_error_max_pct": 3.0}
 PAPER_DISTURBED = {"joint_error_max_rad": 0.01, "ee_error_max_m": 0.01}
@@ -184,7 +184,7 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
-def analyze(path: Path, figures: bool = True, quiet: bool = False) -> dict[str, Any]:
+def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoOptions | None = None) -> dict[str, Any]:
     run = load_run(path)
     sigma = run_sigma(run)
     metrics = run_metrics(run, sigma=sigma)
@@ -206,6 +206,11 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False) -> dict[str, 
             print(f"note: at sim time {c['sim_time']:.3f} s {c['node']} set {c['name']} = {c['value']}")
         print(claims_table(metrics))
         print(f"metrics: {out}")
+    if video is not None:  # last, from the run read above: a failed video loses nothing else
+        try:
+            metrics["video"] = str(write_video(run, folder, video))
+        except VideoError as exc:
+            metrics["video_error"] = str(exc)
     return metrics
 
 
@@ -217,14 +222,15 @@ def add_video_options(ap: argparse.ArgumentParser) -> None:
     g.add_argument("--size", default="640x480", help="WIDTHxHEIGHT, even (default 640x480)")
     g.add_argument("--from", dest="video_from", type=float, default=None, help="first sim second drawn")
     g.add_argument("--to", dest="video_to", type=float, default=None, help="last sim second drawn")
-    g.add_argument("--gl", default="auto", help="auto (EGL, then OSMesa), egl or osmesa")
+    g.add_argument("--gl", default="auto", choices=("auto", *BACKENDS), help="auto (EGL, then OSMesa), egl or osmesa")
 
 
-def video_from_args(path: Path, args: argparse.Namespace, progress: bool = True) -> Path:
-    folder = path if path.is_dir() else path.parent
-    out = args.video_out or folder / "video.mp4"
-    return write_video(load_run(path), out, args.fps, parse_size(args.size), args.video_from, args.video_to,
-                       args.gl, progress)
+def video_options(args: argparse.Namespace, progress: bool = True) -> VideoOptions | None:
+    """The parsed video options (sizes checked now, before any work), or None without --video."""
+    if not args.video:
+        return None
+    return VideoOptions(args.video_out, args.fps, parse_size(args.size), args.video_from, args.video_to, args.gl,
+                        progress)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -237,9 +243,12 @@ def main(argv: list[str] | None = None) -> int:
     results, failed = [], 0
     for p in args.runs:
         try:
-            results.append((p, analyze(p, figures=not args.no_figures)))
-            if args.video:
-                print(f"video:   {video_from_args(p, args)}")
+            metrics = analyze(p, figures=not args.no_figures, video=video_options(args))
+            results.append((p, metrics))
+            if "video_error" in metrics:
+                raise VideoError(metrics["video_error"])
+            if "video" in metrics:
+                print(f"video:   {metrics['video']}")
         except (RunReadError, VideoError) as exc:
             print(f"analyze_run: error: {exc}", file=sys.stderr)
             failed += 1

@@ -12,12 +12,12 @@ from pathlib import Path
 from typing import Any
 
 from ehgo_control import scenarios
-from ehgo_control.analysis.analyze import add_video_options, video_from_args
+from ehgo_control.analysis.analyze import add_video_options, video_options
 from ehgo_control.experiment.nodes import ExperimentError
 from ehgo_control.experiment.runner import CONTROLLERS, RunSpec, run_one
 from ehgo_control.recording.bag_reader import RunReadError
 from ehgo_control.scenarios import ScenarioError
-from ehgo_control.viewing.video import VideoError, parse_size
+from ehgo_control.viewing.video import VideoError
 
 INCOMPLETE = 3  # exit code of a run whose recording lacks messages: its claims are not judged
 
@@ -72,8 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     add_video_options(ap)
     args = ap.parse_args(argv)
     try:
-        if args.video:
-            parse_size(args.size)  # refused before the run, not after it
+        video = video_options(args, progress=not args.no_progress)  # checked before the run
         if args.recovery:
             from ehgo_control.experiment import recovery
 
@@ -87,13 +86,15 @@ def main(argv: list[str] | None = None) -> int:
         spec = RunSpec(scen, args.gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,
                        args.out, controller=args.controller, progress=not args.no_progress, composed=args.composed,
                        namespace=args.namespace, publish_clock=not args.no_clock, controller_exe=args.controller_exe,
-                       name=args.controller_name, graph_timeout_s=args.graph_timeout)
+                       name=args.controller_name, graph_timeout_s=args.graph_timeout, video=video)
         print(f"run_experiment: {scen.name} ({scen.description}), {spec.label} with {args.gains} gains, "
               f"{spec.duration:g} s, {args.clock} clock{', composed' if args.composed else ''}")
         folder, metrics = run_one(spec)
         print_result(folder, metrics)
-        if args.video:
-            print(f"video:     {video_from_args(folder, args, progress=not args.no_progress)}")
+        if "video_error" in metrics:
+            raise VideoError(metrics["video_error"])
+        if "video" in metrics:
+            print(f"video:     {metrics['video']}")
         return 0 if metrics["recording_complete"] else INCOMPLETE
     except (ExperimentError, ScenarioError, RunReadError, VideoError) as exc:
         print(f"run_experiment: error: {exc}", file=sys.stderr)

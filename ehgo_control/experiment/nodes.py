@@ -216,10 +216,10 @@ def wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float =
         check_alive(procs)
         watcher.spin(0.2)
         sim, rec = watcher.sim, watcher.recorder
-        # The sim counts /clock by its full name and its own topics by their relative names.
-        topics = [*watcher.recorded_topics(), f"{watcher.ns}/robot_markers"]  # markers: 0 when off
-        want = {t: sim.get("published_" + (t if t == "/clock" else t.rsplit("/", 1)[-1])) for t in topics}
-        if rec and all(v is not None and int(rec.get(k, 0)) == int(v) for k, v in want.items()):
+        # Every topic the sim counts: /clock by its full name, its own topics by their relative names.
+        want = {(k[len("published_"):] if k == "published_/clock" else f"{watcher.ns}/{k[len('published_'):]}"): v
+                for k, v in sim.items() if k.startswith("published_")}
+        if rec and want and all(int(rec.get(t, 0)) == int(n) for t, n in want.items()):
             return
     sys.stderr.write("warning: the recorder's counts did not reach the sim's before the timeout\n")
 

@@ -42,6 +42,7 @@ from ehgo_control.recording.recorder_node import git_commit
 from ehgo_control.ros_params import GAINS_FILES as GAINS
 from ehgo_control.ros_params import gains_path, params_file_values
 from ehgo_control.scenarios import Scenario, config_dir
+from ehgo_control.viewing.video import VideoOptions
 
 __all__ = ["ExperimentError", "RunSpec", "find_executable", "isolate_env", "run_one"]
 CONTROLLERS = MODES
@@ -81,6 +82,7 @@ class RunSpec:
     controller_exe: str | None = None  # a controller of the user's: the command that starts it (e.g. ros2 run ...)
     name: str | None = None  # its name in tables (default: from the command)
     graph_timeout_s: float = 60.0  # wall seconds for every node to come up and match
+    video: VideoOptions | None = None  # render the run after it (analyze_run --video)
 
     @property
     def label(self) -> str:
@@ -201,5 +203,5 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
                              f"(exit code {p.proc.returncode}); its log: {p.log}\n")
     from ehgo_control.analysis.analyze import analyze
 
-    metrics = analyze(folder, figures=True, quiet=True)
+    metrics = analyze(folder, figures=True, quiet=True, video=spec.video)
     return folder, metrics

@@ -33,6 +33,7 @@ from std_msgs.msg import UInt64MultiArray
 from ehgo_control.recording.bag_writer import BagWriter
 from qarm_sim.recorder_supervisor import PROGRESS_EVERY, PROGRESS_OF, PROGRESS_TOPIC
 from qarm_sim.ros_common import DEFAULT_NAMESPACE, declare_all, reliable_qos, run_node
+from qarm_sim.sim_visuals import description_qos
 
 PARAMS: dict[str, tuple[Any, str]] = {
     "output_dir": ("", "bag folder; empty: runs/<UTC time>_<scenario>/ under the working directory"),
@@ -205,9 +206,7 @@ class RecorderNode(Node):
         # sim's lockstep holds on the progress it reports (recorder_supervisor), so none is lost.
         latched = is_latched(relative_name(self, topic), offered)
         qos = subscription_qos(latched, offered)
-        default = reliable_qos(100)
-        if latched:
-            default.durability, default.depth = DurabilityPolicy.TRANSIENT_LOCAL, 1
+        default = description_qos() if latched else reliable_qos(100)  # what the sim offers
         qos_list = [qos_dict(q) for q in offered] if offered else [qos_dict(default)]
         if not self._guard(lambda w: w.add_topic(topic, type_name, qos_list)):
             return

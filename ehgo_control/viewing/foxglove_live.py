@@ -19,7 +19,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ehgo_control.recording.recorder_node import (
-    GLOBAL_TOPICS,
     KNOWN_TOPICS,
     is_latched,
     msg_class,
@@ -63,13 +62,9 @@ class FoxgloveLiveNode(Node):
         self.port = int(self.server.port)
         self.channels: dict[str, Any] = {}
         self.subs: dict[str, Any] = {}
-        self.forwarded: dict[str, int] = {}
         self.latched: dict[str, bytes] = {}
         for rel, type_name in KNOWN_TOPICS.items():
-            topic = self.resolve_topic_name(rel)
-            if rel.startswith("/") and rel not in GLOBAL_TOPICS:
-                continue
-            self._serve(topic, type_name, None)
+            self._serve(self.resolve_topic_name(rel), type_name, None)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.5, self._discover, clock=steady)
         self.create_timer(float(p["latched_every_s"]), self._resend_latched, clock=steady)
@@ -91,11 +86,9 @@ class FoxgloveLiveNode(Node):
                                    schema=foxglove.Schema(name=type_name, encoding="ros2msg", data=schema))
         latched = is_latched(relative_name(self, topic), offered)
         self.channels[topic] = channel
-        self.forwarded[topic] = 0
 
         def forward(data: bytes, topic: str = topic, channel: Any = channel, latched: bool = latched) -> None:
             channel.log(bytes(data), log_time=self.get_clock().now().nanoseconds)
-            self.forwarded[topic] += 1
             if latched:
                 self.latched[topic] = bytes(data)
 

@@ -212,10 +212,23 @@ def render(job: VideoJob, backend: str = "auto") -> str:
                      "libegl1 (EGL) or libosmesa6 (OSMesa), and PyOpenGL")
 
 
-def write_video(run: RunData, out: Path, fps: float = 30.0, size: tuple[int, int] = (640, 480),
-                start: float | None = None, end: float | None = None, backend: str = "auto",
-                progress: bool = True) -> Path:
-    """Render `run` into `out` (.mp4 or .gif); raises VideoError with a one-line reason."""
+@dataclass(frozen=True)
+class VideoOptions:
+    """What the command lines' video options ask for; `out` None: video.mp4 in the run's folder."""
+
+    out: Path | None = None
+    fps: float = 30.0
+    size: tuple[int, int] = (640, 480)
+    start: float | None = None
+    end: float | None = None
+    backend: str = "auto"
+    progress: bool = True
+
+
+def write_video(run: RunData, folder: Path, options: VideoOptions) -> Path:
+    """Render `run` into options.out (.mp4 or .gif), else folder/video.mp4; VideoError with a one-line reason."""
+    out = options.out or folder / "video.mp4"
     out.parent.mkdir(parents=True, exist_ok=True)
-    render(job_for(run, out, fps, size, start, end, progress=progress), backend)
+    o = options
+    render(job_for(run, out, o.fps, o.size, o.start, o.end, progress=o.progress), o.backend)
     return out
