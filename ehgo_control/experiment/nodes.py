@@ -209,6 +209,16 @@ def wait_end(watcher: GraphWatcher, procs: list[NodeProc], duration: float, prog
             raise ExperimentError(f"sim time stuck at {t:.3f} s after {wall:.0f} s of wall time")
 
 
+def wait_first_answer(watcher: GraphWatcher, topic: str, timeout: float = 10.0) -> None:
+    """Before the clock starts: wait until the recorder holds the controller's answer to the state
+    at t = 0 (the sim publishes that state again when it un-pauses; answered both times, the bag
+    has one command per state whatever the start-up order). A controller that answers only
+    once time runs is not waited for beyond `timeout`."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and int(watcher.recorder.get(f"{watcher.ns}/{topic}", "0")) < 1:
+        watcher.spin(0.1)
+
+
 def wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float = 20.0) -> None:
     """Wait until the recorder holds every message the sim says it published."""
     end = time.monotonic() + timeout

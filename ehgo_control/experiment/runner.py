@@ -34,6 +34,7 @@ from ehgo_control.experiment.nodes import (
     isolate_env,
     stop,
     wait_end,
+    wait_first_answer,
     wait_graph,
     wait_recorder,
 )
@@ -184,6 +185,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             procs.append(NodeProc(exe, subprocess.Popen(cmd, stdout=handle, stderr=subprocess.STDOUT, env=env), log))
         watcher = GraphWatcher(spec.namespace, spec.publish_clock)
         wait_graph(watcher, procs, spec.controller, spec.graph_timeout_s, own=spec.controller_exe is not None)
+        wait_first_answer(watcher, "joint_position_cmd" if spec.controller == "position" else "joint_effort_cmd")
         watcher.unpause()
         started, cpu0 = time.monotonic(), cpu_by_node(procs)
         wait_end(watcher, procs, spec.duration, spec.progress, spec.timeout_s)
