@@ -50,6 +50,7 @@ from qarm_sim.ros_common import (
     REALTIME_HELP,
     ThrottledLog,
     UserError,
+    answer_qos,
     declare_all,
     reliable_qos,
     run_node,
@@ -124,13 +125,13 @@ class EhgoControllerNode(Node):
         self.silence = 0  # 0 states arriving, 1 WARN (STATES_WARN_S without), 2 ERROR (STATES_ERROR_S)
         self.stale_reference = False  # the trajectory went silent: the last point is held
         self.last_out: ControlStep | None = None
-        qos = reliable_qos(100)
+        qos, out = reliable_qos(100), answer_qos()
         if self.mode == "position":
-            self.pub_pos = self.create_publisher(Float64MultiArray, "joint_position_cmd", qos)
+            self.pub_pos = self.create_publisher(Float64MultiArray, "joint_position_cmd", out)
         else:
-            self.pub_cmd = self.create_publisher(JointState, "joint_effort_cmd", qos)
-        self.pub_obs = self.create_publisher(JointState, "observer_state", qos)
-        self.pub_state = self.create_publisher(JointTrajectory, "controller_state", qos)
+            self.pub_cmd = self.create_publisher(JointState, "joint_effort_cmd", out)
+        self.pub_obs = self.create_publisher(JointState, "observer_state", out)
+        self.pub_state = self.create_publisher(JointTrajectory, "controller_state", out)
         self.pub_diag = self.create_publisher(DiagnosticArray, "controller_status", qos)
         self.samples = 0
         self.last_diag_slot = -1
@@ -139,7 +140,7 @@ class EhgoControllerNode(Node):
         self._obs = JointState(name=list(ARM_JOINTS))
         self._state = JointTrajectory(joint_names=list(ARM_JOINTS), points=[JointTrajectoryPoint()])
         self.sent_u: dict[int, np.ndarray] = {}  # stamp -> u sent, the last few, for sigma_true
-        self.pub_sigma = (self.create_publisher(JointState, "sigma_true", qos)
+        self.pub_sigma = (self.create_publisher(JointState, "sigma_true", out)
                           if self.values["publish_sigma_true"] and self.mode != "position" else None)
         self._sigma = JointState(name=list(ARM_JOINTS))
         if self.mode == "computed_torque" or self.pub_sigma is not None:

@@ -34,6 +34,7 @@ from qarm_sim.ros_common import (
     DEFAULT_NAMESPACE,
     ThrottledLog,
     UserError,
+    answer_qos,
     declare_all,
     reliable_qos,
     run_node,
@@ -88,8 +89,8 @@ class TrajectoryNode(Node):
         self.t0 = 0
         self.last_stamp = -1
         self.cache: dict[int, Reference] = {}
+        self.pub = self.create_publisher(JointTrajectory, "reference", answer_qos())
         qos = reliable_qos(100)
-        self.pub = self.create_publisher(JointTrajectory, "reference", qos)
         # One message reused for every window: publish() serializes at once.
         self._msg = JointTrajectory(joint_names=list(ARM_JOINTS))
         for i in range(self.horizon):

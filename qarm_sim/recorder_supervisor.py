@@ -10,7 +10,8 @@ publishes its first state only once the recorder has matched every topic the sim
 In lockstep nothing is lost to a slow recorder, by construction: the recorder's readers keep
 every sample (KEEP_ALL), it reports how many of the sim's per-step messages it has taken on
 PROGRESS_TOPIC, and the sim does not step while more than BACKLOG of them are untaken, fewer
-than its publishers' history holds (100). A stalled recorder stalls the loop instead.
+than its publishers' history holds (100). A stalled recorder stalls the loop instead. The
+nodes answering each state publish with a deeper history (ros_common.answer_qos).
 """
 
 from __future__ import annotations

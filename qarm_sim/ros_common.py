@@ -276,3 +276,15 @@ def reliable_qos(depth: int = 100) -> Any:
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+
+
+# A stalled recorder's transport drops samples, which DDS later repairs from each writer's
+# history. The sim stops stepping while its own samples wait (recorder_supervisor.BACKLOG); a
+# node answering each state can still publish while its own repair waits, so its history must
+# outlast that: about 1.3 s of lockstep at x1.5, where the repair took 0.04 to 0.8 s.
+ANSWER_DEPTH = 1000
+
+
+def answer_qos() -> Any:
+    """QoS for the messages a controller or trajectory publishes in answer to the sim's states."""
+    return reliable_qos(ANSWER_DEPTH)

@@ -50,28 +50,36 @@ def _wait_sim_time(folder: Path, proc: subprocess.Popen, t: float, timeout: floa
     raise AssertionError("the run did not get going")
 
 
-def _stalled_run(tmp_path: Path, backpressure: bool) -> tuple[subprocess.CompletedProcess[str], dict]:
+def _stalled_run(tmp_path: Path, backpressure: bool, stalls: int = 1, stall_s: float = 2.0,
+                 duration_s: float = 5.0) -> tuple[subprocess.CompletedProcess[str], dict]:
     scen = tmp_path / "stall.yaml"
-    scen.write_text(yaml.safe_dump({"description": "nominal, recorder stalled", "duration_s": 5.0,
+    scen.write_text(yaml.safe_dump({"description": "nominal, recorder stalled", "duration_s": duration_s,
                                     "sim": {"record_backpressure": backpressure}}))
     out = tmp_path / "run"
     proc = subprocess.Popen([RUN, "--scenario", str(scen), "--out", str(out), "--no-progress"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     pid = _recorder_pid(out)
     _wait_sim_time(out, proc, 1.0)
-    os.kill(pid, signal.SIGSTOP)  # a page-fault storm or a slow disk, for 2 s
-    time.sleep(2.0)
-    os.kill(pid, signal.SIGCONT)
+    for _ in range(stalls):  # a page-fault storm or a slow disk
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(stall_s)
+        os.kill(pid, signal.SIGCONT)
+        time.sleep(0.5)
     stdout, stderr = proc.communicate(timeout=300)
     res = subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
     return res, json.loads((out / "metrics.json").read_text())
 
 
 def test_a_stalled_recorder_slows_lockstep_and_loses_nothing(tmp_path):
-    res, m = _stalled_run(tmp_path, backpressure=True)
+    """Six stalls of 1 s: the controller's answers too come back from its history after each
+    (with a history of 100 instead of answer_qos's 1000, 2 of 3 such runs missed 12 and 15)."""
+    res, m = _stalled_run(tmp_path, backpressure=True, stalls=6, stall_s=1.0, duration_s=12.0)
     assert res.returncode == 0, res.stderr[-2000:]
     assert m["recording_complete"] and m["lost_messages"] == {} and m["missing_samples"] == 0
-    assert m["messages"]["/qarm/joint_states"] >= m["sim_published"]["joint_states"] >= 2500
+    assert m["messages"]["/qarm/joint_states"] >= m["sim_published"]["joint_states"] >= 6000
+    n = m["messages"]["/qarm/joint_states"]
+    for topic in ("joint_effort_cmd", "controller_state", "observer_state"):
+        assert m["messages"][f"/qarm/{topic}"] == n, topic
     assert "PASS" in res.stdout or "claims" in res.stdout
 
 

@@ -26,6 +26,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ehgo_control.controller import ControlStep, Reference
 from ehgo_control.reference_buffer import ReferenceBuffer, window_from_msg
 from ehgo_control.ros_params import DEFAULT_MU
+from qarm_sim.ros_common import answer_qos
 from qarm_sim.specs import ARM_JOINTS, PAPER_XI
 from qarm_sim.twin import QArmTwin
 
@@ -69,7 +70,7 @@ class PdGravityNode(Node):
         self.waiting: list[tuple[int, JointState]] = []
         self.newest = -1
         self.last_cmd: JointState | None = None
-        self.pub = self.create_publisher(JointState, "joint_effort_cmd", 100)
+        self.pub = self.create_publisher(JointState, "joint_effort_cmd", answer_qos())  # see answer_qos
         self.create_subscription(JointState, "joint_states", self.on_state, 100)
         self.create_subscription(JointTrajectory, "reference", self.on_reference, 100)
 
