@@ -11,7 +11,7 @@ import os
 import sys
 import time
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, MutableMapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -108,6 +108,7 @@ def run_node(
     nodes: list[Any] = []
     try:
         check_params_files(argv)
+        nonblocking_sends(os.environ)
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, request_stop)
@@ -270,6 +271,23 @@ def ns_to_stamp(ns: int) -> Any:
     from builtin_interfaces.msg import Time
 
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+# Fast DDS's own transports (shared memory and UDPv4), with UDP sends that never wait: on a full
+# socket the datagram counts as lost and reliable topics repair it. With the default blocking
+# send a publish waits as long as a dead link lasts (the queue of a neighbour that does not
+# answer ARP holds the socket's whole send buffer), and the arm's loop with it. (Under
+# ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST rmw_fastrtps picks a loopback UDP transport of its own.)
+NONBLOCKING_TRANSPORTS = ("FASTDDS_BUILTIN_TRANSPORTS", "DEFAULT?non_blocking=true")
+TRANSPORT_SETTINGS = ("FASTDDS_BUILTIN_TRANSPORTS", "FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def nonblocking_sends(env: MutableMapping[str, str]) -> bool:
+    """Set NONBLOCKING_TRANSPORTS in `env` (before rclpy.init) unless transports are configured there; True if set."""
+    if any(k in env for k in TRANSPORT_SETTINGS):
+        return False
+    env[NONBLOCKING_TRANSPORTS[0]] = NONBLOCKING_TRANSPORTS[1]
+    return True
 
 
 def reliable_qos(depth: int = 100) -> Any:

@@ -137,7 +137,8 @@ class QArmSimNode(Node):
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", qos) if p["publish_clock"] else None
         self.counters = {"commands": 0, "late_commands": 0, "ticks_before_first_command": 0,
                          "missed_commands": 0, "watchdog_trips": 0,
-                         "duty_clipped_steps": 0, "steps": 0, "overrun_ticks": 0, "recorder_holds": 0}
+                         "duty_clipped_steps": 0, "torque_off_steps": 0, "steps": 0, "overrun_ticks": 0,
+                         "recorder_holds": 0}
         self.recorder_taken: list[int] = [0] * len(PROGRESS_OF)  # what the recorder says it has taken
         if p["record"]:
             self.create_subscription(UInt64MultiArray, PROGRESS_TOPIC, self._on_recorder_progress, reliable_qos(10))
@@ -229,6 +230,7 @@ class QArmSimNode(Node):
         self.commands.before_step()
         self.last_truth = self.twin.step()
         self.counters["steps"] += 1
+        self.counters["torque_off_steps"] += int(not self.twin.torque_enabled)
         clipped = self.last_truth.duty_clipped
         self.clip_steps += clipped
         self.counters["duty_clipped_steps"] += int(clipped.any())

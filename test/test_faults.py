@@ -158,10 +158,12 @@ def test_a_killed_controller_trips_the_watchdog_once_and_a_new_one_resumes_track
     qarm_ros.spin_until(lambda: sim.twin.time >= 3.0, 60, "3 s of tracking")
     _kill(qarm_ros, ctl)
     qarm_ros.spin_until(lambda: sim.counters["watchdog_trips"] >= 1, 30, "the watchdog")
-    killed_at = sim.twin.time
+    killed_at, killed_at_ns = sim.twin.time, sim.twin.time_ns
     qarm_ros.spin_until(lambda: sim.twin.time >= killed_at + 0.5, 30, "half a second without a controller")
     assert sim.counters["watchdog_trips"] == 1 and not sim.twin.torque_enabled
     assert sim.commands.torque_off_reported  # said, once (the flag keeps it from being said again)
+    off = sim.counters["torque_off_steps"]
+    assert 250 <= off <= sim.counters["steps"] - 1500  # half a second at least, none of the 3 s before
     qarm_ros.add(controller_node("ehgo", "tuned", {}))
     first = [None]
 
@@ -176,6 +178,8 @@ def test_a_killed_controller_trips_the_watchdog_once_and_a_new_one_resumes_track
     err, n = _tool_error(samples, first[0] + 3 * 10**9)
     assert n > 100 and err < 0.005
     assert sim.counters["watchdog_trips"] == 1
+    back_on = (first[0] - killed_at_ns) // 2_000_000  # steps from the trip to the new controller's first command
+    assert sim.counters["torque_off_steps"] <= back_on + 2  # counting stopped when the torque came back
 
 
 def test_a_killed_sim_is_noticed_once_and_a_new_sim_is_followed(qarm_ros):

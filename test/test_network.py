@@ -7,6 +7,7 @@ own namespaces, links and rules, and skips with the reason where the machine lac
 from __future__ import annotations
 
 import subprocess
+from pathlib import Path
 
 import pytest
 
@@ -32,9 +33,14 @@ def test_the_loop_runs_across_the_link_and_the_namespaces_are_removed(tmp_path):
 def test_an_outage_ends_in_one_torque_off_and_a_clean_recovery(tmp_path):
     _need()
     row = network.run(network.Setting(outage_s=1.0), tmp_path / "outage", duration=8.0, outage_at_s=3.0)
-    assert row["watchdog_trips"] == 1  # the torque went off once, when the commands stopped
     log = (tmp_path / "outage" / "qarm_sim.log").read_text()
-    assert log.count("torque off") == 1 and "valid commands again: torque on" in log
+    # The torque goes off 0.1 s into the outage and stays off through it: the sim keeps its clock
+    # while no datagram gets through (a blocking send had frozen it there, watchdog and all).
+    assert row["watchdog_trips"] >= 1 and row["torque_off_s"] > 0.6
+    # Back on after it. The states DDS resends once the link is up are answered late, and in 1 of
+    # 9 runs here the controller fell 0.1 s behind once more while it worked through them.
+    assert row["watchdog_trips"] <= 2 and log.count("torque off") == row["watchdog_trips"]
+    assert log.count("valid commands again: torque on") == row["watchdog_trips"]
     assert row["ee_error_last_2s_mm"] < 10.0  # tracking again after the outage
 
 
@@ -48,3 +54,52 @@ def test_where_a_tool_is_missing_the_reason_is_one_line(monkeypatch):
     monkeypatch.setattr(network.os, "geteuid", lambda: 1000)
     reason = network.missing_tools()
     assert reason == "needs root (network namespaces)"
+
+
+def test_our_nodes_send_without_blocking_unless_transports_are_configured():
+    from qarm_sim.ros_common import NONBLOCKING_TRANSPORTS, TRANSPORT_SETTINGS, nonblocking_sends
+
+    env: dict[str, str] = {}
+    assert nonblocking_sends(env) and env == dict([NONBLOCKING_TRANSPORTS])
+    for key in TRANSPORT_SETTINGS:  # the user's own transport set-up is left alone
+        env = {key: "theirs"}
+        assert not nonblocking_sends(env) and env == {key: "theirs"}
+
+
+def _nonblocking_udp_sockets(extra_env: dict[str, str]) -> int:
+    """How many of a running sim's UDP sockets are non-blocking (fdinfo flags, O_NONBLOCK)."""
+    import os
+    import time
+
+    from ehgo_control.experiment.nodes import find_executable
+
+    env = {k: v for k, v in os.environ.items() if k != "FASTDDS_BUILTIN_TRANSPORTS"}
+    # As across a link (the suite's LOCALHOST range has rmw_fastrtps choose a loopback-only UDP
+    # transport of its own, where no link can go down); the domain stays the test's own.
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", **extra_env)
+    proc = subprocess.Popen([str(find_executable("qarm_sim")), "--ros-args", "-p", "record:=false"],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end:
+            socks = []
+            for fd in os.listdir(f"/proc/{proc.pid}/fd"):
+                try:
+                    if os.readlink(f"/proc/{proc.pid}/fd/{fd}").startswith("socket:"):
+                        info = Path(f"/proc/{proc.pid}/fdinfo/{fd}").read_text()
+                        flags = info.split("flags:")[1].split()[0]
+                        socks.append(int(flags, 8) & os.O_NONBLOCK)
+                except OSError:
+                    continue
+            if len(socks) >= 6:  # the participant is up: its listening and sending sockets exist
+                return sum(1 for s in socks if s)
+            time.sleep(0.1)
+        raise AssertionError("the sim's participant did not come up")
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def test_the_sim_s_udp_sends_do_not_block_and_a_user_s_transport_setting_wins():
+    assert _nonblocking_udp_sockets({}) >= 1
+    assert _nonblocking_udp_sockets({"FASTDDS_BUILTIN_TRANSPORTS": "DEFAULT"}) == 0

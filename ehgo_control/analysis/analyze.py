@@ -113,6 +113,7 @@ def run_metrics(run: RunData, transient_s: float | None = None, sigma: np.ndarra
         "missed_commands": int(run.diagnostics.get("missed_commands", 0)),
         "watchdog_trips": int(run.diagnostics.get("watchdog_trips", 0)),
         "duty_clipped_steps": int(run.diagnostics.get("duty_clipped_steps", 0)),
+        "torque_off_steps": int(run.diagnostics.get("torque_off_steps", 0)),
         "messages": run.counts,
         "missing_topics": sorted(run.missing),
         "sim_published": {k[len("published_"):]: int(v) for k, v in run.diagnostics.items()

@@ -204,7 +204,8 @@ def run(setting: Setting, out: Path, duration: float = 8.0, outage_at_s: float =
     row = {"setting": setting.label, "delay_ms": setting.delay_ms, "loss_pct": setting.loss_pct,
            "outage_s": setting.outage_s, "late_commands": metrics["late_commands"],
            "late_share_pct": 100.0 * metrics["late_commands"] / (duration * 500.0),
-           "watchdog_trips": metrics["watchdog_trips"], "ee_error_max_mm": 1000.0 * metrics["ee_error_max_m"],
+           "watchdog_trips": metrics["watchdog_trips"], "torque_off_s": metrics["torque_off_steps"] / 500.0,
+           "ee_error_max_mm": 1000.0 * metrics["ee_error_max_m"],
            "ee_error_last_2s_mm": 1000.0 * last["ee_error_max_m"],
            "recording_complete": metrics["recording_complete"]}
     (out / "network.json").write_text(json.dumps(row, indent=1))
@@ -249,14 +250,14 @@ def start_when_matched(timeout: float = 60.0) -> int:
 
 
 def table(rows: list[dict[str, Any]]) -> str:
-    lines = ["| link | late commands (share of periods) | watchdog trips | max tool error (mm) | "
-             "in the last 2 s (mm) | recording complete |", "|---|---|---|---|---|---|"]
+    lines = ["| link | late commands (share of periods) | watchdog trips | torque off (s) | max tool error (mm) | "
+             "in the last 2 s (mm) | recording complete |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         if "unavailable" in r:
-            lines.append(f"| {r['setting']} | not measured: {r['unavailable']} | | | | |")
+            lines.append(f"| {r['setting']} | not measured: {r['unavailable']} | | | | | |")
             continue
         lines.append(f"| {r['setting']} | {r['late_commands']} ({r['late_share_pct']:.1f} %) | {r['watchdog_trips']} | "
-                     f"{r['ee_error_max_mm']:.2f} | {r['ee_error_last_2s_mm']:.2f} | "
+                     f"{r['torque_off_s']:.2f} | {r['ee_error_max_mm']:.2f} | {r['ee_error_last_2s_mm']:.2f} | "
                      f"{'yes' if r['recording_complete'] else 'no'} |")
     return "\n".join(lines)
 
