@@ -26,9 +26,11 @@ def print_result(folder: Path, metrics: dict[str, Any]) -> None:
     from ehgo_control.analysis.analyze import claims_table
 
     if not metrics["recording_complete"]:
-        lost = ", ".join(f"{t}: {n}" for t, n in metrics["lost_messages"].items()) or "no count"
-        sys.stderr.write(f"warning: the recording is incomplete (lost {lost}; {metrics['missing_samples']} samples "
-                         f"missing{'; recovered bag' if metrics['recovered'] else ''}): the claims read INCOMPLETE\n")
+        lost = ", ".join(f"{t}: {n}" for t, n in metrics["lost_messages"].items())
+        lost = f"lost of the sim's messages: {lost}" if lost else "none of the sim's messages lost"
+        sys.stderr.write(f"warning: the recording is incomplete ({lost}; {metrics['missing_samples']} steps lack a "
+                         f"command or reference{'; recovered bag' if metrics['recovered'] else ''}): "
+                         "the claims read INCOMPLETE\n")
     print(claims_table(metrics))
     bag = next(folder.glob("*.mcap"), folder)
     print(f"recording: {bag}")
