@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from ehgo_control.backstepping import backstepping, saturate
 from ehgo_control.controller import ControlStep, Reference
 from ehgo_control.gains import GainError, JointGains
+from ehgo_control.observer import sigma_of
 
 Vec = NDArray[np.float64]
 
@@ -145,6 +146,6 @@ class ComputedTorque:
         if self.disturbance is not None:
             u_raw = u_raw - self.disturbance(stamp_ns * 1e-9)  # type: ignore[operator]
         u = np.array([saturate(x, g.saturation) for x, g in zip(u_raw, self.gains, strict=True)])
-        sigma = v - u / np.array([g.mu for g in self.gains])
+        sigma = sigma_of(v, u, np.array([g.mu for g in self.gains]))  # what it implies for eq. 3
         self._last = ControlStep(stamp_ns, u, u_raw, e1, e2, q.copy(), qd.copy(), sigma, last is None)
         return self._last

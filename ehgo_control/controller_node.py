@@ -90,6 +90,11 @@ WALL_REFERENCE_WAIT_S = 0.04  # on the wall clock, the longest a sample waits fo
 SUMMARY = "The paper's EHGO + backstepping output-feedback controller (positions only)."
 
 
+def mu_of(values: dict[str, Any]) -> np.ndarray:
+    """Each arm joint's mu from the node's parameter values."""
+    return np.array([float(values[f"{j}.mu"]) for j in ARM_JOINTS])
+
+
 def set_sim_time_default(node: Node) -> None:
     """use_sim_time defaults to true for every node but the sim (a -p or file still wins)."""
     if "use_sim_time" not in getattr(node, "_parameter_overrides", {}):
@@ -140,6 +145,7 @@ class EhgoControllerNode(Node):
         self._obs = JointState(name=list(ARM_JOINTS))
         self._state = JointTrajectory(joint_names=list(ARM_JOINTS), points=[JointTrajectoryPoint()])
         self.sent_u: dict[int, np.ndarray] = {}  # stamp -> u sent, the last few, for sigma_true
+        self.mu = mu_of(self.values)  # the input gains in effect (eq. 3), kept with the parameters
         self.pub_sigma = (self.create_publisher(JointState, "sigma_true", out)
                           if self.values["publish_sigma_true"] and self.mode != "position" else None)
         self._sigma = JointState(name=list(ARM_JOINTS))
@@ -182,6 +188,7 @@ class EhgoControllerNode(Node):
                 if any(n.startswith(f"{joint}.") for n in names):
                     self.core.gains[k] = pid[k]
         self.values = new
+        self.mu = mu_of(new)
         return SetParametersResult(successful=True)
 
     # -- inputs ----------------------------------------------------------------------------
@@ -229,10 +236,9 @@ class EhgoControllerNode(Node):
         if not before or self.pub_sigma is None:
             return
         u = self.sent_u[max(before)]
-        mu = np.array([float(self.values[f"{j}.mu"]) for j in ARM_JOINTS])
         msg = self._sigma
         set_stamp(msg.header.stamp, stamp)
-        msg.effort = sigma_of(qdd, u, mu).tolist()
+        msg.effort = sigma_of(qdd, u, self.mu).tolist()
         self.pub_sigma.publish(msg)
 
     def _on_joint_states(self, msg: JointState) -> None:

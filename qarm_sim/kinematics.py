@@ -39,6 +39,11 @@ def forward(phi: Angles) -> Vec:
     )
 
 
+def tool_points(q: NDArray[np.float64]) -> Vec:
+    """forward of each row of joint angles: (n, >= 3) -> (n, 3)."""
+    return np.array([forward(row) for row in q]).reshape(-1, 3)
+
+
 def _partials(phi: Angles) -> tuple[float, ...]:
     t1, t2, t3 = _dh(phi)
     s1, c1 = math.sin(t1), math.cos(t1)

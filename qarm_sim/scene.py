@@ -21,6 +21,8 @@ from qarm_sim.twin import model_path
 
 Vec = NDArray[np.float64]
 KINDS = ("cube", "sphere", "cylinder")
+REFERENCE_RGBA = (0.1, 0.4, 0.9, 1.0)  # the reference's tool path, in markers and videos alike
+TRACE_RGBA = (0.1, 0.7, 0.2, 1.0)  # the true tool trace
 
 
 @dataclass(frozen=True)

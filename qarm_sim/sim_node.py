@@ -155,7 +155,8 @@ class QArmSimNode(Node):
         self._clock_msg = ClockMsg()
         self._truth = JointTrajectory(joint_names=list(ARM_JOINTS), points=[JointTrajectoryPoint()])
         self._duty = JointState(name=list(ARM_JOINTS))
-        self.published = {"joint_states": 0, "ground_truth": 0, "pwm_duty": 0, "diagnostics": 0, "/clock": 0}
+        self.published = {"joint_states": 0, "ground_truth": 0, "pwm_duty": 0, "diagnostics": 0, "/clock": 0,
+                          "robot_markers": 0}
         self.clip_steps = np.zeros(N_ARM, dtype=int)
         self.last_truth: StepTruth | None = None
         self.diag_every = max(1, round(p["control_rate_hz"] / max(p["diagnostics_rate_hz"], 1e-9)))
@@ -254,7 +255,7 @@ class QArmSimNode(Node):
         if republish:
             return
         self._publish_truth(now)
-        self.visuals.after_state(self.counters["steps"], now, self.twin.q)
+        self.published["robot_markers"] += self.visuals.after_state(self.counters["steps"], now, self.twin.q)
         if self.counters["steps"] % self.diag_every == 0:
             self.publish_diagnostics(ns_to_stamp(now))
 
@@ -300,7 +301,6 @@ class QArmSimNode(Node):
         summary = DiagnosticStatus(name="qarm_sim: interface", hardware_id="qarm_twin", level=DiagnosticStatus.OK)
         summary.message = "torque on" if self.twin.torque_enabled else "torque off (watchdog)"
         values = {**self.counters, **{f"published_{k}": v for k, v in self.published.items()}}
-        values["published_robot_markers"] = self.visuals.published
         values.update({f"rejected_{k}": v for k, v in self.commands.problems.counts.items()})
         values["sim_time"] = f"{self.twin.time:.6f}"
         values["led_rgb"] = ",".join(f"{v:.3f}" for v in self.commands.led)

@@ -25,13 +25,11 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from qarm_sim.kinematics import forward
 from qarm_sim.ros_common import reliable_qos, set_stamp
-from qarm_sim.scene import ArmScene
+from qarm_sim.scene import REFERENCE_RGBA, TRACE_RGBA, ArmScene
 from qarm_sim.specs import ARM_JOINTS
 
 FRAME = "world"
 KIND = {"cube": Marker.CUBE, "sphere": Marker.SPHERE, "cylinder": Marker.CYLINDER}
-REFERENCE_RGBA = (0.1, 0.4, 0.9, 1.0)
-TRACE_RGBA = (0.1, 0.7, 0.2, 1.0)
 TOOL_RGBA = (0.9, 0.1, 0.1, 1.0)
 LINE_WIDTH = 0.004
 TRAIL_EVERY = 2
@@ -62,7 +60,7 @@ class RobotVisuals:
     def __init__(self, node: Any, rate_hz: float, trail_s: float, control_rate_hz: float) -> None:
         self.pub_description = node.create_publisher(String, "robot_description", description_qos())
         self.pub_description.publish(String(data=urdf_text()))
-        self.published = 0
+        self.drawn = 0
         self.pub = node.create_publisher(MarkerArray, "robot_markers", reliable_qos(100)) if rate_hz > 0 else None
         if self.pub is None:
             return
@@ -91,10 +89,10 @@ class RobotVisuals:
         if len(positions) == len(names):
             self.reference_q = [float(positions[names.index(j)]) for j in ARM_JOINTS[:3]]
 
-    def after_state(self, step: int, now_ns: int, q: Any) -> None:
-        """Called once per published state; draws every `every` steps."""
+    def after_state(self, step: int, now_ns: int, q: Any) -> bool:
+        """Called once per published state; draws every `every` steps. True if it published."""
         if self.pub is None or step % self.every:
-            return
+            return False
         shapes = self.scene.shapes(q)
         for m, s in zip(self.links, shapes, strict=True):
             m.pose.position.x, m.pose.position.y, m.pose.position.z = s.position
@@ -103,7 +101,7 @@ class RobotVisuals:
             m.scale.x, m.scale.y, m.scale.z = s.scale
         x, y, z = self.scene.tool_position()
         self.tool.pose.position = Point(x=x, y=y, z=z)
-        if self.published % TRAIL_EVERY == 0:
+        if self.drawn % TRAIL_EVERY == 0:
             self.trace.append(Point(x=x, y=y, z=z))
             if self.reference_q is not None:
                 rx, ry, rz = forward(self.reference_q)
@@ -115,4 +113,5 @@ class RobotVisuals:
         for m in self.msg.markers:
             set_stamp(m.header.stamp, now_ns)
         self.pub.publish(self.msg)
-        self.published += 1
+        self.drawn += 1
+        return True

@@ -67,9 +67,10 @@ def test_our_nodes_send_without_blocking_unless_transports_are_configured():
 
 
 def _nonblocking_udp_sockets(extra_env: dict[str, str]) -> int:
-    """How many of a running sim's UDP sockets are non-blocking (fdinfo flags, O_NONBLOCK)."""
+    """How many of a running sim's UDP sockets are non-blocking (fdinfo flags, O_NONBLOCK), read
+    once it says it is up (its participant and sockets exist by then)."""
     import os
-    import time
+    import threading
 
     from ehgo_control.experiment.nodes import find_executable
 
@@ -78,24 +79,20 @@ def _nonblocking_udp_sockets(extra_env: dict[str, str]) -> int:
     # transport of its own, where no link can go down); the domain stays the test's own.
     env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", **extra_env)
     proc = subprocess.Popen([str(find_executable("qarm_sim")), "--ros-args", "-p", "record:=false"],
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    bound = threading.Timer(60.0, proc.kill)  # a sim that never comes up ends the wait
+    bound.start()
     try:
-        end = time.monotonic() + 60
-        while time.monotonic() < end:
-            socks = []
-            for fd in os.listdir(f"/proc/{proc.pid}/fd"):
-                try:
-                    if os.readlink(f"/proc/{proc.pid}/fd/{fd}").startswith("socket:"):
-                        info = Path(f"/proc/{proc.pid}/fdinfo/{fd}").read_text()
-                        flags = info.split("flags:")[1].split()[0]
-                        socks.append(int(flags, 8) & os.O_NONBLOCK)
-                except OSError:
-                    continue
-            if len(socks) >= 6:  # the participant is up: its listening and sending sockets exist
-                return sum(1 for s in socks if s)
-            time.sleep(0.1)
-        raise AssertionError("the sim's participant did not come up")
+        assert proc.stdout is not None
+        assert any("QArm twin up" in line for line in proc.stdout), "the sim did not come up"
+        flags = []
+        for fd in os.listdir(f"/proc/{proc.pid}/fd"):
+            if os.readlink(f"/proc/{proc.pid}/fd/{fd}").startswith("socket:"):
+                info = Path(f"/proc/{proc.pid}/fdinfo/{fd}").read_text()
+                flags.append(int(info.split("flags:")[1].split()[0], 8))
+        return sum(1 for f in flags if f & os.O_NONBLOCK)
     finally:
+        bound.cancel()
         proc.terminate()
         proc.wait(timeout=30)
 

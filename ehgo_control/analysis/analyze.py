@@ -242,9 +242,14 @@ def main(argv: list[str] | None = None) -> int:
     add_video_options(ap)
     args = ap.parse_args(argv)
     results, failed = [], 0
+    try:
+        video = video_options(args)
+    except VideoError as exc:
+        print(f"analyze_run: error: {exc}", file=sys.stderr)
+        return 1
     for p in args.runs:
         try:
-            metrics = analyze(p, figures=not args.no_figures, video=video_options(args))
+            metrics = analyze(p, figures=not args.no_figures, video=video)
             results.append((p, metrics))
             if "video_error" in metrics:
                 raise VideoError(metrics["video_error"])

@@ -11,8 +11,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from scipy.signal import periodogram
 
-from ehgo_control.analysis.metrics import HIGH_FREQUENCY_HZ, tool_points
+from ehgo_control.analysis.metrics import HIGH_FREQUENCY_HZ
 from ehgo_control.recording.bag_reader import RunData
+from qarm_sim.kinematics import tool_points
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:

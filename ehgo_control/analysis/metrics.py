@@ -15,13 +15,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ehgo_control.observer import sigma_of
-from qarm_sim import kinematics
+from qarm_sim.kinematics import tool_points
 
 Vec = NDArray[np.float64]
-
-
-def tool_points(q: Vec) -> Vec:
-    return np.array([kinematics.forward(row) for row in q])
 
 
 def consecutive(t: Vec, period_s: float) -> NDArray[np.bool_]:

@@ -62,7 +62,8 @@ def performance_table(b: dict[str, Any]) -> str:
          f"x{pl['real_time_factor']:.2f} real time with it", f"without (record_backpressure false): "
          f"x{pn['real_time_factor']:.2f}, same run", ""),
         *([("drawing: robot_markers at 30 Hz (FK of every geom, the MarkerArray, its publish), per control step",
-            f"{vw['draw_us_per_step']:.0f} us per step ({vw['draw_us']:.0f} us every 17th): "
+            f"{vw['draw_us_per_step']:.0f} us per step ({vw['draw_us']:.0f} us every "
+            f"{vw['draw_us'] / vw['draw_us_per_step']:.0f}th): "
             f"{_pct(vw['draw_share_of_step'])} of the lockstep step ({1e6 / pl['steps_per_s']:.0f} us)",
             f"end to end, medians of {vw['repeats']:.0f} interleaved lockstep runs: "
             f"x{vw['with_markers_real_time_factor']:.2f} with, "

@@ -20,11 +20,12 @@ from typing import Any
 
 import numpy as np
 
-from ehgo_control.analysis.metrics import effort_metrics, tool_points
+from ehgo_control.analysis.metrics import effort_metrics
 from ehgo_control.controllers import make_controller
 from ehgo_control.experiment.batch import BatchResult, run_batch, run_sweep, sampled_circle
 from ehgo_control.reference import SampledReference
 from ehgo_control.ros_params import gains_from
+from qarm_sim.kinematics import tool_points
 from qarm_sim.specs import ARM_JOINTS, N_ARM
 from qarm_sim.twin import QArmTwin, TwinConfig
 from qarm_sim.validation import yaml_mapping

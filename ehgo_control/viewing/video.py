@@ -23,12 +23,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ehgo_control.recording.bag_reader import RunData
-from qarm_sim import kinematics
+from qarm_sim.kinematics import tool_points
+from qarm_sim.scene import REFERENCE_RGBA, TRACE_RGBA
 
 Vec = NDArray[np.float64]
 BACKENDS = ("egl", "osmesa")
-REFERENCE_RGBA = (0.1, 0.4, 0.9, 1.0)
-TRACE_RGBA = (0.1, 0.7, 0.2, 1.0)
 LINE_PX_PER_WIDTH = 1.0 / 200.0  # line width in pixels per pixel of frame width (GL lines: cheap)
 MAX_PATH_POINTS = 400
 
@@ -76,9 +75,8 @@ def frame_indices(t: Vec, fps: float, start: float | None = None, end: float | N
 
 
 def tool_path(q: Vec) -> Vec:
-    """FK of each row of joint angles (NaN rows dropped)."""
-    rows = q[np.isfinite(q[:, :3]).all(axis=1)]
-    return np.array([kinematics.forward(r) for r in rows]).reshape(-1, 3)
+    """The tool points of the rows of joint angles that are finite (NaN rows dropped)."""
+    return tool_points(q[np.isfinite(q[:, :3]).all(axis=1)])
 
 
 def job_for(run: RunData, out: Path, fps: float = 30.0, size: tuple[int, int] = (640, 480),
