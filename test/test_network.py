@@ -87,9 +87,12 @@ def _nonblocking_udp_sockets(extra_env: dict[str, str]) -> int:
         assert any("QArm twin up" in line for line in proc.stdout), "the sim did not come up"
         flags = []
         for fd in os.listdir(f"/proc/{proc.pid}/fd"):
-            if os.readlink(f"/proc/{proc.pid}/fd/{fd}").startswith("socket:"):
-                info = Path(f"/proc/{proc.pid}/fdinfo/{fd}").read_text()
-                flags.append(int(info.split("flags:")[1].split()[0], 8))
+            try:
+                if os.readlink(f"/proc/{proc.pid}/fd/{fd}").startswith("socket:"):
+                    info = Path(f"/proc/{proc.pid}/fdinfo/{fd}").read_text()
+                    flags.append(int(info.split("flags:")[1].split()[0], 8))
+            except OSError:  # closed since listed (a file the sim opened for a moment)
+                continue
         return sum(1 for f in flags if f & os.O_NONBLOCK)
     finally:
         bound.cancel()
