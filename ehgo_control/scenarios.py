@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from qarm_sim.validation import yaml_mapping
+from qarm_ros.files import yaml_mapping
 
 KEYS = {"description", "duration_s", "transient_s", "sim", "trajectory", "controller", "claims"}
 

@@ -16,8 +16,8 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from qarm_sim.models import model_path
 from qarm_sim.specs import ARM_JOINTS
-from qarm_sim.twin import model_path
 
 Vec = NDArray[np.float64]
 KINDS = ("cube", "sphere", "cylinder")

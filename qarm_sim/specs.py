@@ -11,9 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-# Quanser's joint names (ROS 2 driver qarm_hardware).
-ARM_JOINTS: tuple[str, ...] = ("base_joint", "shoulder_joint", "arm_joint", "wrist_joint")
-GRIPPER_JOINT = "gripper_joint"
+# Quanser's joint names (ROS 2 driver qarm_hardware) are part of the wire interface.
+from qarm_ros.interface import ARM_JOINTS as ARM_JOINTS
+from qarm_ros.interface import GRIPPER_JOINT as GRIPPER_JOINT
+
 N_ARM = len(ARM_JOINTS)
 
 # Link lengths in m (FK, HAL).

@@ -9,12 +9,10 @@ actuator control. Commands never write qpos.
 
 from __future__ import annotations
 
-import hashlib
 import math
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from qarm_sim.disturbance import Disturbance
+from qarm_sim.models import model_path
 from qarm_sim.motor import MotorArray
 from qarm_sim.position_mode import PositionServo
 from qarm_sim.sensors import Encoder, dynamixel_velocity
@@ -31,16 +30,6 @@ from qarm_sim.specs import ARM_JOINTS, ENCODER_RESOLUTION, N_ARM, PAPER_XI
 Vec = NDArray[np.float64]
 MODES = ("pwm", "position")
 NS_PER_S = 1_000_000_000
-
-
-def model_path() -> Path:
-    """Path of the packaged MJCF."""
-    return Path(str(resources.files("qarm_sim") / "models" / "qarm.xml"))
-
-
-def model_hash(path: Path | None = None) -> str:
-    """sha256 of the MJCF text, recorded with every run."""
-    return hashlib.sha256((path or model_path()).read_bytes()).hexdigest()
 
 
 @dataclass
@@ -150,7 +139,11 @@ class StepTruth:
 
 
 class QArmTwin:
-    """MuJoCo QArm with the QArm's actuator and sensor interfaces."""
+    """MuJoCo QArm with the QArm's actuator and sensor interfaces: the arm loop's first backend
+    (qarm_sim.loop.ArmBackend), in sim time."""
+
+    kind = "twin"
+    has_ground_truth = True
 
     def __init__(self, config: TwinConfig | None = None, xml_path: Path | None = None) -> None:
         self.config = config or TwinConfig()
@@ -203,6 +196,14 @@ class QArmTwin:
         self.data.qpos[self.dofs] = q
         self.data.qvel[self.dofs] = qd
         mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def modes(self) -> list[str]:
+        return self.config.modes
+
+    @property
+    def control_rate_hz(self) -> float:
+        return self.config.control_rate_hz
 
     @property
     def q(self) -> Vec:

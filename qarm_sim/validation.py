@@ -20,23 +20,6 @@ GRIPPER_CLOSED_RAD = math.radians(175.0)
 DISTURBANCE_KEYS = ("disturbance_amplitude", "disturbance_frequency", "disturbance_phase")
 
 
-def yaml_mapping(path: Any, error: type[Exception], expected: str) -> dict[Any, Any]:
-    """The YAML mapping in file `path` ({} when the file is empty), or `error` with a one-line
-    reason naming the file: unreadable, not YAML, or not a mapping (`expected` says of what)."""
-    import yaml
-
-    try:
-        with open(path) as f:
-            data = yaml.safe_load(f) or {}
-    except OSError as exc:
-        raise error(f"{path}: cannot be read ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise error(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    if not isinstance(data, dict):
-        raise error(f"{path}: expected a mapping of {expected}")
-    return data
-
-
 def finite_list(values: Sequence[float], n: int, name: str) -> str | None:
     """Reason a list parameter is bad, or None."""
     if len(values) != n:

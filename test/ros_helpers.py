@@ -12,11 +12,11 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from ehgo_control.controller_node import EhgoControllerNode
+from ehgo_control.nodes.controller_node import EhgoControllerNode
+from ehgo_control.nodes.trajectory_node import TrajectoryNode
 from ehgo_control.testing.harness import Ros, as_parameters, config_values, ros_session
-from ehgo_control.trajectory_node import TrajectoryNode
-from qarm_sim.ros_common import stamp_to_ns
-from qarm_sim.sim_node import QArmSimNode
+from qarm_ros.stamps import stamp_to_ns
+from qarm_sim.node.sim_node import QArmSimNode
 
 
 @contextmanager

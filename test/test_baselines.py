@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 from ehgo_control.analysis.loop_figures import figures
-from ehgo_control.baselines import ComputedTorque, PidController, PidGains
-from ehgo_control.controller import EhgoController
-from ehgo_control.experiment.batch import run_batch
-from ehgo_control.experiment.recovery import SATURATION, _slopes, sweep
-from ehgo_control.gains import GainError, JointGains
-from ehgo_control.reference import CartesianReference, CirclePath, SmoothStart
-from ehgo_control.ros_params import DEFAULT_MU, default_pid_params
+from ehgo_control.control.baselines import ComputedTorque, PidController, PidGains
+from ehgo_control.control.batch import run_batch
+from ehgo_control.control.controller import EhgoController
+from ehgo_control.control.gains import DEFAULT_MU, GainError, JointGains
+from ehgo_control.control.reference import CartesianReference, CirclePath, SmoothStart
+from ehgo_control.experiment.studies.recovery import SATURATION, _slopes, sweep
+from ehgo_control.nodes.controller_params import default_pid_params
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.position_mode import PositionServo
 from qarm_sim.twin import QArmTwin, TwinConfig
@@ -119,8 +119,8 @@ def test_position_mode_follows_a_step_on_the_twin():
 def test_the_paper_s_gains_with_mu_ten_times():
     """docs/design.md's figures for config/ehgo_paper_mu10.yaml under the paper's disturbance."""
     from ehgo_control import scenarios
-    from ehgo_control.experiment import monte_carlo as mc
-    from ehgo_control.ros_params import controller_values
+    from ehgo_control.control.gain_files import controller_values
+    from ehgo_control.experiment.studies import monte_carlo as mc
 
     values = controller_values(str(Path(__file__).resolve().parents[1] / "config" / "ehgo_paper_mu10.yaml"))
     scores, _ = mc.run_chunk("ehgo", values, [scenarios.load("disturbance").sim], 10.0, 2.0, {})

@@ -17,11 +17,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from ehgo_control.controller_node import EhgoControllerNode
-from ehgo_control.ros_params import changed_joints, default_gain_params
-from ehgo_control.trajectory_node import TrajectoryNode
-from qarm_sim.ros_common import set_stamp
-from qarm_sim.sim_node import QArmSimNode
+from ehgo_control.control.gains import changed_joints
+from ehgo_control.nodes.controller_node import EhgoControllerNode
+from ehgo_control.nodes.controller_params import default_gain_params
+from ehgo_control.nodes.trajectory_node import TrajectoryNode
+from qarm_ros.stamps import set_stamp
+from qarm_sim.node.sim_node import QArmSimNode
 from qarm_sim.specs import ARM_JOINTS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -221,7 +222,7 @@ def test_analysis_keeps_the_last_segment_after_a_reset_and_lists_parameter_chang
 
 
 def _sim_exe() -> str:
-    from qarm_sim.ros_common import package_executable
+    from qarm_ros.launch import package_executable
 
     exe = package_executable("qarm_sim")
     assert exe is not None

@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 import yaml
 
-from ehgo_control.backstepping import backstepping, saturate
-from ehgo_control.controller import EhgoController, Reference
-from ehgo_control.experiment.batch import run_batch
-from ehgo_control.gains import GainError, JointGains
-from ehgo_control.reference import CartesianReference, CirclePath, SmoothStart
+from ehgo_control.control.backstepping import backstepping, saturate
+from ehgo_control.control.batch import run_batch
+from ehgo_control.control.controller import EhgoController
+from ehgo_control.control.gains import GainError, JointGains
+from ehgo_control.control.reference import CartesianReference, CirclePath, SmoothStart
+from ehgo_control.control.types import Reference
 from qarm_sim import kinematics
 from qarm_sim.specs import ARM_JOINTS
 from qarm_sim.twin import QArmTwin
@@ -52,7 +53,7 @@ def test_observer_is_fed_the_saturated_command():
     assert abs(out.u_raw[0]) > 0.5
     assert out.u[0] == pytest.approx(0.5)
     # The observer's eta2 moved as if 0.5 (not u_raw) had been applied: compare with a twin observer.
-    from ehgo_control.observer import Ehgo
+    from ehgo_control.control.observer import Ehgo
 
     ref_obs = Ehgo(g, "foh")
     ref_obs.reset(0.0)
@@ -159,7 +160,7 @@ def test_time_going_backwards_restarts_the_observer_and_a_gap_is_propagated():
     u1 = ctl.step(2_000_000, [0.001], Reference.hold([0.0])).u[0]
     out = ctl.step(10_000_000, [0.005], Reference.hold([0.0]))  # three samples dropped: one 8 ms gap
     assert not out.restarted
-    from ehgo_control.observer import Ehgo
+    from ehgo_control.control.observer import Ehgo
 
     # The state after the gap is the exact propagation over 8 ms with the u that was applied...
     ref = Ehgo(g, hold="foh")

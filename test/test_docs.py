@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from ehgo_control.experiment import matrix
-from ehgo_control.experiment.docs_blocks import PARAMS_BEGIN, PARAMS_END, parameter_tables
+from ehgo_control.experiment.reports import matrix
+from ehgo_control.experiment.reports.parameter_docs import PARAMS_BEGIN, PARAMS_END, parameter_tables
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_the_reference_lists_every_parameter_as_the_nodes_declare_it():
     text = (ROOT / "docs" / "reference.md").read_text()
     block = text.split(PARAMS_BEGIN, 1)[1].split(PARAMS_END, 1)[0].strip()
-    assert block == parameter_tables().strip(), "run: python -m ehgo_control.experiment.docs_blocks"
+    assert block == parameter_tables().strip(), "run: python -m ehgo_control.experiment.reports.parameter_docs"
 
 
 def test_the_readme_is_a_front_page_that_links_the_docs():
@@ -76,7 +76,7 @@ def test_the_performance_table_is_written_from_the_committed_benchmark_record(tm
     """docs/performance.md's table comes from docs/benchmarks/latest.json alone, with its provenance."""
     import json
 
-    from ehgo_control.experiment import benchmark_report
+    from ehgo_control.experiment.reports import benchmark_report
 
     (tmp_path / "benchmarks").mkdir()
     record = json.loads((ROOT / "docs" / "benchmarks" / "latest.json").read_text())

@@ -10,8 +10,9 @@ from ros_helpers import closed_loop, running, spin_until, wait_matched
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
-from qarm_sim.lean_executor import LeanExecutor
-from qarm_sim.ros_common import EXECUTORS, UserError, make_executor
+from qarm_ros.errors import UserError
+from qarm_ros.executors import EXECUTORS, make_executor
+from qarm_ros.lean_executor import LeanExecutor
 
 
 @pytest.fixture
@@ -64,10 +65,10 @@ def test_lean_executor_runs_coroutine_callbacks_and_picks_up_new_entities(lean):
 def test_the_closed_loop_is_the_same_in_every_executor(kind):
     """Lockstep makes the run independent of the executor: identical commands (floats), sample by sample,
     against the batch run of the same loop (no executor at all)."""
-    from ehgo_control.controllers import make_controller
-    from ehgo_control.experiment import monte_carlo as mc
-    from ehgo_control.experiment.batch import run_batch
-    from ehgo_control.ros_params import controller_values
+    from ehgo_control.control.batch import run_batch
+    from ehgo_control.control.controllers import make_controller
+    from ehgo_control.control.gain_files import controller_values
+    from ehgo_control.experiment.studies import monte_carlo as mc
     from qarm_sim.twin import QArmTwin
 
     with running(lambda: make_executor(kind)) as ros:

@@ -122,9 +122,9 @@ def test_the_backpressure_switch_is_a_boolean(tmp_path, bad):
 
 
 def _loop(ros, clock="wall"):
+    from ehgo_control.nodes.trajectory_node import TrajectoryNode
     from ehgo_control.testing.harness import Samples, as_parameters, config_values, controller_node
-    from ehgo_control.trajectory_node import TrajectoryNode
-    from qarm_sim.sim_node import QArmSimNode
+    from qarm_sim.node.sim_node import QArmSimNode
 
     samples = ros.add(Samples())
     sim = ros.add(QArmSimNode(as_parameters(config_values("qarm_sim.yaml", "qarm_sim", record=False,
@@ -187,7 +187,7 @@ def test_a_killed_sim_is_noticed_once_and_a_new_sim_is_followed(qarm_ros):
     from rclpy.node import Node
 
     from ehgo_control.testing.harness import as_parameters, config_values
-    from qarm_sim.sim_node import QArmSimNode
+    from qarm_sim.node.sim_node import QArmSimNode
 
     _samples, sim, ctl, _traj = _loop(qarm_ros)
     levels = []
@@ -210,7 +210,7 @@ def test_a_killed_sim_is_noticed_once_and_a_new_sim_is_followed(qarm_ros):
 
 
 def test_a_killed_trajectory_leaves_the_controller_holding_its_last_point(qarm_ros):
-    from ehgo_control.controller import Reference
+    from ehgo_control.control.types import Reference
 
     samples, sim, ctl, traj = _loop(qarm_ros, clock="wall")
     qarm_ros.spin_until(lambda: sim.twin.time >= 3.0, 60, "3 s of the loop")

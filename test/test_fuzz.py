@@ -13,9 +13,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ehgo_control import scenarios
-from ehgo_control.experiment import monte_carlo, tuning
-from ehgo_control.gains import GainError
-from ehgo_control.ros_params import params_file_values
+from ehgo_control.control.gains import GainError
+from ehgo_control.experiment.studies import monte_carlo, tuning
+from qarm_ros.files import params_file_values
 from qarm_sim.specs import ARM_JOINTS, N_ARM
 from qarm_sim.validation import (
     GRIPPER_CLOSED_RAD,
@@ -153,8 +153,8 @@ def test_the_sim_survives_fuzzed_commands_and_counts_each_one(qarm_ros):
     from sensor_msgs.msg import JointState
 
     from ehgo_control.testing.harness import as_parameters, config_values
-    from qarm_sim.ros_common import reliable_qos
-    from qarm_sim.sim_node import QArmSimNode
+    from qarm_ros.qos import reliable_qos
+    from qarm_sim.node.sim_node import QArmSimNode
 
     sim = qarm_ros.add(QArmSimNode(as_parameters(config_values(
         "qarm_sim.yaml", "qarm_sim", record=False, clock_mode="lockstep", start_paused=True))))

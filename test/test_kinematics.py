@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from qarm_sim import kinematics
+from qarm_sim.models import model_path
 from qarm_sim.specs import JOINT_LOWER, JOINT_UPPER
-from qarm_sim.twin import model_path
 
 
 def quanser_fk(phi):

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from ehgo_control.experiment import network
+from ehgo_control.experiment.run import network
 
 
 def _need(**kw):
@@ -57,7 +57,7 @@ def test_where_a_tool_is_missing_the_reason_is_one_line(monkeypatch):
 
 
 def test_our_nodes_send_without_blocking_unless_transports_are_configured():
-    from qarm_sim.ros_common import NONBLOCKING_TRANSPORTS, TRANSPORT_SETTINGS, nonblocking_sends
+    from qarm_ros.transport import NONBLOCKING_TRANSPORTS, TRANSPORT_SETTINGS, nonblocking_sends
 
     env: dict[str, str] = {}
     assert nonblocking_sends(env) and env == dict([NONBLOCKING_TRANSPORTS])
@@ -72,7 +72,7 @@ def _nonblocking_udp_sockets(extra_env: dict[str, str]) -> int:
     import os
     import threading
 
-    from ehgo_control.experiment.nodes import find_executable
+    from ehgo_control.experiment.run.graph import find_executable
 
     env = {k: v for k, v in os.environ.items() if k != "FASTDDS_BUILTIN_TRANSPORTS"}
     # As across a link (the suite's LOCALHOST range has rmw_fastrtps choose a loopback-only UDP

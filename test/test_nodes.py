@@ -10,10 +10,11 @@ from rclpy.executors import SingleThreadedExecutor
 from ros_helpers import Probe, closed_loop, overrides, running, spin_until, wait_matched, wall_sim_and_commander
 from sensor_msgs.msg import JointState
 
-from ehgo_control.controller_node import EhgoControllerNode
-from ehgo_control.trajectory_node import TrajectoryNode
-from qarm_sim.ros_common import UserError, set_stamp
-from qarm_sim.sim_node import QArmSimNode
+from ehgo_control.nodes.controller_node import EhgoControllerNode
+from ehgo_control.nodes.trajectory_node import TrajectoryNode
+from qarm_ros.errors import UserError
+from qarm_ros.stamps import set_stamp
+from qarm_sim.node.sim_node import QArmSimNode
 from qarm_sim.specs import ARM_JOINTS
 
 
@@ -273,7 +274,7 @@ def test_a_late_wall_tick_restarts_the_period_instead_of_catching_up(ros, monkey
     resets: list[bool] = []
     monkeypatch.setattr(sim.sim_clock.wall_timer, "reset", lambda: resets.append(True))
     clock = [1000.0]
-    monkeypatch.setattr("qarm_sim.sim_clock.time.monotonic", lambda: clock[0])
+    monkeypatch.setattr("qarm_sim.node.clock.time.monotonic", lambda: clock[0])
     sim.sim_clock.last_tick = clock[0]
     before = sim.counters["overrun_ticks"]
     clock[0] += 1.2 * sim.sim_clock.tick_period  # on time, give or take

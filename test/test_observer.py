@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from ehgo_control.gains import JointGains, observer_poles
-from ehgo_control.observer import Ehgo, discretise
+from ehgo_control.control.gains import JointGains, observer_poles
+from ehgo_control.control.observer import Ehgo, discretise
 
 PAPER_J1 = JointGains(1.0, 2.0, 0.075, 40.0, 20.0, 30.0, 0.38, 15.0)
 TUNED = JointGains(30.0, 30.0, 1 / 150, 3.0, 3.0, 1.0, 0.38, 15.0)

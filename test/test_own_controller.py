@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ehgo_control.controllers import load_factory
-from ehgo_control.experiment import monte_carlo as mc
-from ehgo_control.experiment.batch import run_batch
-from ehgo_control.experiment.runner import own_name
+from ehgo_control.control.batch import run_batch
+from ehgo_control.control.controllers import load_factory
+from ehgo_control.experiment.run.runner import own_name
+from ehgo_control.experiment.studies import monte_carlo as mc
 from ehgo_control.recording.bag_reader import load_run
 from qarm_sim.twin import QArmTwin
 
@@ -67,7 +67,7 @@ def test_a_controller_that_never_answers_is_named_in_the_error(tmp_path):
 
 
 def test_the_batch_protocol_runs_it_in_the_monte_carlo(tmp_path):
-    from ehgo_control.experiment import robustness
+    from ehgo_control.experiment.studies import robustness
 
     rc = robustness.main(["--twins", "3", "--duration", "1.0", "--controllers", "pid/tuned", "--controller-class",
                           f"{EXAMPLE / 'pd_gravity.py'}:PdGravity", "--controller-name", "pd_gravity",
@@ -80,7 +80,7 @@ def test_the_batch_protocol_runs_it_in_the_monte_carlo(tmp_path):
 
 @pytest.mark.parametrize(("spec", "reason"), [("nothing", "expected module:Name"),
                                                ("no_such_module:X", "No module named"),
-                                               ("ehgo_control.controller:Missing", "no callable 'Missing'")])
+                                               ("ehgo_control.control.controller:Missing", "no callable 'Missing'")])
 def test_a_bad_factory_is_refused_in_one_line(spec, reason):
     with pytest.raises(ValueError, match=reason):
         load_factory(spec)
@@ -93,7 +93,7 @@ def test_names_of_controller_commands():
 
 
 def test_the_tuner_tunes_it_through_the_batch_protocol(tmp_path):
-    from ehgo_control.experiment import tune
+    from ehgo_control.experiment.studies import tune
 
     train = tmp_path / "train.yaml"
     train.write_text("scenarios: [nominal, disturbance]\nduration_s: 1.0\ntransient_s: 0.5\n")

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from ehgo_control import scenarios
-from ehgo_control.controllers import make_controller
-from ehgo_control.experiment import monte_carlo as mc
-from ehgo_control.experiment.batch import run_batch
-from ehgo_control.ros_params import controller_values
+from ehgo_control.control.batch import run_batch
+from ehgo_control.control.controllers import make_controller
+from ehgo_control.control.gain_files import controller_values
+from ehgo_control.experiment.studies import monte_carlo as mc
 from qarm_sim.twin import QArmTwin, TwinConfig
 
 
@@ -49,7 +49,7 @@ def test_the_sim_s_other_command_topics_and_what_its_state_reports(qarm_ros, qar
     from rclpy.node import Node
     from std_msgs.msg import Float64, Float64MultiArray
 
-    from qarm_sim.ros_common import reliable_qos
+    from qarm_ros.qos import reliable_qos
 
     res = qarm_loop("ehgo", scenario="nominal", seconds=1.0)
     node = qarm_ros.add(Node("commander", namespace="qarm"))

@@ -20,7 +20,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
-from ehgo_control.recording.bag_reader import has_summary, recover
+from ehgo_control.recording.mcap_files import has_summary, recover
 from ehgo_control.recording.recorder_node import RecorderNode
 
 STORE = get_typestore(Stores.ROS2_JAZZY)

@@ -3,13 +3,7 @@
 import numpy as np
 import pytest
 
-from ehgo_control.reference import (
-    CartesianReference,
-    CirclePath,
-    JointSinusoid,
-    SampledReference,
-    SmoothStart,
-)
+from ehgo_control.control.reference import CartesianReference, CirclePath, JointSinusoid, SampledReference, SmoothStart
 from qarm_sim import kinematics
 from qarm_sim.kinematics import WorkspaceError
 

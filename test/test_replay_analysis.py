@@ -18,8 +18,9 @@ from sensor_msgs.msg import JointState
 
 from ehgo_control.analysis.metrics import check_claims, missing_samples, tracking_metrics, true_sigma
 from ehgo_control.analysis.replay import replay
-from ehgo_control.recording.bag_reader import RunReadError, load_run
+from ehgo_control.recording.bag_reader import load_run
 from ehgo_control.recording.bag_writer import BagWriter
+from ehgo_control.recording.mcap_files import RunReadError
 
 JOINTS = ["base_joint", "shoulder_joint", "arm_joint", "wrist_joint"]
 
@@ -75,7 +76,7 @@ def test_replay_delivers_every_message_in_order(tmp_path):
 
 
 def test_fast_joint_state_reader_matches_deserialisation(tmp_path):
-    from ehgo_control.recording.bag_reader import joint_state_arrays
+    from ehgo_control.recording.cdr_views import joint_state_arrays
 
     folder = tmp_path / "syn"
     synthetic_bag(folder, n=1200, chunk_size=4096)  # many chunks
@@ -168,7 +169,7 @@ def test_replay_into_another_namespace_without_the_commands_drives_a_live_contro
     """replay_run --exclude the controller's topics --namespace /arm9: a controller started there
     answers the recorded states; none of the recorded commands is republished."""
     from ehgo_control.testing.harness import controller_node
-    from qarm_sim.ros_common import reliable_qos
+    from qarm_ros.qos import reliable_qos
 
     repo = Path(__file__).resolve().parents[1]
     run = tmp_path / "run"

@@ -12,8 +12,8 @@ import pytest
 import yaml
 
 from ehgo_control import scenarios
-from ehgo_control.experiment import monte_carlo as mc
-from ehgo_control.experiment import robustness
+from ehgo_control.experiment.studies import monte_carlo as mc
+from ehgo_control.experiment.studies import robustness
 from qarm_sim.twin import QArmTwin, TwinConfig
 
 REPO = Path(__file__).resolve().parents[1]

@@ -7,10 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ehgo_control.controller import EhgoBank, EhgoController
-from ehgo_control.experiment.batch import BatchResult, run_batch, run_sweep, sampled_circle
-from ehgo_control.gains import JointGains
-from ehgo_control.ros_params import DEFAULT_MU
+from ehgo_control.control.batch import BatchResult, run_batch, run_sweep, sampled_circle
+from ehgo_control.control.controller import EhgoBank, EhgoController
+from ehgo_control.control.gains import DEFAULT_MU, JointGains
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.twin import QArmTwin, TwinConfig
 from qarm_sim.twin_bank import TwinBank

@@ -10,9 +10,11 @@ import numpy as np
 import optuna
 import pytest
 
-from ehgo_control.experiment import tune, tuning
-from ehgo_control.gains import JointGains
-from ehgo_control.ros_params import controller_values, gains_from, params_file_values, pid_gains_from
+from ehgo_control.control.baselines import pid_gains_from
+from ehgo_control.control.gain_files import controller_values
+from ehgo_control.control.gains import JointGains, gains_from
+from ehgo_control.experiment.studies import tune, tuning
+from qarm_ros.files import params_file_values
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -106,7 +108,7 @@ def test_a_tiny_study_writes_gains_a_run_can_use_and_is_reproducible(tmp_path, t
 
 def test_two_processes_share_one_study_file(tmp_path, tiny):
     storage = f"sqlite:///{tmp_path / 'shared.db'}"
-    cmd = [sys.executable, "-m", "ehgo_control.experiment.tune", "--controller", "pid", "--trials", "2",
+    cmd = [sys.executable, "-m", "ehgo_control.experiment.studies.tune", "--controller", "pid", "--trials", "2",
            "--train", str(tiny), "--storage", storage, "--study", "shared", "--no-progress"]
     procs = [subprocess.Popen([*cmd, "--seed", str(seed), "--out", str(tmp_path / f"w{seed}.yaml")],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for seed in (1, 2)]

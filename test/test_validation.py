@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from qarm_ros.files import yaml_mapping
 from qarm_sim.validation import (
     CommandRejected,
     Watchdog,
@@ -13,7 +14,6 @@ from qarm_sim.validation import (
     gripper_goal,
     led_rgb,
     position_command,
-    yaml_mapping,
 )
 
 NAMES = ["base_joint", "shoulder_joint", "arm_joint", "wrist_joint"]

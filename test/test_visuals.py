@@ -22,9 +22,9 @@ from ehgo_control.recording.bag_reader import load_run
 from ehgo_control.viewing.video import VideoError, VideoJob, frame_indices, parse_size, render
 from qarm_sim import kinematics
 from qarm_sim.disturbance import Disturbance
+from qarm_sim.models import model_path
 from qarm_sim.scene import ArmScene
 from qarm_sim.specs import ARM_JOINTS, GRIPPER_JOINT, JOINT_LOWER, JOINT_UPPER
-from qarm_sim.twin import model_path
 
 REPO = Path(__file__).resolve().parents[1]
 URDF = REPO / "qarm_sim" / "models" / "qarm.urdf"

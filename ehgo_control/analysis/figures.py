@@ -11,8 +11,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 from scipy.signal import periodogram
 
+from ehgo_control.analysis.measure import Measured
 from ehgo_control.analysis.metrics import HIGH_FREQUENCY_HZ
-from ehgo_control.recording.bag_reader import RunData
+from ehgo_control.analysis.run import Run
+from ehgo_control.recording.run_data import RunData
 from qarm_sim.kinematics import tool_points
 
 
@@ -35,8 +37,9 @@ def _mark_parameter_changes(axes: list, run: RunData) -> None:
             break
 
 
-def draw_all(run: RunData, sigma: np.ndarray, out: Path, title: str) -> dict[str, str]:
+def draw_all(loaded: Run, measured: Measured, out: Path, title: str) -> dict[str, str]:
     """Fig. 3 (path and its error), 4 (joints), 5 (estimates), 6 (x and y), 8 (control)."""
+    run, sigma = loaded.data, measured.sigma
     out.mkdir(parents=True, exist_ok=True)
     p, pr = tool_points(run.q), tool_points(run.r)
     ee = np.linalg.norm(p - pr, axis=1)

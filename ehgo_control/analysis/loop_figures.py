@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ehgo_control.controller import Reference
+from ehgo_control.control.types import Reference
 
 H = 0.002
 NS = 2_000_000

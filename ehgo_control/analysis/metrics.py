@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ehgo_control.observer import sigma_of
+from ehgo_control.control.observer import sigma_of
 from qarm_sim.kinematics import tool_points
 
 Vec = NDArray[np.float64]

@@ -19,9 +19,21 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import rclpy
+from mcap.reader import make_reader
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
 
-from ehgo_control.recording.bag_reader import RunReadError, readable_bag
-from ehgo_control.recording.recorder_node import msg_class
+from ehgo_control.analysis.metrics import rms, true_sigma
+from ehgo_control.analysis.run import load
+from ehgo_control.control.gain_files import file_values
+from ehgo_control.control.gains import gains_from
+from ehgo_control.control.observer import Ehgo
+from ehgo_control.recording.mcap_files import RunReadError, readable_bag
+from qarm_ros.topics import msg_class
 
 
 def _wait_for_subscribers(node: Any, pubs: dict[str, Any], wait_s: float, settle_s: float = 0.3) -> None:
@@ -30,8 +42,6 @@ def _wait_for_subscribers(node: Any, pubs: dict[str, Any], wait_s: float, settle
     Discovery reports one topic's subscribers before another's, so the match must also hold
     for `settle_s` with no new subscriber appearing.
     """
-    import rclpy
-
     end = time.monotonic() + wait_s
     last: dict[str, int] = {}
     since = time.monotonic()
@@ -48,13 +58,6 @@ def _wait_for_subscribers(node: Any, pubs: dict[str, Any], wait_s: float, settle
 def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclude: list[str] | None = None,
            namespace: str | None = None, quiet: bool = False, wait_s: float = 3.0) -> dict[str, int]:
     """Republish; return the count published per topic."""
-    import rclpy
-    from mcap.reader import make_reader
-    from rclpy.duration import Duration
-    from rclpy.node import Node
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from rosgraph_msgs.msg import Clock
-
     if rate <= 0:
         raise ValueError(f"--rate must be > 0, got {rate}")
     file = readable_bag(path)[0]
@@ -74,8 +77,6 @@ def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclu
         if topics and short not in topics and topic not in topics:
             return False
         return short not in exclude and topic not in exclude
-
-    from rclpy.serialization import deserialize_message
 
     wall0 = sim0 = None
     try:
@@ -130,16 +131,10 @@ def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclu
 
 def observer_only(path: Path, gains_file: Path | None = None) -> dict[str, Any]:
     """Re-run the EHGO offline on the recorded y and u; compare with recorded and true values."""
-    from ehgo_control.analysis.analyze import controller_params
-    from ehgo_control.analysis.metrics import rms, true_sigma
-    from ehgo_control.observer import Ehgo
-    from ehgo_control.recording.bag_reader import load_run
-    from ehgo_control.ros_params import gains_from, params_file_values
-
-    run = load_run(path)
-    params = controller_params(run)
+    loaded = load(path)
+    run, params = loaded.data, loaded.controller_params
     if gains_file is not None:  # the controller's own section only, as ros2 would apply it
-        params = {**params, **params_file_values(gains_file, "ehgo_controller")}
+        params = {**params, **file_values(gains_file)}
     gains = gains_from(params)
     hold = str(params.get("observer_hold", "foh"))
     observers = [Ehgo(g, hold) for g in gains]
@@ -153,8 +148,7 @@ def observer_only(path: Path, gains_file: Path | None = None) -> dict[str, Any]:
                 obs.propagate(int(stamps[k] - stamps[k - 1]), float(run.u[k - 1, j]), float(run.y[k - 1, j]),
                               float(run.y[k, j]))
             est[k, :, j] = obs.x
-    mu = np.array([g.mu for g in gains])
-    sigma = true_sigma(run.t, run.qdd_prev, run.u, mu, run.period_s)
+    sigma = true_sigma(run.t, run.qdd_prev, run.u, gains.mu, run.period_s)
 
     pairs = {"eta2_vs_recorded_rms": est[:, 1] - run.eta2, "sigma_vs_recorded_rms": est[:, 2] - run.sigma_hat,
              "eta2_vs_truth_rms": est[:, 1] - run.qd, "sigma_vs_truth_rms": est[:, 2] - sigma,

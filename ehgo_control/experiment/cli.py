@@ -13,9 +13,12 @@ from typing import Any
 
 from ehgo_control import scenarios
 from ehgo_control.analysis.analyze import add_video_options, video_options
-from ehgo_control.experiment.nodes import ExperimentError
-from ehgo_control.experiment.runner import CONTROLLERS, RunSpec, run_one
-from ehgo_control.recording.bag_reader import RunReadError
+from ehgo_control.analysis.report import claims_table
+from ehgo_control.experiment.reports.matrix import run_matrix
+from ehgo_control.experiment.run.procs import ExperimentError
+from ehgo_control.experiment.run.runner import CONTROLLERS, RunSpec, run_one
+from ehgo_control.experiment.studies import recovery
+from ehgo_control.recording.mcap_files import RunReadError
 from ehgo_control.scenarios import ScenarioError
 from ehgo_control.viewing.video import VideoError
 
@@ -23,8 +26,6 @@ INCOMPLETE = 3  # exit code of a run whose recording lacks messages: its claims 
 
 
 def print_result(folder: Path, metrics: dict[str, Any]) -> None:
-    from ehgo_control.analysis.analyze import claims_table
-
     if not metrics["recording_complete"]:
         lost = ", ".join(f"{t}: {n}" for t, n in metrics["lost_messages"].items())
         lost = f"lost of the sim's messages: {lost}" if lost else "none of the sim's messages lost"
@@ -76,13 +77,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         video = video_options(args, progress=not args.no_progress)  # checked before the run
         if args.recovery:
-            from ehgo_control.experiment import recovery
-
             rec_args = ["--alpha", str(args.alpha), "--duration", str(args.duration or 4.0)]
             return recovery.main(rec_args + (["--out", str(args.out)] if args.out else []))
         if args.all:
-            from ehgo_control.experiment.matrix import run_matrix
-
             return run_matrix(args)
         scen = scenarios.load(args.scenario)
         spec = RunSpec(scen, args.gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,

@@ -22,17 +22,25 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_srvs.srv import SetBool
-from trajectory_msgs.msg import JointTrajectory
 
 from ehgo_control import scenarios
-from ehgo_control.analysis.analyze import run_metrics
-from ehgo_control.controllers import MODES
-from ehgo_control.experiment.runner import controller_overrides
-from ehgo_control.recording.bag_reader import RefPoint, RunData, align_series
-from ehgo_control.ros_params import gains_path, params_file_values
-from qarm_sim.ros_common import reliable_qos, stamp_to_ns
-from qarm_sim.specs import ARM_JOINTS, N_ARM
+from ehgo_control.analysis.measure import measure
+from ehgo_control.analysis.run import Run
+from ehgo_control.control.controllers import MODES
+from ehgo_control.control.gain_files import file_values, gains_path
+from ehgo_control.experiment.run.runner import controller_overrides
+from ehgo_control.nodes.controller_node import EhgoControllerNode
+from ehgo_control.nodes.trajectory_node import TrajectoryNode
+from ehgo_control.recording.run_data import RefPoint, RunData, align_series
+from qarm_ros import interface
+from qarm_ros.files import config_dir, params_file_values
+from qarm_ros.interface import ARM_JOINTS, SIM_STATUS
+from qarm_ros.qos import reliable_qos
+from qarm_ros.services import set_paused
+from qarm_ros.stamps import stamp_to_ns
+from qarm_ros.topics import msg_class, publisher
+from qarm_sim.node.sim_node import QArmSimNode
+from qarm_sim.specs import N_ARM
 
 NS = "qarm"
 
@@ -84,7 +92,7 @@ def config_values(file: str | Path, node: str, **extra: Any) -> dict[str, Any]:
     """A params file's values for `node` (a name in config/ or a path), with `extra` on top."""
     path = Path(file)
     if not path.is_file():
-        path = scenarios.config_dir() / file
+        path = config_dir() / file
     return {**params_file_values(path, node), **extra}
 
 
@@ -95,9 +103,8 @@ def as_parameters(values: dict[str, Any]) -> list[Parameter]:
 class Samples(Node):
     """Holds every message of the loop's topics by stamp, as a bag would (what align_series reads)."""
 
-    TOPICS: ClassVar[dict[str, Any]] = {
-        "joint_states": JointState, "ground_truth": JointTrajectory, "reference": JointTrajectory,
-        "controller_state": JointTrajectory, "observer_state": JointState, "joint_effort_cmd": JointState}
+    TOPICS: ClassVar[tuple[str, ...]] = ("joint_states", "ground_truth", "reference", "controller_state",
+                                         "observer_state", "joint_effort_cmd")
 
     def __init__(self, namespace: str = NS) -> None:
         super().__init__("samples", namespace=namespace)
@@ -105,8 +112,8 @@ class Samples(Node):
         self.counts: dict[str, int] = {}
         self.diagnostics: dict[str, str] = {}
         qos = reliable_qos(1000)
-        self.subs = {name: self.create_subscription(kind, name, self._keeper(name), qos)
-                     for name, kind in self.TOPICS.items()}
+        self.subs = {name: self.create_subscription(msg_class(interface.topic(name).type), name, self._keeper(name),
+                                                    qos) for name in self.TOPICS}
         self.create_subscription(DiagnosticArray, "diagnostics", self._diag, qos)
 
     def _keeper(self, name: str) -> Callable[[Any], None]:
@@ -114,16 +121,15 @@ class Samples(Node):
             self.counts[name] = self.counts.get(name, 0) + 1
             stamp = stamp_to_ns(msg.header.stamp)
             if name == "reference":  # a window: one reference per point, at its own time
-                for pt in msg.points:
-                    self.series.setdefault(name, {})[stamp + stamp_to_ns(pt.time_from_start)] = RefPoint(
-                        list(msg.joint_names), pt)
+                for at, pt in interface.window_points(msg):
+                    self.series.setdefault(name, {})[at] = RefPoint(list(msg.joint_names), pt)
                 return
             self.series.setdefault(name, {})[stamp] = msg
         return keep
 
     def _diag(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
-            if st.name == "qarm_sim: interface":
+            if st.name == SIM_STATUS:
                 self.diagnostics = {kv.key: kv.value for kv in st.values}
 
     def commands(self) -> tuple[np.ndarray, np.ndarray]:
@@ -147,12 +153,9 @@ class LoopResult:
 def controller_node(controller: str, gains: str, sim: dict[str, Any], namespace: str = NS,
                     **params: Any) -> Node:
     """A shipped controller node by mode name, with a gain set (paper, tuned, robust or a file)."""
-    from ehgo_control.controller_node import EhgoControllerNode
-
     if controller not in MODES:
         raise ValueError(f"controller must be a Node or one of {MODES}, got {controller!r}")
-    values = config_values(gains_path(gains), "ehgo_controller", **controller_overrides(controller, sim),
-                           wait_for_reference=True)
+    values = {**file_values(gains_path(gains)), **controller_overrides(controller, sim), "wait_for_reference": True}
     values.update(params)
     return EhgoControllerNode(as_parameters(values), namespace=namespace)
 
@@ -167,9 +170,6 @@ def closed_loop(ros: Ros, controller: str | Node | Callable[[], Node] = "ehgo", 
     user's (publishing joint_effort_cmd in `namespace`), or a callable that builds one once
     rclpy is up.
     """
-    from ehgo_control.trajectory_node import TrajectoryNode
-    from qarm_sim.sim_node import QArmSimNode
-
     scen = scenarios.load(scenario)
     sim_values = config_values("qarm_sim.yaml", "qarm_sim", **scen.sim, clock_mode="lockstep", record=False,
                                max_sim_time=float(seconds), start_paused=True, scenario=scen.name,
@@ -186,29 +186,24 @@ def closed_loop(ros: Ros, controller: str | Node | Callable[[], Node] = "ehgo", 
     ros.wait_matched(samples.subs["joint_effort_cmd"], 1)
     ros.wait_matched(samples.subs["ground_truth"], 1)
     _unpause(ros, namespace)
-    ros.spin_until(lambda: sim.twin.time >= seconds - 1e-9, timeout, f"the sim to reach {seconds} s")
+    ros.spin_until(lambda: sim.loop.time >= seconds - 1e-9, timeout, f"the sim to reach {seconds} s")
     # The last state and its command have arrived (a bag of the same run holds them too).
-    last = sim.twin.time_ns
+    last = sim.loop.time_ns
     ros.spin_until(lambda: all(last in samples.series.get(t, {}) for t in ("ground_truth", "joint_effort_cmd")),
                    30.0, "the last state's ground truth and command")
     run = loop_run(samples, sim, ctl, scen.name, gains if isinstance(controller, str) else "own",
                    controller if isinstance(controller, str) else type(ctl).__name__)
-    return LoopResult(run, run_metrics(run), sim, samples, ctl)
+    return LoopResult(run, measure(Run.of(run)).values, sim, samples, ctl)
 
 
 def _unpause(ros: Ros, namespace: str) -> None:
-    node = ros.add(Node("loop_starter", namespace=namespace))
-    client = node.create_client(SetBool, "pause")
-    ros.spin_until(client.service_is_ready, 20.0, "qarm_sim's pause service")
-    future = client.call_async(SetBool.Request(data=False))
-    ros.spin_until(future.done, 20.0, "qarm_sim to un-pause")
+    set_paused(ros.add(Node("loop_starter", namespace=namespace)), ros.spin_until, paused=False)
 
 
 def loop_run(samples: Samples, sim: Any, controller: Node, scenario: str, gains: str, mode: str) -> RunData:
     """The samples as analyze_run's RunData, with the parameters a bag would carry."""
-    params = {sim.get_fully_qualified_name(): dict(sim.p)}
-    names = controller.get_parameters_by_prefix("")
-    params[controller.get_fully_qualified_name()] = {k: p.value for k, p in names.items()}
+    params = {node.get_fully_qualified_name(): {k: p.value for k, p in node.get_parameters_by_prefix("").items()}
+              for node in (sim, controller)}
     run_info = {"scenario": scenario, "gains": gains, "controller": mode}
     counts = {f"/{samples.get_namespace().strip('/')}/{k}": v for k, v in samples.counts.items()}
     return align_series(Path(f"<memory:{scenario}>"), samples.series, counts, run_info, params,
@@ -219,9 +214,10 @@ def inject_disturbance(ros: Ros, amplitude: list[float], frequency: list[float] 
                        phase: list[float] | None = None, namespace: str = NS) -> None:
     """Send a disturbance_cmd to the sim (delta_k = amplitude sin(2 pi frequency t + phase), per joint)."""
     node = ros.add(Node("disturber", namespace=namespace))
-    pub = node.create_publisher(JointState, "disturbance_cmd", reliable_qos(10))
+    pub = publisher(node, "disturbance_cmd")
     ros.wait_matched(pub, 1)
-    msg = JointState(name=list(ARM_JOINTS), position=[float(a) for a in amplitude],
-                     velocity=[float(f) for f in (frequency or [0.75] * N_ARM)],
-                     effort=[float(p) for p in (phase or [0.0] * N_ARM)])
+    msg = JointState(name=list(ARM_JOINTS))
+    interface.encode(interface.topic("disturbance_cmd"), msg, {
+        "amplitude": [float(a) for a in amplitude], "frequency": [float(f) for f in (frequency or [0.75] * N_ARM)],
+        "phase": [float(p) for p in (phase or [0.0] * N_ARM)]})
     pub.publish(msg)

@@ -12,7 +12,6 @@ Installed with the package, so any project that installs qarm_ehgo gets, with no
 from __future__ import annotations
 
 import os
-import random
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -22,10 +21,9 @@ import pytest
 def pytest_configure(config: pytest.Config) -> None:
     if os.environ.get("QARM_TEST_KEEP_DOMAIN") == "1":
         return
-    rng = random.Random(os.getpid() ^ int.from_bytes(os.urandom(4), "little"))
-    os.environ["ROS_DOMAIN_ID"] = str(rng.randint(1, 100))
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ.pop("ROS_STATIC_PEERS", None)
+    from qarm_ros.transport import isolated_env  # the plugin loads in every pytest run: the rest on use
+
+    isolated_env(os.environ, 1, 100, keep_domain=False)
 
 
 @pytest.fixture

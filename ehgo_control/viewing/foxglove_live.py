@@ -18,16 +18,12 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ehgo_control.recording.recorder_node import (
-    KNOWN_TOPICS,
-    is_latched,
-    msg_class,
-    new_topics,
-    relative_name,
-    subscription_qos,
-)
 from ehgo_control.recording.ros2_schema import message_definition
-from qarm_sim.ros_common import DEFAULT_NAMESPACE, UserError, declare_all, run_node
+from qarm_ros import interface
+from qarm_ros.errors import UserError
+from qarm_ros.launch import DEFAULT_NAMESPACE, run_node
+from qarm_ros.params import declare_all
+from qarm_ros.topics import RawMirror
 
 PARAMS: dict[str, tuple[Any, str]] = {
     "host": ("127.0.0.1", "address the WebSocket server binds to (0.0.0.0: every interface)"),
@@ -36,22 +32,22 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "latched_every_s": (2.0, "wall seconds between re-sends of latched topics (robot_description)"),
 }
 SUMMARY = "Serves the namespace's topics to Foxglove over its WebSocket protocol (foxglove-sdk)."
-SKIP = {"recorder_status", "recorder_progress"}
+SKIP = {*interface.skipped(), interface.PROGRESS_TOPIC}
 
 
 class FoxgloveLiveNode(Node):
     raw_subscriptions = True  # CDR bytes in, the same bytes out
 
     def __init__(self, overrides: list[Parameter] | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
-        import foxglove
+        import foxglove  # foxglove-sdk's native server: loaded by this node only
 
         super().__init__("foxglove_live", namespace=namespace, parameter_overrides=overrides or [])
-        declare_all(self, PARAMS, read_only=PARAMS)
-        p = {n: self.get_parameter(n).value for n in PARAMS}
+        p = declare_all(self, PARAMS, read_only=PARAMS)
         if not 0 <= int(p["port"]) <= 65535:
             raise UserError(f"foxglove_live: port must be within 0..65535, got {p['port']}")
         if not float(p["latched_every_s"]) > 0:
             raise UserError(f"foxglove_live: latched_every_s must be > 0, got {p['latched_every_s']}")
+        self.foxglove = foxglove
         self.excluded = {self.resolve_topic_name(t) for t in p["exclude"] if t}
         self.fox = foxglove.Context()
         try:
@@ -61,30 +57,29 @@ class FoxgloveLiveNode(Node):
             raise UserError(f"foxglove_live: cannot serve on {p['host']}:{p['port']}: {exc}") from None
         self.port = int(self.server.port)
         self.channels: dict[str, Any] = {}
-        self.subs: dict[str, Any] = {}
         self.latched: dict[str, bytes] = {}
-        for rel, type_name in KNOWN_TOPICS.items():
-            self._serve(self.resolve_topic_name(rel), type_name, None)
+        self.mirror = RawMirror(self, self._open, SKIP)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(0.5, self._discover, clock=steady)
+        self.create_timer(0.5, self.mirror.discover, clock=steady)
         self.create_timer(float(p["latched_every_s"]), self._resend_latched, clock=steady)
         self.get_logger().info(f"Foxglove: open ws://{p['host']}:{self.port} (namespace {self.get_namespace()})")
 
-    def _serve(self, topic: str, type_name: str, offered: list[Any] | None) -> None:
-        import foxglove
+    @property
+    def subs(self) -> dict[str, Any]:
+        return self.mirror.subs
 
-        if topic in self.subs or topic in self.excluded or topic == "/parameter_events":
-            return
+    def _open(self, topic: str, type_name: str, latched: bool, _offered: list[Any] | None) -> Any:
+        """A WebSocket channel for `topic` (with its ros2msg schema), and what forwards its bytes."""
+        if topic in self.excluded or topic == "/parameter_events":
+            return None
         try:
-            cls = msg_class(type_name)
             schema = message_definition(type_name).encode()
-        except (ImportError, AttributeError, ValueError, FileNotFoundError) as exc:
+        except (ValueError, FileNotFoundError) as exc:
             self.get_logger().warning(f"cannot serve {topic} ({type_name}): {exc}")
-            self.subs[topic] = None
-            return
-        channel = foxglove.Channel(topic, message_encoding="cdr", context=self.fox,
-                                   schema=foxglove.Schema(name=type_name, encoding="ros2msg", data=schema))
-        latched = is_latched(relative_name(self, topic), offered)
+            return None
+        fox = self.foxglove
+        channel = fox.Channel(topic, message_encoding="cdr", context=self.fox,
+                              schema=fox.Schema(name=type_name, encoding="ros2msg", data=schema))
         self.channels[topic] = channel
 
         def forward(data: bytes, topic: str = topic, channel: Any = channel, latched: bool = latched) -> None:
@@ -92,12 +87,7 @@ class FoxgloveLiveNode(Node):
             if latched:
                 self.latched[topic] = bytes(data)
 
-        self.subs[topic] = self.create_subscription(cls, topic, forward, subscription_qos(latched, offered),
-                                                    raw=True)
-
-    def _discover(self) -> None:
-        for topic, type_name, offered in new_topics(self, self.subs, SKIP):
-            self._serve(topic, type_name, offered)
+        return forward
 
     def _resend_latched(self) -> None:
         for topic, data in self.latched.items():

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ehgo_control.recording.bag_reader import RunData
+from ehgo_control.recording.run_data import RunData
 from qarm_sim.kinematics import tool_points
 from qarm_sim.scene import REFERENCE_RGBA, TRACE_RGBA
 
@@ -110,7 +110,7 @@ def _studio_model() -> Any:
     """The twin's MJCF with a sky gradient and a brighter headlight, for pictures only."""
     import mujoco
 
-    from qarm_sim.twin import model_path
+    from qarm_sim.models import model_path
 
     spec = mujoco.MjSpec.from_file(str(model_path()))
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,

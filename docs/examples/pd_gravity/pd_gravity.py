@@ -23,10 +23,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from ehgo_control.controller import ControlStep, Reference
-from ehgo_control.reference_buffer import ReferenceBuffer, window_from_msg
-from ehgo_control.ros_params import DEFAULT_MU
-from qarm_sim.ros_common import answer_qos
+from ehgo_control.control.gains import DEFAULT_MU
+from ehgo_control.control.reference_buffer import ReferenceBuffer, window_from_msg
+from ehgo_control.control.types import ControlStep, Reference
+from qarm_ros.qos import answer_qos
 from qarm_sim.specs import ARM_JOINTS, PAPER_XI
 from qarm_sim.twin import QArmTwin
 

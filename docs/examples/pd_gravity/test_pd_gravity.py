@@ -13,8 +13,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from pd_gravity import PdGravity, PdGravityNode
 
-from ehgo_control.experiment import monte_carlo as mc
-from ehgo_control.experiment.batch import run_batch
+from ehgo_control.control.batch import run_batch
+from ehgo_control.experiment.studies import monte_carlo as mc
 from qarm_sim.twin import QArmTwin
 
 

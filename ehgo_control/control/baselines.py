@@ -1,0 +1,184 @@
+"""Baseline controllers to compare the EHGO with, behind the same `step()` interface.
+
+- PidController: per-joint PID in PWM mode on measured angles only, with the reference
+  feed-forward mu r1_ddot the backstepping law also gets, a filtered derivative and
+  anti-windup.
+- ComputedTorque: the oracle. Exact MuJoCo model, true state, known disturbance; it
+  imposes qdd = v with v the state-feedback law of eq. (12): this *is* eq. (11) with the
+  true state and the true sigma, so it is also Theorem 1's state-feedback reference e_kd.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from ehgo_control.control.backstepping import backstepping, saturate
+from ehgo_control.control.gains import GainError, GainSet, JointGains, changed_joints
+from ehgo_control.control.observer import sigma_of
+from ehgo_control.control.types import ControlStep, Reference
+from qarm_ros.interface import ARM_JOINTS
+from qarm_sim.disturbance import Disturbance
+from qarm_sim.twin import QArmTwin
+
+PID_NAMES = ("pid_kp", "pid_ki", "pid_kd", "pid_filter_rad_s")
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """u = mu (r_ddot + kd (r_dot - v_hat) + kp (r - y) + ki int(r - y)), saturated at S.
+
+    v_hat: backward difference of y through a first-order filter at filter_rad_s.
+    """
+
+    kp: float
+    ki: float
+    kd: float
+    filter_rad_s: float
+    mu: float
+    saturation: float
+
+    def validated(self, joint: str) -> PidGains:
+        for name in ("kp", "ki", "kd", "filter_rad_s", "mu", "saturation"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or math.isnan(v) or v < 0 or (v == 0 and name in (
+                    "filter_rad_s", "mu", "saturation")):
+                raise GainError(f"{joint}.pid.{name} must be > 0 (kp, ki, kd >= 0), got {v}")
+        if self.ki > 0 and not self.kd * self.kp > self.ki:
+            raise GainError(f"{joint}.pid.ki: s^3 + kd s^2 + kp s + ki is not Hurwitz (needs kd*kp > ki)")
+        return self
+
+    @classmethod
+    def for_bandwidth(cls, omega: float, filter_rad_s: float, mu: float, saturation: float) -> PidGains:
+        """Error poles at (s + omega)^2 (s + omega/3): the EHGO's outer-loop bandwidth for alpha = omega."""
+        w, w3 = omega, omega / 3.0
+        return cls(kp=w * w + 2 * w * w3, ki=w * w * w3, kd=2 * w + w3, filter_rad_s=filter_rad_s, mu=mu,
+                   saturation=saturation)
+
+
+# The PID baseline at the EHGO's outer-loop bandwidth (alpha = 30, derivative filter 150 rad/s).
+DEFAULT_PID = PidGains.for_bandwidth(30.0, 150.0, 1.0, 1.0)
+
+
+def default_pid_values(joints: Sequence[str] = ARM_JOINTS) -> dict[str, float]:
+    """The flat `<joint>.pid_*` defaults; mu and saturation are shared with the EHGO's gains."""
+    return {f"{j}.{name}": float(getattr(DEFAULT_PID, name[4:])) for j in joints for name in PID_NAMES}
+
+
+def pid_gains_from(values: Mapping[str, Any], joints: Sequence[str] = ARM_JOINTS) -> list[PidGains]:
+    """PID gains per joint from flat values; mu and saturation are the EHGO's `<joint>.mu`, `.saturation`."""
+    out = []
+    for joint in joints:
+        try:
+            kp, ki, kd, filt = (float(values[f"{joint}.{n}"]) for n in PID_NAMES)
+            g = PidGains(kp, ki, kd, filt, mu=float(values[f"{joint}.mu"]),
+                         saturation=float(values[f"{joint}.saturation"]))
+        except (TypeError, ValueError) as exc:
+            raise GainError(f"{joint}: PID gains must be numbers ({exc})") from None
+        out.append(g.validated(joint))
+    return out
+
+
+class PidController:
+    """Decentralised PID with feed-forward; anti-windup by conditional integration."""
+
+    def __init__(self, gains: Sequence[PidGains]) -> None:
+        self.gains = list(gains)
+        n = len(self.gains)
+        self.n = n
+        self._last: ControlStep | None = None
+        self._y = np.zeros(n)
+        self._v = np.zeros(n)
+        self._i = np.zeros(n)
+
+    def update_gains(self, values: Mapping[str, Any], names: Sequence[str]) -> None:
+        """Apply the flat values of the joints that `names` touch (GainError if any PID gain is bad)."""
+        new = pid_gains_from(values)
+        for k, joint in enumerate(ARM_JOINTS[: self.n]):
+            if any(n.startswith(f"{joint}.") for n in names):
+                self.gains[k] = new[k]
+
+    def step(self, stamp_ns: int, y: Sequence[float], ref: Reference) -> ControlStep:
+        last = self._last
+        if last is not None and stamp_ns == last.stamp_ns:
+            return last
+        yv = np.asarray(y, dtype=float)
+        restart = last is None or stamp_ns < last.stamp_ns
+        if restart:
+            self._v[:] = 0.0
+            self._i[:] = 0.0
+        else:
+            assert last is not None
+            h = (stamp_ns - last.stamp_ns) * 1e-9
+            a = np.exp(-np.array([g.filter_rad_s for g in self.gains]) * h)
+            self._v = a * self._v + (1.0 - a) * (yv - self._y) / h
+        self._y = yv.copy()
+        u, u_raw = np.empty(self.n), np.empty(self.n)
+        e1 = yv - ref.position
+        e2 = self._v - ref.velocity
+        for k, g in enumerate(self.gains):
+            acc = ref.acceleration[k] - g.kd * e2[k] - g.kp * e1[k] + g.ki * self._i[k]
+            u_raw[k] = g.mu * acc
+            u[k] = saturate(u_raw[k], g.saturation)
+            if not restart and (u[k] == u_raw[k] or np.sign(e1[k]) == np.sign(u_raw[k])):
+                self._i[k] -= e1[k] * (stamp_ns - last.stamp_ns) * 1e-9  # type: ignore[union-attr]
+        sigma_equiv = -np.array([g.ki for g in self.gains]) * self._i
+        self._last = ControlStep(stamp_ns, u, u_raw, e1, e2, yv.copy(), self._v.copy(), sigma_equiv, restart)
+        return self._last
+
+
+class ComputedTorque:
+    """Oracle: u such that qdd = v exactly on the twin's own model, from the true state.
+
+    v_k = -alpha2 e2 - e1 + r2_dot with e1, e2 on the true q, qd (eq. 12). Coulomb friction
+    is compensated with a smooth sign (tanh, 0.01 rad/s), the disturbance as known.
+    """
+
+    def __init__(self, twin: QArmTwin, gains: Sequence[JointGains], xi: Sequence[float],
+                 disturbance: Disturbance | None = None) -> None:
+        self.twin = twin
+        self.model = twin.model
+        self.data = mujoco.MjData(twin.model)
+        self.gains = GainSet(gains)
+        self.xi = np.asarray(xi, dtype=float)
+        self.disturbance = disturbance
+        self.dofs = twin.dofs
+        self.coulomb = self.model.dof_frictionloss[self.dofs].copy()
+        self.damping = self.model.dof_damping[self.dofs].copy()
+        self._last: ControlStep | None = None
+
+    def update_gains(self, values: Mapping[str, Any], names: Sequence[str]) -> None:
+        """The law's alpha1, alpha2 and S of the joints that `names` touch (GainError if bad)."""
+        for k, g in changed_joints(values, names).items():
+            self.gains = self.gains.replaced(k, g)
+
+    def step(self, stamp_ns: int, y: Sequence[float], ref: Reference) -> ControlStep:
+        last = self._last
+        if last is not None and stamp_ns == last.stamp_ns:
+            return last
+        q, qd = self.twin.q, self.twin.qd
+        n = len(self.gains)
+        v, e1, e2 = np.empty(n), np.empty(n), np.empty(n)
+        for k, g in enumerate(self.gains):
+            law = backstepping(q[k], qd[k], 0.0, ref.position[k], ref.velocity[k], ref.acceleration[k],
+                               g.alpha1, g.alpha2, 1.0)
+            v[k], e1[k], e2[k] = law.u, law.e1, law.e2  # with mu = 1 and sigma = 0, Gamma = v
+        d = self.data
+        d.qpos[self.dofs], d.qvel[self.dofs] = q, qd
+        mujoco.mj_forward(self.model, d)
+        full = np.zeros((self.model.nv, self.model.nv))
+        mujoco.mj_fullM(self.model, d, full)  # includes the armature, which mj_rne leaves out
+        inertia = full[np.ix_(self.dofs, self.dofs)]
+        torque = inertia @ v + d.qfrc_bias[self.dofs] + self.damping * qd + self.coulomb * np.tanh(qd / 0.01)
+        u_raw = torque / (self.twin.motors.torque_per_duty * self.xi)
+        if self.disturbance is not None:
+            u_raw = u_raw - self.disturbance(stamp_ns * 1e-9)
+        u = np.array([saturate(x, g.saturation) for x, g in zip(u_raw, self.gains, strict=True)])
+        sigma = sigma_of(v, u, self.gains.mu)  # what it implies for eq. 3
+        self._last = ControlStep(stamp_ns, u, u_raw, e1, e2, q.copy(), qd.copy(), sigma, last is None)
+        return self._last

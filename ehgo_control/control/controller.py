@@ -1,0 +1,141 @@
+"""Output-feedback controller of the paper for n joints: EHGO (16)-(18) + law (11) + sat (19).
+
+The controller sees only the measured angles y_k, their time stamps and the reference
+(r1, r1_dot, r1_ddot). Each joint is independent (decentralised), as in the paper.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ehgo_control.control.backstepping import backstepping, saturate, saturate_array
+from ehgo_control.control.gains import JointGains, changed_joints
+from ehgo_control.control.observer import Ehgo, discretise
+from ehgo_control.control.types import ControlStep, Reference, Vec
+
+MODES = ("ehgo", "no_sigma")
+MAX_GAP_NS = 500_000_000  # a silence longer than this restarts the observer
+
+
+class EhgoController:
+    """The decentralised controller; `mode='no_sigma'` forces sigma_hat to 0 in eq. (11)."""
+
+    def __init__(self, gains: Sequence[JointGains], hold: str = "zoh", mode: str = "ehgo") -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        self.gains = list(gains)
+        self.mode = mode
+        self.observers = [Ehgo(g, hold) for g in self.gains]
+        self.n = len(self.gains)
+        self._last: ControlStep | None = None
+        self._y_prev: list[float] = [0.0] * self.n
+        self._u_prev: list[float] = [0.0] * self.n
+        self.restarts = 0
+
+    def set_gains(self, joint: int, gains: JointGains) -> None:
+        """Apply new gains to one joint, between two samples."""
+        self.gains[joint] = gains
+        self.observers[joint].set_gains(gains)
+
+    def update_gains(self, values: Mapping[str, Any], names: Sequence[str]) -> None:
+        """Apply the flat `<joint>.<gain>` values of the joints that `names` touch (GainError if bad)."""
+        for k, g in changed_joints(values, names).items():
+            self.set_gains(k, g)
+
+    def reset(self) -> None:
+        self._last = None
+
+    def step(self, stamp_ns: int, y: Sequence[float], ref: Reference) -> ControlStep:
+        """One sample: propagate the observers to `stamp_ns`, then evaluate (11) and (19).
+
+        A repeated stamp returns the previous output unchanged; a stamp that goes back in
+        time (a sim reset) or a gap over MAX_GAP_NS restarts the observers at y.
+        """
+        last = self._last
+        if last is not None and stamp_ns == last.stamp_ns:
+            return last
+        restart = last is None or stamp_ns < last.stamp_ns or stamp_ns - last.stamp_ns > MAX_GAP_NS
+        # Plain floats in the loop: indexing numpy arrays element by element costs more than the maths.
+        ys = [float(v) for v in y]
+        r1, r1d, r1dd = (np.asarray(v, dtype=float).tolist() for v in (ref.position, ref.velocity, ref.acceleration))
+        u_prev = self._u_prev
+        h_ns = 0 if last is None else stamp_ns - last.stamp_ns
+        no_sigma = self.mode != "ehgo"
+        cols: list[tuple[float, ...]] = []
+        for k in range(self.n):
+            obs = self.observers[k]
+            x = obs.reset(ys[k]) if restart else obs.propagate(h_ns, u_prev[k], self._y_prev[k], ys[k])
+            g = self.gains[k]
+            law = backstepping(x[0], x[1], 0.0 if no_sigma else x[2], r1[k], r1d[k], r1dd[k], g.alpha1, g.alpha2,
+                               g.mu)
+            cols.append((saturate(law.u, g.saturation), law.u, law.e1, law.e2, x[0], x[1], x[2]))
+        if restart:
+            self.restarts += 1
+        self._y_prev = ys
+        u, u_raw, e1, e2, eta1, eta2, sigma = (np.array(c) for c in zip(*cols, strict=True))
+        self._u_prev = u.tolist()
+        self._last = ControlStep(stamp_ns, u, u_raw, e1, e2, eta1, eta2, sigma, restart)
+        return self._last
+
+
+@dataclass(frozen=True)
+class BankStep:
+    """One sample of every run of an EhgoBank: (runs, joints) arrays, as in ControlStep."""
+
+    u: Vec
+    u_raw: Vec
+    e1: Vec
+    e2: Vec
+    eta1: Vec
+    eta2: Vec
+    sigma: Vec
+
+
+class EhgoBank:
+    """EhgoController for many runs at once, at a fixed sample period (the batch sweep).
+
+    Run i has its own gains[i] (one JointGains per joint) and mode. The maths is that of
+    EhgoController, term for term on (runs, joints) arrays: the observer starts at the first
+    sample (Ehgo.reset), then follows the exact discretisation of eqs. (16)-(18) over the
+    period; the law is eq. (11) (backstepping) and the saturation eq. (19).
+    """
+
+    def __init__(self, gains: Sequence[Sequence[JointGains]], period_ns: int, hold: str = "zoh",
+                 modes: Sequence[str] | None = None) -> None:
+        modes = list(modes) if modes is not None else ["ehgo"] * len(gains)
+        bad = [m for m in modes if m not in MODES]
+        if bad or len(modes) != len(gains):
+            raise ValueError(f"modes must be one of {MODES} per run, got {modes}")
+        if len({len(g) for g in gains}) != 1:
+            raise ValueError("every run needs gains for the same joints")
+        discs = [[discretise(g, period_ns * 1e-9, hold) for g in run] for run in gains]
+        # Axes (row, [column,] run, joint): one array operation updates every estimate of every run.
+        self._ad = np.array([[d.ad for d in run] for run in discs]).transpose(2, 3, 0, 1)
+        self._gu, self._gy, self._g1 = (np.array([[getattr(d, f) for d in run] for run in discs]).transpose(2, 0, 1)
+                                        for f in ("gu", "gy", "g1"))
+        self.alpha1, self.alpha2, self.mu, self.saturation = (
+            np.array([[getattr(g, f) for g in run] for run in gains]) for f in ("alpha1", "alpha2", "mu", "saturation"))
+        self._no_sigma = np.array([[m != "ehgo"] for m in modes])
+        self._x: Vec | None = None  # (eta1_hat, eta2_hat, sigma_hat) x run x joint
+        self._y_prev = np.zeros(0)
+        self._u_prev = np.zeros(0)
+
+    def step(self, y: Vec, ref: Reference) -> BankStep:
+        """One sample of every run: y is (runs, joints); the reference is shared."""
+        if self._x is None:
+            x = np.stack([y, np.zeros_like(y), np.zeros_like(y)])
+        else:
+            a, p, y0 = self._ad, self._x, self._y_prev
+            # Term by term as Ehgo.propagate sums them, so each run matches EhgoController exactly.
+            x = (a[:, 0] * p[0] + a[:, 1] * p[1] + a[:, 2] * p[2] + self._gu * self._u_prev + self._gy * y0
+                 + self._g1 * (y - y0))
+        self._x = x
+        law = backstepping(x[0], x[1], np.where(self._no_sigma, 0.0, x[2]), ref.position, ref.velocity,
+                           ref.acceleration, self.alpha1, self.alpha2, self.mu)
+        u_sat = saturate_array(law.u, self.saturation)
+        self._y_prev, self._u_prev = y, u_sat
+        return BankStep(u_sat, law.u, law.e1, law.e2, x[0], x[1], x[2])

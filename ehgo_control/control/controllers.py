@@ -1,0 +1,94 @@
+"""The registry: every shipped controller behind one `step()` interface, built from flat parameter
+values (no ROS).
+
+The controller node, batch mode and the Monte-Carlo build their controllers here, from the
+same `<joint>.<gain>` values a params file gives (config/ehgo_tuned.yaml and friends).
+`Controller` (control.types) is the protocol a user's own controller implements to run in batch mode.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, cast
+
+from ehgo_control.control.baselines import ComputedTorque, PidController, pid_gains_from
+from ehgo_control.control.controller import EhgoController
+from ehgo_control.control.gains import gains_from
+from ehgo_control.control.types import Controller
+from qarm_sim.twin import QArmTwin, TwinConfig
+
+MODES = ("ehgo", "no_sigma", "pid", "computed_torque", "position")
+# (controller, gains) compared by run_experiment --all and scripts/robustness: the EHGO and the PID
+# with the tuner's gains (config/robust.yaml) and the hand-tuned ones, the paper's gains, then the
+# other baselines on the hand-tuned mu and S.
+COMPARED = (("ehgo", "robust"), ("pid", "robust"), ("ehgo", "tuned"), ("pid", "tuned"), ("ehgo", "paper"),
+            ("no_sigma", "tuned"), ("computed_torque", "tuned"), ("position", "tuned"))
+# The oracle's knowledge of the twin: controller parameter -> sim parameter.
+ORACLE_KEYS = {"oracle_mass_scale": "mass_scale", "oracle_payload_mass": "payload_mass", "oracle_xi": "xi",
+               "oracle_coulomb_scale": "coulomb_scale", "oracle_viscous_scale": "viscous_scale",
+               "oracle_disturbance_amplitude": "disturbance_amplitude",
+               "oracle_disturbance_frequency": "disturbance_frequency",
+               "oracle_disturbance_phase": "disturbance_phase", "oracle_disturbance_enabled": "disturbance_enabled"}
+
+
+def load_factory(spec: str) -> Callable[[], Controller]:
+    """A user's controller factory from "package.module:Name" or "path/to/file.py:Name".
+
+    Name is a class or function that, called with no argument (or, when tuned, with the tuned
+    parameters as keywords), returns a fresh Controller.
+    """
+    where, sep, name = spec.rpartition(":")
+    if not sep or not where or not name:
+        raise ValueError(f"controller factory {spec!r}: expected module:Name or file.py:Name")
+    if where.endswith(".py"):
+        path = Path(where)
+        if not path.is_file():
+            raise ValueError(f"controller factory {spec!r}: no file {path}")
+        loader = importlib.util.spec_from_file_location(path.stem, path)
+        if loader is None or loader.loader is None:
+            raise ValueError(f"controller factory {spec!r}: cannot load {path}")
+        module = importlib.util.module_from_spec(loader)
+        sys.path.insert(0, str(path.parent))
+        try:
+            loader.loader.exec_module(module)
+        finally:
+            sys.path.remove(str(path.parent))
+    else:
+        try:
+            module = importlib.import_module(where)
+        except ImportError as exc:
+            raise ValueError(f"controller factory {spec!r}: {exc}") from None
+    factory = getattr(module, name, None)
+    if not callable(factory):
+        raise ValueError(f"controller factory {spec!r}: {where} has no callable {name!r}")
+    return cast("Callable[[], Controller]", factory)
+
+
+def oracle_config(values: Mapping[str, Any]) -> TwinConfig:
+    """The twin the computed-torque oracle believes in, from its oracle_* values."""
+    return TwinConfig.from_params({sim: values[key] for key, sim in ORACLE_KEYS.items() if key in values})
+
+
+def make_controller(mode: str, values: Mapping[str, Any], oracle_twin: QArmTwin | None = None) -> Controller | None:
+    """The controller `mode` with the gains in `values`; None in position mode (the servo controls).
+
+    computed_torque reads the true state from `oracle_twin` (in batch mode, the twin being
+    controlled; in the node, a model twin fed with ground_truth).
+    """
+    v = dict(values)
+    if mode in ("ehgo", "no_sigma"):
+        return EhgoController(gains_from(v), hold=str(v.get("observer_hold", "foh")), mode=mode)
+    if mode == "pid":
+        return PidController(pid_gains_from(v))
+    if mode == "computed_torque":
+        twin = oracle_twin if oracle_twin is not None else QArmTwin(oracle_config(v))
+        return ComputedTorque(twin, gains_from(v), twin.config.xi, twin.config.disturbance)
+    if mode == "position":
+        return None
+    if mode == "own":  # a user's controller; "params" (the tuner's trial) go to its factory as keywords
+        return load_factory(str(v["factory"]))(**dict(v.get("params") or {}))
+    raise ValueError(f"mode must be one of {MODES}, got {mode!r}")

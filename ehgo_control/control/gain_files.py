@@ -1,0 +1,36 @@
+"""Named gain sets: config/ehgo_paper.yaml, ehgo_tuned.yaml, robust.yaml, or any params file,
+and every value the controller node holds with one of them (defaults + the file)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from ehgo_control.control.baselines import default_pid_values
+from ehgo_control.control.gains import GainError, default_values
+from qarm_ros.files import config_dir, params_file_values
+
+GAINS_FILES = {"paper": "ehgo_paper.yaml", "tuned": "ehgo_tuned.yaml", "robust": "robust.yaml"}
+NODE = "ehgo_controller"
+
+
+def gains_path(gains: str) -> Path:
+    """config/<file> for a named gain set (paper, tuned, robust), else `gains` as a path to a params file."""
+    if gains in GAINS_FILES:
+        return config_dir() / GAINS_FILES[gains]
+    path = Path(gains)
+    if not path.is_file():
+        raise GainError(f"gains {gains!r}: neither {' nor '.join(GAINS_FILES)} nor a file")
+    return path
+
+
+def file_values(path: Path) -> dict[str, Any]:
+    """The controller node's section of a params file."""
+    return params_file_values(path, NODE, GainError)
+
+
+def controller_values(gains: str) -> dict[str, Any]:
+    """Every gain value the controller node would hold with the gain set `gains` (defaults + file)."""
+    values: dict[str, Any] = {"observer_hold": "foh", **default_values(), **default_pid_values()}
+    values.update(file_values(gains_path(gains)))
+    return values

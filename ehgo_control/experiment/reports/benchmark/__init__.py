@@ -1,0 +1,1 @@
+"""The benchmark (`scripts/benchmark`, `python -m ehgo_control.experiment.reports.benchmark`), in parts."""

@@ -1,0 +1,188 @@
+"""The runner's view of a run's ROS graph, and the phases of a run that wait on it.
+
+`GraphWatcher` is the runner's own rclpy node: it reads the arm's diagnostics, the
+controller's status and the recorder's status (low-rate topics only: each reader of a
+per-step topic costs the loop's publishers). What must be matched before the clock starts,
+and what the recorder must hold before the run stops, derive from the wire interface
+(qarm_ros.interface). The `wait_*` functions are the phases: graph up, first answer, sim time
+at its end, bag complete.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+
+from ehgo_control.experiment.run.procs import ExperimentError, NodeProc, check_alive
+from qarm_ros import interface
+from qarm_ros.interface import (
+    ARM,
+    CONTROLLER,
+    CONTROLLER_STATUS,
+    RECORDER_STATUS,
+    SIM_STATUS,
+    STAMP_KEY,
+    full_name,
+)
+from qarm_ros.services import set_paused, spin_node_until
+from qarm_ros.topics import recorder_unmatched, subscription
+
+
+class GraphWatcher:
+    """An rclpy node of the runner: graph matching, progress, the recorder's counts."""
+
+    def __init__(self, namespace: str, publish_clock: bool = True) -> None:
+        if not rclpy.ok():
+            rclpy.init()
+        self.node = Node("experiment_runner", namespace=namespace)
+        self.ns = namespace
+        self.publish_clock = publish_clock
+        self.sim: dict[str, str] = {}
+        self.recorder: dict[str, str] = {}
+        self.error = 0.0  # max |e1| over the arm joints, from the controller's status
+        subscription(self.node, "diagnostics", self._on_diag)
+        subscription(self.node, "recorder_status", self._on_rec)
+        subscription(self.node, "controller_status", self._on_diag)
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name == SIM_STATUS:
+                self.sim = {kv.key: kv.value for kv in st.values}
+            elif st.name == CONTROLLER_STATUS:
+                values = {kv.key: kv.value for kv in st.values}
+                self.error = float(values.get("e1_max_abs_rad", "nan"))
+
+    def _on_rec(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name == RECORDER_STATUS:
+                self.recorder = {kv.key: kv.value for kv in st.values}
+                self.recorder["_message"] = st.message
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                break
+            rclpy.spin_once(self.node, timeout_sec=min(left, 0.05))
+
+    def spin_until(self, condition: Any, timeout: float, what: str) -> None:
+        spin_node_until(self.node, condition, timeout, what, ExperimentError)
+
+    def _readers(self, topic: str) -> set[str]:
+        return {i.node_name for i in self.node.get_subscriptions_info_by_topic(full_name(topic, self.ns))}
+
+    def _has_publisher(self, topic: str) -> bool:
+        return bool(self.node.get_publishers_info_by_topic(full_name(topic, self.ns)))
+
+    def matched(self, controller: str = "ehgo", own: bool = False) -> list[str]:
+        """What is still unmatched in the graph (empty when ready).
+
+        Every reader the interface names (the controller reads ground_truth instead of joint_states
+        as the computed-torque oracle) is subscribed; the trajectory's and the controller's topics
+        have their publishers; the recorder has matched every recorded topic that has a publisher,
+        so none of their first messages goes unrecorded. `own`: the controller is the user's, of any
+        node name; it must read joint_states and publish joint_effort_cmd.
+        """
+        feed = "ground_truth" if controller == "computed_torque" else "joint_states"
+        command = "joint_position_cmd" if controller == "position" else "joint_effort_cmd"
+        missing = []
+        for t in interface.TOPICS:
+            readers = set(t.readers) - {ARM}
+            if own or (t.name == "joint_states" and feed != t.name):
+                readers.discard(CONTROLLER)
+            if t.name == feed and not own:
+                readers.add(CONTROLLER)
+            have = self._readers(t.name) if readers else set()
+            missing += [f"{n} on {t.name}" for n in sorted(readers - have)]
+            ours = t.publisher == interface.TRAJECTORY or (t.publisher == CONTROLLER and not own and t.per_step
+                                                          and not t.twin_only and t.name != "joint_effort_cmd")
+            if (ours or t.name == command) and not self._has_publisher(t.name):
+                missing.append(f"{'your controller' if own else t.publisher} publishing {t.name}")
+        if own and not self._readers("joint_states") - {"trajectory", "recorder", ARM, self.node.get_name()}:
+            missing.append("your controller on joint_states")
+        missing += [f"recorder matched to {t}" for t in recorder_unmatched(self.node, self.recorder)]
+        services = {name for name, _types in self.node.get_service_names_and_types()}
+        missing += [f"service {s}" for s in ("pause",) if full_name(s, self.ns) not in services]
+        return missing
+
+    def unpause(self) -> None:
+        set_paused(self.node, self.spin_until, paused=False, timeout=10.0)
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def wait_graph(watcher: GraphWatcher, procs: list[NodeProc], controller: str, timeout: float = 60.0,
+               own: bool = False) -> None:
+    end = time.monotonic() + timeout
+    missing = ["graph"]
+    while time.monotonic() < end:
+        check_alive(procs)
+        watcher.spin(0.1)
+        missing = watcher.matched(controller, own)
+        if not missing:
+            return
+    raise ExperimentError(f"the graph did not come up within {timeout:g} s; missing: {', '.join(missing)}")
+
+
+def wait_end(watcher: GraphWatcher, procs: list[NodeProc], duration: float, progress: bool, timeout_s: float) -> None:
+    start = time.monotonic()
+    last_print = 0.0
+    while True:
+        check_alive(procs)
+        watcher.spin(0.1)
+        t = float(watcher.sim.get("sim_time", 0.0))
+        wall = time.monotonic() - start
+        if progress and (time.monotonic() - last_print > 0.25):
+            last_print = time.monotonic()
+            rtf = t / wall if wall > 0 else 0.0
+            late = watcher.sim.get("late_commands", "0")
+            sys.stderr.write(f"\r  sim {t:6.2f}/{duration:g} s  real-time x{rtf:5.2f}  "
+                             f"|e1| {watcher.error * 1000:7.3f} mrad  late {late}   ")
+            sys.stderr.flush()
+        if t >= duration - 1e-9:
+            if progress:
+                sys.stderr.write("\n")
+            return
+        if wall > timeout_s:
+            raise ExperimentError(f"sim time stuck at {t:.3f} s after {wall:.0f} s of wall time")
+
+
+def wait_first_answer(watcher: GraphWatcher, topic: str, timeout: float = 10.0) -> None:
+    """Before the clock starts: wait until the recorder holds the controller's answer to the state
+    at t = 0 (the sim publishes that state again when it un-pauses; answered both times, the bag
+    has one command per state whatever the start-up order). A controller that answers only
+    once time runs is not waited for beyond `timeout`."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and int(watcher.recorder.get(full_name(topic, watcher.ns), "0")) < 1:
+        watcher.spin(0.1)
+
+
+def recorder_holds_the_end(sim: dict[str, str], rec: dict[str, str], ns: str) -> bool:
+    """The recorder holds every message the sim says it published, and, of every stamped per-step
+    topic it records, the message of the sim's last state (the last state's answer included)."""
+    want = {full_name(k[len("published_"):], ns): int(v) for k, v in sim.items() if k.startswith("published_")}
+    if not rec or not want or any(int(rec.get(t, 0)) != n for t, n in want.items()):
+        return False
+    last = round(float(sim.get("sim_time", "0")) * 1e9)
+    per_step = {full_name(t.name, ns) for t in interface.TOPICS if t.per_step and t.stamped}
+    newest = {k[len(STAMP_KEY):]: int(v) for k, v in rec.items() if k.startswith(STAMP_KEY)}
+    return all(stamp >= last for topic, stamp in newest.items() if topic in per_step)
+
+
+def wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float = 20.0) -> None:
+    """Wait until the recorder holds the whole run (recorder_holds_the_end)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        check_alive(procs)
+        watcher.spin(0.2)
+        if recorder_holds_the_end(watcher.sim, watcher.recorder, watcher.ns):
+            return
+    sys.stderr.write("warning: the recorder's counts did not reach the sim's before the timeout\n")

@@ -1,0 +1,267 @@
+"""`scripts/robustness`: every controller of `--all` on the same N uncertain twins, in batch mode.
+
+The twins come from a distributions file (config/robustness/default.yaml, see monte_carlo).
+The work is cut into chunks of twins (one run_sweep each) and run
+- in this process (the default),
+- on a local Dask cluster (`--workers N`: dask.distributed.LocalCluster), or
+- on any Dask scheduler (`--scheduler tcp://host:8786`: a lab's machines, or SLURM/PBS
+  through dask-jobqueue; docs/robustness.md shows how).
+The results are the same, bit for bit, whatever the layout. Out: robustness.json, a CDF
+figure of the tool error, a Markdown table, and a scenario file for each of the worst
+twins, which `run_experiment --scenario FILE` re-runs through ROS.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+from tqdm import tqdm
+
+from ehgo_control.control.controllers import COMPARED, load_factory
+from ehgo_control.control.gain_files import controller_values
+from ehgo_control.experiment.reports.docs_blocks import replace_block
+from ehgo_control.experiment.studies import monte_carlo as mc
+from ehgo_control.experiment.studies.cluster import dask_client, layout
+from qarm_ros.files import config_dir
+from qarm_ros.provenance import docs_dir
+
+BEGIN, END = "<!-- robustness:begin -->", "<!-- robustness:end -->"
+WORST = 3
+
+Job = tuple[str, str, int, list[dict[str, Any]]]  # controller, gains, first twin, its chunk of twins
+
+
+def jobs(dist: mc.Distributions, n: int, controllers: Sequence[tuple[str, str]]) -> list[Job]:
+    sims = dist.twins(n)
+    return [(c, g, i, sims[i:i + dist.chunk]) for c, g in controllers for i in range(0, n, dist.chunk)]
+
+
+def _run(job: Job, values: dict[str, Any], dist: mc.Distributions,
+         reference: Any) -> tuple[list[dict[str, Any]], float]:
+    controller, _gains, _first, sims = job
+    return mc.run_chunk(controller, values, sims, dist.duration_s, dist.transient_s, dist.claims, reference)
+
+
+Scores = dict[tuple[str, str], list[dict[str, Any]]]
+
+
+def evaluate(dist: mc.Distributions, n: int, controllers: Sequence[tuple[str, str]], client: Any = None,
+             progress: bool = True, factories: dict[str, str] | None = None) -> Scores:
+    """Scores per (controller, gains), twin 0 first; in this process, or on `client`'s Dask cluster.
+
+    ("own", NAME) runs the user's controller made by factories[NAME] ("module:Name" or "file.py:Name").
+    """
+    factories = factories or {}
+    work = jobs(dist, n, controllers)
+    values = {(c, g): ({"factory": factories[g]} if c == "own" else controller_values(g)) for c, g in controllers}
+    done: dict[int, list[dict[str, Any]]] = {}
+    bar = tqdm(total=n * len(controllers), unit="twin", desc="robustness", disable=not progress,
+               file=sys.stderr, dynamic_ncols=True)
+    with bar:
+        for index, scores in _results(work, values, dist, client):
+            done[index] = scores
+            bar.update(len(scores))
+    out: dict[tuple[str, str], list[dict[str, Any]]] = {c: [] for c in controllers}
+    for index, (c, g, _first, _sims) in enumerate(work):
+        out[(c, g)].extend(done[index])
+    return out
+
+
+def _results(work: list[Job], values: dict[tuple[str, str], dict[str, Any]], dist: mc.Distributions,
+             client: Any) -> Iterator[tuple[int, list[dict[str, Any]]]]:
+    reference = mc.reference_for(dist.duration_s)  # sampled once here, shipped to every worker
+    if client is None:
+        for index, job in enumerate(work):
+            yield index, _run(job, values[job[:2]], dist, reference)[0]
+        return
+    from dask.distributed import as_completed
+
+    shared = client.scatter(reference, broadcast=True)
+    futures = {client.submit(_run, job, values[job[:2]], dist, shared, pure=False): index
+               for index, job in enumerate(work)}
+    for future in as_completed(futures):
+        yield futures[future], future.result()[0]
+
+
+def report(dist: mc.Distributions, n: int, results: dict[tuple[str, str], list[dict[str, Any]]],
+           out: Path, wall_s: float, layout: str) -> dict[str, Any]:
+    """Write robustness.json, the CDF figure, the table and the worst twins' scenario files."""
+    sims = dist.twins(n)
+    worst_dir = out / "worst"
+    worst_dir.mkdir(parents=True, exist_ok=True)
+    summary: dict[str, Any] = {}
+    for (c, g), scores in results.items():
+        label = f"{c}/{g}"
+        entry = mc.summarise(scores)
+        entry["worst"] = []
+        for i in mc.worst(scores, WORST):
+            path = worst_dir / f"{c}_{g}_twin{i}.yaml"
+            path.write_text(yaml.safe_dump(mc.scenario_for(sims[i], f"twin {i}", dist), sort_keys=False))
+            how = (f"--controller-exe '<the command that starts your {g} node>'" if c == "own" else
+                   f"--controller {c} --gains {g}")
+            entry["worst"].append({"twin": i, "ee_error_max_mm": 1000.0 * scores[i]["ee_error_max_m"],
+                                   "sim": sims[i], "scenario_file": str(path),
+                                   "rerun": f"./scripts/run_experiment --scenario {path} {how}"})
+        summary[label] = entry
+    data = {"distributions": dist.source, "seed": dist.seed, "twins": n, "duration_s": dist.duration_s,
+            "transient_s": dist.transient_s, "claims": dist.claims, "layout": layout, "wall_s": wall_s,
+            "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"), "summary": summary,
+            "scores": {f"{c}/{g}": s for (c, g), s in results.items()}}
+    (out / "robustness.json").write_text(json.dumps(data, indent=1))
+    (out / "robustness.md").write_text(table(data) + "\n")
+    cdf_figure(results, out / "robustness_cdf.png", n)
+    return data
+
+
+def table(data: dict[str, Any]) -> str:
+    """The Markdown table of a robustness.json."""
+    rows = ["| controller | tool error p50 / p95 / max (mm) | worst joint error p95 (mrad) | "
+            "TV(u) p50 / p95 (1/s) | meets the paper's claims |", "|---|---|---|---|---|"]
+    for label, s in data["summary"].items():
+        ee = s["ee_error_max_mm"]
+        joint = max(v["p95"] for v in s["joint_error_max_rad"].values()) * 1000.0
+        tv = s["u_tv_per_s"]
+        tv_text = f"{tv['p50']:.0f} / {tv['p95']:.0f}" if tv else "- (servo's own loop)"
+        rows.append(f"| {label} | {ee['p50']:.2f} / {ee['p95']:.2f} / {ee['max']:.2f} | {joint:.1f} | {tv_text} | "
+                    f"{100.0 * s['meets_claims']:.0f} % |")
+    return "\n".join(rows)
+
+
+def cdf_figure(results: dict[tuple[str, str], list[dict[str, Any]]], path: Path, n: int) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for (c, g), scores in results.items():
+        x = np.sort([1000.0 * s["ee_error_max_m"] for s in scores])
+        ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=f"{c}/{g}")
+    ax.axvline(10.0, color="k", ls=":", lw=0.8, label="paper's bound (10 mm)")
+    ax.set(xscale="log", xlabel="max tool error after the transient (mm)", ylabel="share of twins",
+           title=f"Tool error over {n} uncertain twins")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def update_docs(data: dict[str, Any], out: Path, docs: Path | None = None) -> None:
+    """docs/robustness.md's generated block and figure, and the README's one line."""
+    docs = docs or docs_dir()
+    figures = docs / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    (figures / "robustness_cdf.png").write_bytes((out / "robustness_cdf.png").read_bytes())
+    minutes = data["wall_s"] / 60.0
+    worst_lines = []
+    for label, s in data["summary"].items():
+        w = s["worst"][0]
+        worst_lines.append(f"- {label}: twin {w['twin']}, {w['ee_error_max_mm']:.2f} mm: " + ", ".join(
+            f"{k} {_short(v)}" for k, v in w["sim"].items()))
+    block = "\n".join([
+        "", f"Generated by `./scripts/robustness --twins {data['twins']} --update-docs` ({data['layout']}, "
+        f"{minutes:.1f} min of wall time on this machine, {data['date']}); "
+        f"{data['duration_s']:g} s per twin, scored after {data['transient_s']:g} s.", "", table(data), "",
+        "![CDF of the tool error](figures/robustness_cdf.png)", "", "Worst twin of each controller:", "",
+        *worst_lines, ""])
+    replace_block(docs / "robustness.md", BEGIN, END, block)
+    gains = "robust" if {"ehgo/robust", "pid/robust"} <= set(data["summary"]) else "tuned"
+    ehgo, pid = data["summary"].get(f"ehgo/{gains}"), data["summary"].get(f"pid/{gains}")
+    if ehgo and pid:
+        line = (f"- Over {data['twins']} uncertain twins ([docs/robustness.md](docs/robustness.md)), {gains} gains: "
+                f"tool error p95 {ehgo['ee_error_max_mm']['p95']:.1f} mm for the EHGO, "
+                f"{pid['ee_error_max_mm']['p95']:.1f} mm for the PID, at a median TV(u) of "
+                f"{ehgo['u_tv_per_s']['p50']:.0f} and {pid['u_tv_per_s']['p50']:.0f} per s; "
+                f"{100 * ehgo['meets_claims']:.0f} % and {100 * pid['meets_claims']:.0f} % of the twins meet the "
+                "paper's bounds.")
+        replace_block(docs.parent / "README.md", BEGIN, END, line)
+
+
+def _short(v: Any) -> str:
+    if isinstance(v, list):
+        return "[" + ", ".join(_short(x) for x in v) + "]"
+    if isinstance(v, float):
+        return f"{v:.3g}"
+    return str(v)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="robustness", description=__doc__.splitlines()[0])
+    ap.add_argument("--twins", type=int, default=64, help="N, the number of twins drawn (default 64)")
+    ap.add_argument("--file", type=Path, default=None,
+                    help="distributions file (default config/robustness/default.yaml)")
+    ap.add_argument("--workers", type=int, default=0, help="run on a LocalCluster of this many worker processes")
+    ap.add_argument("--scheduler", default=None, help="run on the Dask scheduler at this address (tcp://host:8786)")
+    ap.add_argument("--controllers", nargs="+", default=None, metavar="CONTROLLER/GAINS",
+                    help="a subset, e.g. ehgo/tuned pid/tuned (default: those of --all)")
+    ap.add_argument("--controller-class", default=None, metavar="MODULE:NAME",
+                    help="your own controller in batch mode: a class or function (module:Name or file.py:Name) "
+                    "that returns an object with step(stamp_ns, y, ref) -> ControlStep")
+    ap.add_argument("--controller-name", default=None, help="with --controller-class: its name in the table")
+    ap.add_argument("--duration", type=float, default=None, help="sim seconds per twin (default: the file's)")
+    ap.add_argument("--out", type=Path, default=None, help="output folder (default runs/robustness_<time>)")
+    ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--update-docs", action="store_true", help="write docs/robustness.md and the README's line")
+    args = ap.parse_args(argv)
+    try:
+        dist = mc.load(args.file or config_dir() / "robustness" / "default.yaml")
+        if args.duration is not None:
+            dist = dist.with_duration(args.duration)
+        if args.twins < 1:
+            raise mc.DistributionError(f"--twins must be >= 1, got {args.twins}")
+        controllers = _controllers(args.controllers)
+        factories: dict[str, str] = {}
+        if args.controller_class:
+            name = args.controller_name or args.controller_class.rpartition(":")[2]
+            load_factory(args.controller_class)  # refused here, in one line, rather than on a worker
+            factories[name] = args.controller_class
+            controllers.append(("own", name))
+    except (mc.DistributionError, ValueError) as exc:
+        print(f"robustness: error: {exc}", file=sys.stderr)
+        return 2
+    stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    out = (args.out or Path("runs") / f"robustness_{stamp}").resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    where = layout(args.workers, args.scheduler)
+    print(f"robustness: {args.twins} twins x {len(controllers)} controllers, {dist.duration_s:g} s each, "
+          f"{where}; results in {out}", flush=True)
+    with dask_client(args.workers, args.scheduler) as client:
+        t0 = time.perf_counter()
+        results = evaluate(dist, args.twins, controllers, client, progress=not args.no_progress, factories=factories)
+    data = report(dist, args.twins, results, out, time.perf_counter() - t0, where)
+    print(table(data))
+    for label, s in data["summary"].items():
+        w = s["worst"][0]
+        print(f"worst for {label}: twin {w['twin']} ({w['ee_error_max_mm']:.2f} mm); re-run it through ROS: "
+              f"{w['rerun']}")
+    print(f"results: {out / 'robustness.json'}, figure: {out / 'robustness_cdf.png'}")
+    if args.update_docs:
+        update_docs(data, out)
+        print("docs/robustness.md and the README's robustness line updated")
+    return 0
+
+
+def _controllers(names: list[str] | None) -> list[tuple[str, str]]:
+    if not names:
+        return list(COMPARED)
+    out = []
+    for name in names:
+        c, _, g = name.partition("/")
+        if c not in {x for x, _ in COMPARED}:
+            raise ValueError(f"--controllers: unknown controller {c!r}; known: {sorted({x for x, _ in COMPARED})}")
+        out.append((c, g or "tuned"))
+    return out
+
+
+if __name__ == "__main__":
+    sys.exit(main())

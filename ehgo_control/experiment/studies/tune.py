@@ -1,0 +1,288 @@
+"""`scripts/tune`: Optuna picks gains for every training scenario at once (two objectives, batch mode).
+
+    ./scripts/tune --controller ehgo --trials 150      # a study: runs/tuning/ehgo_robust.db
+    ./scripts/tune --controller pid --trials 150       # the PID, same objectives, scenarios, budget
+    ./scripts/tune --compare --write config/robust.yaml --update-docs
+
+A study minimises (worst-case tool error, worst-case total variation of u) over the
+scenarios of config/tuning/train.yaml (see experiment/tuning.py), so its result is a Pareto
+front. Studies live in an Optuna RDB storage, SQLite by default: resumable, readable by
+`optuna-dashboard sqlite:///runs/tuning/ehgo_robust.db`, and shareable by several tune
+processes on one or many machines (same --storage; give each its own --seed). Each run
+writes the study's best-compromise gains as a params file usable with `--gains FILE`, and
+draws its front. --compare sets the two fronts side by side and, at matched effort, the
+errors per scenario.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import optuna
+import yaml
+
+from ehgo_control.control.controllers import load_factory
+from ehgo_control.control.gain_files import controller_values
+from ehgo_control.experiment.reports.docs_blocks import replace_block
+from ehgo_control.experiment.studies import tuning
+from ehgo_control.experiment.studies.cluster import dask_client
+from qarm_ros.files import config_dir
+from qarm_ros.provenance import docs_dir
+
+BEGIN, END = "<!-- tuning:begin -->", "<!-- tuning:end -->"
+NODE = "/**/ehgo_controller"
+
+
+def storage_url(study: str, storage: str | None) -> str:
+    if storage:
+        return storage
+    folder = Path("runs") / "tuning"
+    folder.mkdir(parents=True, exist_ok=True)
+    return f"sqlite:///{folder / study}.db"
+
+
+def open_study(name: str, url: str, seed: int) -> optuna.Study:
+    """Create or join the study. Workers started together would race to create an SQLite
+    storage's tables (seen: "table trials already exists", a UNIQUE constraint on
+    alembic_version): creating is serialised by a lock file beside the database."""
+    import fcntl
+
+    def create() -> optuna.Study:
+        return optuna.create_study(study_name=name, storage=url, directions=["minimize", "minimize"],
+                                   load_if_exists=True, sampler=optuna.samplers.TPESampler(seed=seed))
+
+    if not url.startswith("sqlite:///"):
+        return create()
+    lock = Path(url[len("sqlite:///"):] + ".lock")
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "w") as f:  # closing it releases the lock
+        fcntl.flock(f, fcntl.LOCK_EX)
+        return create()
+
+
+def objective(controller: str, base: dict[str, Any], train: tuning.TrainingSet, client: Any = None,
+              space: dict[str, tuple[float, float]] | None = None) -> Any:
+    space = space or tuning.SPACES[controller]
+
+    def run(trial: optuna.Trial) -> tuple[float, float]:
+        params = {name: trial.suggest_float(name, lo, hi, log=True) for name, (lo, hi) in space.items()}
+        result = tuning.evaluate(controller, tuning.gain_values(controller, params, base), train, client)
+        trial.set_user_attr("per_scenario", result["per_scenario"])
+        return result["worst_error_mm"], result["worst_tv_per_s"]
+    return run
+
+
+def run_study(args: argparse.Namespace) -> int:
+    train = tuning.load_training(args.train or config_dir() / "tuning" / "train.yaml")
+    own = args.controller_class is not None
+    if own != (args.space is not None):
+        raise tuning.TrainingError("a controller of your own needs both --controller-class and --space")
+    controller = "own" if own else args.controller
+    study_name = args.study or ("own_robust" if own else f"{args.controller}_robust")
+    if own:
+        load_factory(args.controller_class)
+        base: dict[str, Any] = {"factory": args.controller_class}
+        space = tuning.load_space(args.space)
+    else:
+        base, space = controller_values(args.base), tuning.SPACES[args.controller]
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    url = storage_url(study_name, args.storage)
+    study = open_study(study_name, url, args.seed)
+    for key, value in (("controller", controller), ("base", args.controller_class or args.base),
+                       ("train", train.source),
+                       ("scenarios", train.names), ("duration_s", train.duration_s)):
+        if key not in study.user_attrs:
+            study.set_user_attr(key, value)
+    if study.user_attrs["controller"] != controller:
+        raise tuning.TrainingError(f"study {study_name} tunes {study.user_attrs['controller']}, not {controller}")
+    before = len(study.trials)
+    print(f"tune: study {study_name} ({controller}, {before} trials so far), {args.trials} more trials"
+          + (f" or {args.timeout:g} s" if args.timeout else "") + f", {len(train.names)} scenarios x "
+          f"{train.duration_s:g} s each; storage {url}", flush=True)
+    with dask_client(args.workers, args.scheduler) as client:
+        study.optimize(objective(controller, base, train, client, space), n_trials=args.trials,
+                       timeout=args.timeout, show_progress_bar=not args.no_progress)
+    front = front_of(study)
+    pick = front["compromise"]
+    out = Path(args.out or Path("runs") / "tuning" / f"{study_name}_best.yaml")
+    if own:  # its factory's keywords, for the user's own node or batch runs
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(yaml.safe_dump({"factory": args.controller_class, "params": pick.params,
+                                       "worst_error_mm": pick.values[0], "worst_tv_per_s": pick.values[1]}))
+    else:
+        write_gains(out, {args.controller: (study, pick)}, base_file=args.base)
+    figure = out.with_name(f"{study_name}_front.png")
+    draw_fronts({controller: front}, figure)
+    print(f"tune: {len(study.trials) - before} trials run; front of {len(front['trials'])} points")
+    print(f"best compromise: trial {pick.number}, worst tool error {pick.values[0]:.2f} mm, worst TV(u) "
+          f"{pick.values[1]:.0f}/s; gains: {out} (use with --gains {out}); front: {figure}")
+    return 0
+
+
+def front_of(study: optuna.Study) -> dict[str, Any]:
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE
+            and all(math.isfinite(v) for v in t.values)]
+    if not done:
+        raise tuning.TrainingError(f"study {study.study_name} has no finished trial")
+    points = [(t.values[0], t.values[1]) for t in done]
+    idx = tuning.pareto(points)
+    return {"all": done, "trials": [done[i] for i in idx], "points": points, "front": idx,
+            "compromise": done[tuning.best_compromise(points, idx)]}
+
+
+def write_gains(path: Path, picks: dict[str, tuple[optuna.Study, Any]], base_file: str = "tuned") -> None:
+    """A params file: the base gain set with each tuned controller's gains from its picked trial."""
+    values = controller_values(base_file)
+    header = ["# Gains tuned by ./scripts/tune (Optuna, experiment/tuning.py) for every training scenario at",
+              "# once: objectives, the worst case over the scenarios of the max tool error and of the total",
+              f"# variation of u per second. Base: {base_file}; the wrist keeps the base's gains.",
+              f"# Written {dt.datetime.now(dt.timezone.utc).isoformat(timespec='seconds')}."]
+    for controller, (study, trial) in picks.items():
+        values = tuning.gain_values(controller, trial.params, values)
+        header.append(f"# {controller}: study {study.study_name}, {len(study.trials)} trials, trial {trial.number}: "
+                      f"worst tool error {trial.values[0]:.2f} mm, worst TV(u) {trial.values[1]:.0f}/s over "
+                      f"{', '.join(study.user_attrs.get('scenarios', []))}")
+        header.append(f"#   {controller} params: " + ", ".join(f"{k} {v:.4g}" for k, v in trial.params.items()))
+    values.pop("mode", None)
+    params = {k: (round(v, 10) if isinstance(v, float) else v) for k, v in values.items()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(header) + "\n" + yaml.safe_dump({NODE: {"ros__parameters": params}},
+                                                               sort_keys=False))
+
+
+def draw_fronts(fronts: dict[str, dict[str, Any]], path: Path, marks: dict[str, Any] | None = None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5))
+    for k, (controller, f) in enumerate(fronts.items()):
+        colour = f"C{k}"
+        xs, ys = zip(*f["points"], strict=True)
+        ax.scatter(xs, ys, s=8, color=colour, alpha=0.25)
+        fx, fy = zip(*(f["points"][i] for i in f["front"]), strict=True)
+        ax.step(fx, fy, where="post", color=colour, lw=1.5, label=f"{controller}: front of {len(f['all'])} trials")
+        mark = (marks or {}).get(controller, f["compromise"])
+        ax.scatter([mark.values[1]], [mark.values[0]], s=80, marker="*", color=colour, edgecolor="k", zorder=5)
+    ax.set(xscale="log", yscale="log", xlabel="worst-case total variation of u (1/s)",
+           ylabel="worst-case max tool error (mm)", title="Tuned fronts (star: the gains written)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def compare(args: argparse.Namespace) -> int:
+    """The EHGO's and the PID's fronts; the EHGO at the PID's effort, per scenario."""
+    studies = {}
+    for name in args.studies:
+        study = optuna.load_study(study_name=name, storage=storage_url(name, args.storage))
+        studies[study.user_attrs["controller"]] = study
+    if set(studies) != {"ehgo", "pid"}:
+        raise tuning.TrainingError(f"--compare needs one ehgo and one pid study, got {sorted(studies)}")
+    fronts = {c: front_of(s) for c, s in studies.items()}
+    pid = fronts["pid"]["compromise"]
+    e = fronts["ehgo"]
+    idx = tuning.at_effort(e["points"], e["front"], pid.values[1])
+    ehgo = e["all"][idx] if idx is not None else e["all"][min(e["front"], key=lambda i: e["points"][i][1])]
+    matched = idx is not None
+    rows = verdict_rows(ehgo, pid)
+    text = verdict_text(studies, ehgo, pid, rows, matched)
+    print(text)
+    out = Path(args.out or Path("runs") / "tuning")
+    out.mkdir(parents=True, exist_ok=True)
+    figure = out / "fronts.png"
+    draw_fronts(fronts, figure, {"ehgo": ehgo, "pid": pid})
+    (out / "verdict.json").write_text(json.dumps({"rows": rows, "matched_effort": matched,
+                                                  "ehgo_trial": ehgo.number, "pid_trial": pid.number}, indent=1))
+    print(f"fronts: {figure}")
+    if args.write:
+        write_gains(Path(args.write), {"ehgo": (studies["ehgo"], ehgo), "pid": (studies["pid"], pid)})
+        print(f"gains written: {args.write} (--gains {args.write}; both controllers)")
+    if args.update_docs:
+        docs = docs_dir()
+        (docs / "figures").mkdir(parents=True, exist_ok=True)
+        (docs / "figures" / "tuning_fronts.png").write_bytes(figure.read_bytes())
+        replace_block(docs / "tuning.md", BEGIN, END,
+                      f"\n{text}\n\n![the two fronts](figures/tuning_fronts.png)\n")
+        print("docs/tuning.md updated")
+    return 0
+
+
+def verdict_rows(ehgo: Any, pid: Any) -> list[dict[str, Any]]:
+    e, p = ehgo.user_attrs["per_scenario"], pid.user_attrs["per_scenario"]
+    return [{"scenario": s, "ehgo_mm": e[s]["ee_error_max_mm"], "pid_mm": p[s]["ee_error_max_mm"],
+             "ehgo_tv": e[s]["u_tv_per_s"], "pid_tv": p[s]["u_tv_per_s"]} for s in e]
+
+
+def verdict_text(studies: dict[str, optuna.Study], ehgo: Any, pid: Any, rows: Sequence[dict[str, Any]],
+                 matched: bool) -> str:
+    wins = sum(r["ehgo_mm"] <= r["pid_mm"] for r in rows)
+    calmer = sum(r["ehgo_tv"] <= r["pid_tv"] for r in rows)
+    head = [f"Generated by `./scripts/tune --compare` from studies {studies['ehgo'].study_name} "
+            f"({len(studies['ehgo'].trials)} trials) and {studies['pid'].study_name} "
+            f"({len(studies['pid'].trials)} trials), {ehgo.datetime_complete:%Y-%m-%d}.", "",
+            f"The PID's best compromise (trial {pid.number}) sets the effort: worst-case TV(u) "
+            f"{pid.values[1]:.0f}/s. " + (
+                f"The EHGO's most accurate front point within that effort is trial {ehgo.number} "
+                f"(worst-case TV(u) {ehgo.values[1]:.0f}/s)." if matched else
+                f"No EHGO front point is that calm; the calmest (trial {ehgo.number}, {ehgo.values[1]:.0f}/s) "
+                "is shown."), "",
+            "| scenario | EHGO tool error (mm) | PID tool error (mm) | EHGO TV(u) (1/s) | PID TV(u) (1/s) |",
+            "|---|---|---|---|---|"]
+    body = [f"| {r['scenario']} | {r['ehgo_mm']:.2f} | {r['pid_mm']:.2f} | {r['ehgo_tv']:.0f} | {r['pid_tv']:.0f} |"
+            for r in rows]
+    tail = ["", f"At matched effort the EHGO's tool error is at or below the PID's in {wins} of {len(rows)} "
+            f"scenarios, with a total variation of u no higher in {calmer} of {len(rows)}."]
+    best = {c: min((t for t in s.trials if t.values), key=lambda t: t.values[0]) for c, s in studies.items()}
+    tail.append("Where each family stops (the most accurate point of each front): " + "; ".join(
+        f"{c.upper() if c == 'pid' else 'EHGO'} {t.values[0]:.2f} mm worst case at TV(u) {t.values[1]:.0f}/s "
+        f"(trial {t.number})" for c, t in best.items()) + ".")
+    return "\n".join(head + body + tail)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="tune", description=__doc__.splitlines()[0])
+    ap.add_argument("--controller", choices=sorted(tuning.SPACES), default="ehgo")
+    ap.add_argument("--trials", type=int, default=100, help="trials to add to the study (default 100)")
+    ap.add_argument("--timeout", type=float, default=None, help="stop adding trials after this many seconds")
+    ap.add_argument("--seed", type=int, default=1, help="the sampler's seed (one per process sharing a study)")
+    ap.add_argument("--study", default=None, help="study name (default <controller>_robust)")
+    ap.add_argument("--storage", default=None,
+                    help="Optuna storage URL (default sqlite:///runs/tuning/<study>.db)")
+    ap.add_argument("--train", type=Path, default=None, help="training set (default config/tuning/train.yaml)")
+    ap.add_argument("--controller-class", default=None, metavar="MODULE:NAME",
+                    help="tune your own controller (batch protocol): its factory, called with the trial's keywords")
+    ap.add_argument("--space", type=Path, default=None,
+                    help="with --controller-class: YAML of keyword -> [low, high] (log-uniform)")
+    ap.add_argument("--base", default="tuned", help="gain set the tuned gains replace (default tuned)")
+    ap.add_argument("--out", default=None, help="gains file to write (default runs/tuning/<study>_best.yaml); "
+                                                "with --compare, the folder of the figure")
+    ap.add_argument("--workers", type=int, default=0, help="score each trial's scenarios on a LocalCluster")
+    ap.add_argument("--scheduler", default=None, help="score each trial's scenarios on this Dask scheduler")
+    ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--compare", action="store_true", help="compare the ehgo and pid studies (--studies)")
+    ap.add_argument("--studies", nargs=2, default=["ehgo_robust", "pid_robust"], metavar="STUDY")
+    ap.add_argument("--write", default=None, help="with --compare: write both picks into this gains file")
+    ap.add_argument("--update-docs", action="store_true", help="with --compare: rewrite docs/tuning.md's block")
+    args = ap.parse_args(argv)
+    try:
+        if args.trials < 1 or (args.timeout is not None and args.timeout <= 0):
+            raise tuning.TrainingError("--trials must be >= 1 and --timeout > 0")
+        return compare(args) if args.compare else run_study(args)
+    except (tuning.TrainingError, optuna.exceptions.OptunaError, KeyError, ValueError) as exc:
+        print(f"tune: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,174 @@
+"""Gain tuning without ROS: the search spaces, the training set, the two objectives, the front.
+
+A trial's gains are scored on every scenario of a training file (config/tuning/train.yaml)
+in batch mode: the EHGO's twins stepped as one by run_sweep, the PID's by run_batch. The
+objectives are the worst case over the scenarios of the tool's max error after the
+transient, and of the effort (total variation of u per second, all joints). Optuna
+(scripts/tune, experiment/tune.py) searches; this module only evaluates.
+
+Search spaces (one trial = one dict of these names):
+- EHGO: the observer bandwidth 1/epsilon_k per arm joint, one ratio rho for the sigma pole,
+  alpha1, alpha2. The observer's characteristic polynomial (eq. 18, normalised by epsilon)
+  is placed as (s + 1)^2 (s + rho): gamma1 = 2 + rho, gamma2 = 1 + 2 rho, gamma3 = rho,
+  Hurwitz for every rho > 0. rho < 1 makes the sigma estimate slower than the velocity's.
+- PID: the bandwidth omega_k per arm joint and one ratio kappa for the integral pole,
+  error poles (s + omega)^2 (s + kappa omega), and the derivative filter.
+The wrist keeps the base file's gains (it does not move the tool point).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ehgo_control import scenarios
+from ehgo_control.experiment.studies import monte_carlo as mc
+from qarm_ros.files import yaml_mapping
+from qarm_sim.specs import ARM_JOINTS
+
+ARM = ARM_JOINTS[:3]
+# name: (low, high); all drawn log-uniform.
+SPACES: dict[str, dict[str, tuple[float, float]]] = {
+    "ehgo": {**{f"{j}.bandwidth": (40.0, 250.0) for j in ARM}, "sigma_ratio": (0.1, 2.0),
+             "alpha1": (5.0, 60.0), "alpha2": (5.0, 60.0)},
+    "pid": {**{f"{j}.bandwidth": (5.0, 60.0) for j in ARM}, "integral_ratio": (0.05, 1.0),
+            "filter_rad_s": (40.0, 400.0)},
+}
+TRAIN_KEYS = {"scenarios", "duration_s", "transient_s"}
+
+
+class TrainingError(ValueError):
+    """A training file that cannot be used; names the file and the key."""
+
+
+def observer_gammas(rho: float) -> tuple[float, float, float]:
+    """gamma of eq. (18) placing the normalised observer poles at (s + 1)^2 (s + rho)."""
+    return 2.0 + rho, 1.0 + 2.0 * rho, rho
+
+
+def pid_gains(omega: float, kappa: float) -> tuple[float, float, float]:
+    """(kp, ki, kd) with error poles (s + omega)^2 (s + kappa omega)."""
+    w, wi = omega, kappa * omega
+    return w * w + 2.0 * w * wi, w * w * wi, 2.0 * w + wi
+
+
+def load_space(path: Path | str) -> dict[str, tuple[float, float]]:
+    """A user's search space: a YAML mapping of factory keyword -> [low, high] (searched log-uniform, > 0)."""
+    path = Path(path)
+    data = yaml_mapping(path, TrainingError, "parameter -> [low, high]")
+    if not data:
+        raise TrainingError(f"{path}: expected a mapping of parameter -> [low, high]")
+    out = {}
+    for name, bounds in data.items():
+        ok = (isinstance(bounds, list) and len(bounds) == 2
+              and all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in bounds))
+        if not ok or not 0 < bounds[0] < bounds[1] or not all(math.isfinite(b) for b in bounds):
+            raise TrainingError(f"{path}: {name}: expected [low, high] with 0 < low < high, got {bounds!r}")
+        out[str(name)] = (float(bounds[0]), float(bounds[1]))
+    return out
+
+
+def gain_values(controller: str, params: Mapping[str, float], base: Mapping[str, Any]) -> dict[str, Any]:
+    """The controller's flat `<joint>.<gain>` values for one trial, over `base` (a gain set's values).
+
+    For "own" (a user's controller), `base` holds its factory and the trial's params go to it.
+    """
+    out = dict(base)
+    if controller == "own":
+        out["params"] = dict(params)
+        return out
+    if controller == "ehgo":
+        g1, g2, g3 = observer_gammas(float(params["sigma_ratio"]))
+        for j in ARM:
+            out.update({f"{j}.epsilon": 1.0 / float(params[f"{j}.bandwidth"]), f"{j}.gamma1": g1,
+                        f"{j}.gamma2": g2, f"{j}.gamma3": g3, f"{j}.alpha1": float(params["alpha1"]),
+                        f"{j}.alpha2": float(params["alpha2"])})
+    elif controller == "pid":
+        for j in ARM:
+            kp, ki, kd = pid_gains(float(params[f"{j}.bandwidth"]), float(params["integral_ratio"]))
+            out.update({f"{j}.pid_kp": kp, f"{j}.pid_ki": ki, f"{j}.pid_kd": kd,
+                        f"{j}.pid_filter_rad_s": float(params["filter_rad_s"])})
+    else:
+        raise ValueError(f"tuning covers {sorted(SPACES)}, not {controller!r}")
+    return out
+
+
+@dataclass
+class TrainingSet:
+    """The scenarios a trial is scored on, as twins (sim parameters), and the run length."""
+
+    names: list[str]
+    sims: list[dict[str, Any]]
+    duration_s: float = 10.0
+    transient_s: float = 2.0
+    source: str = ""
+
+
+def load_training(path: Path | str) -> TrainingSet:
+    path = Path(path)
+    data = yaml_mapping(path, TrainingError, str(sorted(TRAIN_KEYS)))
+    unknown = sorted(set(data) - TRAIN_KEYS)
+    if unknown:
+        raise TrainingError(f"{path}: unknown key(s) {unknown}; known: {sorted(TRAIN_KEYS)}")
+    names = data.get("scenarios")
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        raise TrainingError(f"{path}: scenarios must be a non-empty list of scenario names")
+    try:
+        loaded = [scenarios.load(n) for n in names]
+        duration, transient = float(data.get("duration_s", 10.0)), float(data.get("transient_s", 2.0))
+    except (scenarios.ScenarioError, TypeError, ValueError) as exc:
+        raise TrainingError(f"{path}: {exc}") from None
+    if not 0.0 <= transient < duration:
+        raise TrainingError(f"{path}: need 0 <= transient_s < duration_s, got {transient}, {duration}")
+    bad = [s.name for s in loaded if s.trajectory]
+    if bad:
+        raise TrainingError(f"{path}: scenarios {bad} change the trajectory; training runs the paper's circle")
+    return TrainingSet(names=[s.name for s in loaded], sims=[dict(s.sim) for s in loaded], duration_s=duration,
+                       transient_s=transient, source=str(path))
+
+
+def evaluate(controller: str, values: Mapping[str, Any], train: TrainingSet, client: Any = None) -> dict[str, Any]:
+    """Score one gain set on every training scenario: per scenario and the two worst cases.
+
+    With a Dask `client`, the scenarios are cut into one chunk per worker; the scores are the same.
+    """
+    reference = mc.reference_for(train.duration_s)
+    args = (controller, values)
+    rest = (train.duration_s, train.transient_s, {}, reference)
+    if client is None:
+        scores, _elapsed = mc.run_chunk(*args, train.sims, *rest)
+    else:
+        size = -(-len(train.sims) // max(1, len(client.scheduler_info()["workers"])))
+        futures = [client.submit(mc.run_chunk, *args, train.sims[i:i + size], *rest, pure=False)
+                   for i in range(0, len(train.sims), size)]
+        scores = [s for f in futures for s in f.result()[0]]
+    per = {n: {"ee_error_max_mm": 1000.0 * s["ee_error_max_m"], "u_tv_per_s": float(s["u_tv_per_s"])}
+           for n, s in zip(train.names, scores, strict=True)}
+    worst_err = max(v["ee_error_max_mm"] for v in per.values())
+    worst_tv = max(v["u_tv_per_s"] for v in per.values())
+    if not (math.isfinite(worst_err) and math.isfinite(worst_tv)):
+        worst_err, worst_tv = math.inf, math.inf
+    return {"per_scenario": per, "worst_error_mm": worst_err, "worst_tv_per_s": worst_tv}
+
+
+def pareto(points: Sequence[tuple[float, float]]) -> list[int]:
+    """Indices of the non-dominated points (both coordinates minimised), by the first coordinate."""
+    front = [i for i, (a, b) in enumerate(points)
+             if not any((c <= a and d <= b) and (c < a or d < b) for c, d in points)]
+    return sorted(front, key=lambda i: points[i])
+
+
+def best_compromise(points: Sequence[tuple[float, float]], front: Sequence[int]) -> int:
+    """The front point nearest the ideal one, each objective divided by its best value on the front."""
+    best_a = min(points[i][0] for i in front)
+    best_b = min(points[i][1] for i in front)
+    return min(front, key=lambda i: math.hypot(points[i][0] / best_a - 1.0, points[i][1] / best_b - 1.0))
+
+
+def at_effort(points: Sequence[tuple[float, float]], front: Sequence[int], budget: float) -> int | None:
+    """The front point with the lowest error whose effort is at most `budget`; None if there is none."""
+    within = [i for i in front if points[i][1] <= budget]
+    return min(within, key=lambda i: points[i][0]) if within else None

@@ -1,0 +1,79 @@
+"""The `ehgo_controller` node's parameters: their table (defaults, descriptions), and the checks a
+change must pass before the node takes it (the gains' own checks are the controllers')."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from ehgo_control.control.baselines import PID_NAMES, default_pid_values
+from ehgo_control.control.controllers import MODES, ORACLE_KEYS
+from ehgo_control.control.gains import GAIN_NAMES, changed_joints, default_values
+from ehgo_control.control.observer import HOLDS
+from qarm_ros.interface import ARM_JOINTS
+from qarm_ros.realtime import REALTIME_HELP
+from qarm_sim.specs import N_ARM, PAPER_XI
+
+
+def default_gain_params() -> dict[str, tuple[Any, str]]:
+    """`<joint>.<gain>` of the EHGO with its default and description."""
+    defaults = default_values()
+    return {f"{j}.{g}": (defaults[f"{j}.{g}"], f"{g} of {j} (eqs. 11, 16-19)") for j in ARM_JOINTS for g in GAIN_NAMES}
+
+
+def default_pid_params() -> dict[str, tuple[Any, str]]:
+    """`<joint>.pid_*`: the PID baseline tuned to the EHGO's bandwidth (see baselines.py)."""
+    defaults = default_pid_values()
+    return {f"{j}.{n}": (defaults[f"{j}.{n}"], f"PID baseline {n[4:]} of {j}") for j in ARM_JOINTS for n in PID_NAMES}
+
+
+def _oracle_params() -> dict[str, tuple[Any, str]]:
+    """computed_torque: what the oracle knows of the twin (its sim parameters, named oracle_*)."""
+    defaults = {"mass_scale": 1.0, "payload_mass": 0.0, "xi": list(PAPER_XI), "coulomb_scale": [1.0] * N_ARM,
+                "viscous_scale": [1.0] * N_ARM, "disturbance_amplitude": [0.0] * N_ARM,
+                "disturbance_frequency": [0.75] * N_ARM, "disturbance_phase": [0.0] * N_ARM,
+                "disturbance_enabled": [False] * N_ARM}
+    return {key: (defaults[sim], "computed_torque: the known disturbance" if sim.startswith("disturbance")
+                  else f"computed_torque: the twin's {sim}") for key, sim in ORACLE_KEYS.items()}
+
+
+PARAMS: dict[str, tuple[Any, str]] = {
+    "mode": ("ehgo", "ehgo (eqs. 11, 16-19); baselines: no_sigma (sigma_hat = 0 in eq. 11), pid, "
+                     "computed_torque (oracle: exact model and true state from ground_truth), position "
+                     "(Dynamixel position mode: publishes joint_position_cmd)"),
+    "observer_hold": ("foh", "y between samples in the exact discretisation: foh (linear) or zoh (held)"),
+    "wait_for_reference": (False, "always defer a sample until a reference covering its stamp arrives; the "
+                                  "controller also does so whenever it learns that the sim runs in lockstep"),
+    "reference_wait_s": (0.5, "wall seconds to wait for the reference before holding"),
+    "diagnostics_rate_hz": (10.0, "rate (in sample time) of controller_status"),
+    "publish_sigma_true": (True, "on the twin, publish sigma_true from ground_truth next to sigma_hat "
+                                 "(display only; nothing is published where ground_truth is absent)"),
+    "realtime_priority": (0, REALTIME_HELP),
+    **default_gain_params(),
+    **default_pid_params(),
+    **_oracle_params(),
+}
+READ_ONLY = ("mode", "observer_hold", "realtime_priority", "publish_sigma_true")
+
+
+def start_problem(values: Mapping[str, Any]) -> str | None:
+    """Why the node cannot start with these values, or None."""
+    if values["mode"] not in MODES:
+        return f"mode must be one of {MODES}, got {values['mode']!r}"
+    if values["observer_hold"] not in HOLDS:
+        return f"observer_hold must be one of {HOLDS}"
+    return None
+
+
+def change_problem(values: Mapping[str, Any], names: Sequence[str]) -> str | None:
+    """Why a change to `names`, giving `values`, is refused (the EHGO's gains are checked in every
+    mode: mu and S are shared by all the controllers), or None."""
+    if float(values["reference_wait_s"]) < 0.0:
+        return "reference_wait_s must be >= 0"
+    if not float(values["diagnostics_rate_hz"]) > 0.0:
+        return "diagnostics_rate_hz must be > 0"
+    try:
+        changed_joints(values, names)
+    except ValueError as exc:
+        return str(exc)
+    return None

@@ -1,0 +1,148 @@
+"""The run-data schema: a recorded run as arrays aligned on the sim's time base, by field meaning.
+
+Messages are aligned on their header stamps (sim time): a sample is a stamp that has a
+command, a ground truth and a reference. Every per-step topic of the wire interface that was
+recorded is read back by its fields' meanings (`signals`); the columns the analysis uses
+carry names of their own (COLUMNS). Used by bag_reader.load_run on a bag and by the test
+harness on messages held in memory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ehgo_control.recording.mcap_files import RunReadError
+from qarm_ros import interface
+
+Vec = NDArray[np.float64]
+
+# RunData's columns: (topic, meaning) of the wire interface.
+COLUMNS: dict[str, tuple[str, str]] = {
+    "y": ("joint_states", "y"), "q": ("ground_truth", "q"), "qd": ("ground_truth", "qd"),
+    "qdd_prev": ("ground_truth", "qdd_mean"), "r": ("reference", "r"), "r_dot": ("reference", "r_dot"),
+    "r_ddot": ("reference", "r_ddot"), "e1": ("controller_state", "e1"), "e2": ("controller_state", "e2"),
+    "u_raw": ("controller_state", "u_raw"), "u": ("controller_state", "u"), "eta1": ("observer_state", "eta1"),
+    "eta2": ("observer_state", "eta2"), "sigma_hat": ("observer_state", "sigma_hat"),
+}
+NEEDED = ("ground_truth", "reference")  # with the command: controller_state, or a user's joint_effort_cmd
+
+
+@dataclass
+class RunData:
+    path: Path
+    joints: list[str]
+    t: Vec  # s, sim time of each control sample
+    y: Vec  # measured angles
+    q: Vec  # true angles
+    qd: Vec
+    qdd_prev: Vec  # mean true acceleration over the period ending at t
+    r: Vec
+    r_dot: Vec
+    r_ddot: Vec
+    e1: Vec
+    e2: Vec
+    u_raw: Vec
+    u: Vec
+    eta1: Vec
+    eta2: Vec
+    sigma_hat: Vec
+    counts: dict[str, int]
+    run_info: dict[str, str] = field(default_factory=dict)
+    parameters: dict[str, dict[str, Any]] = field(default_factory=dict)
+    diagnostics: dict[str, str] = field(default_factory=dict)
+    recovered: bool = False
+    missing: list[str] = field(default_factory=list)
+    segments: int = 1  # runs of sim time; a reset (sim time going back) starts a new one; the last is kept
+    unaligned: int = 0  # sim steps (ground truth) between the first and last sample lacking a command or reference
+    unaligned_before: int = 0  # those before the first sample (the wall clock steps before the controller is up)
+    parameter_changes: list[dict[str, Any]] = field(default_factory=list)  # runtime changes, with sim time
+    signals: dict[str, dict[str, Vec]] = field(default_factory=dict)  # topic -> meaning -> (samples, joints)
+
+    def param(self, node: str, name: str, default: Any) -> Any:
+        """A recorded parameter of the node named `node` (in any namespace), else `default`."""
+        for fqn, params in self.parameters.items():
+            if fqn.endswith(f"/{node}") and name in params:
+                return params[name]
+        return default
+
+    def node_parameters(self, node: str) -> dict[str, Any] | None:
+        """Every recorded parameter of the node named `node` (in any namespace), or None."""
+        return next((p for fqn, p in self.parameters.items() if fqn.endswith(f"/{node}")), None)
+
+    @property
+    def period_s(self) -> float:
+        """The sim's control period T."""
+        return 1.0 / float(self.param("qarm_sim", "control_rate_hz", 500.0))
+
+
+@dataclass
+class RefPoint:
+    """One point of a reference window, shaped like a one-point JointTrajectory."""
+
+    joint_names: list[str]
+    point: Any
+
+    @property
+    def points(self) -> list[Any]:
+        return [self.point]
+
+
+def aligned_topics() -> list[interface.Topic]:
+    """The stamped per-step topics read back by meaning, and the reference (its windows as points)."""
+    return [t for t in interface.TOPICS if t.fields and t.stamped and (t.per_step or t.layout == interface.WINDOW)]
+
+
+def _as_read(spec: interface.Topic) -> interface.Topic:
+    """How a held message of the topic is read: a reference point as the one point of a trajectory."""
+    return replace(spec, layout=interface.POINT) if spec.layout == interface.WINDOW else spec
+
+
+def align_series(path: Path, series: Mapping[str, Mapping[int, Any]], counts: dict[str, int],
+                 run_info: dict[str, str], params: dict[str, dict[str, Any]], diag: dict[str, str] | None = None,
+                 recovered: bool = False, missing: list[str] | None = None) -> RunData:
+    """Messages by topic name and stamp -> RunData, the samples every needed topic has.
+
+    The command side is controller_state (the shipped controllers: e1, e2, Gamma and u) or,
+    for a controller that publishes only joint_effort_cmd, its effort as u (Gamma = u, e1 and e2
+    NaN). Any other aligned topic missing at a sample gives NaN there.
+    """
+    command = "controller_state" if "controller_state" in series else "joint_effort_cmd"
+    if command not in series:
+        raise RunReadError(f"{path}: neither controller_state nor joint_effort_cmd was recorded")
+    stamps = sorted(set(series[command]).intersection(*(series[n] for n in NEEDED)))
+    if not stamps:
+        raise RunReadError(f"{path}: no sample has a command, ground truth and reference together")
+    joints = list(series["ground_truth"][stamps[0]].joint_names)
+    nan = [np.nan] * len(joints)
+    signals: dict[str, dict[str, Vec]] = {}
+    for spec in aligned_topics():
+        msgs = series.get(spec.name)
+        if not msgs:
+            continue
+        rows: dict[str, list[list[float]]] = {m: [] for m in spec.fields}
+        read = _as_read(spec)
+        for s in stamps:
+            msg = msgs.get(s)
+            values = interface.decode(read, msg, joints) if msg is not None else {}
+            for m in spec.fields:
+                rows[m].append(values.get(m, nan))
+        signals[spec.name] = {m: np.asarray(v, dtype=float) for m, v in rows.items()}
+    if command == "joint_effort_cmd":  # a user's controller: its commands are all it tells
+        u = signals["joint_effort_cmd"]["u"]
+        signals["controller_state"] = {"e1": np.full_like(u, np.nan), "e2": np.full_like(u, np.nan),
+                                       "u_raw": u, "u": u}
+    empty = np.full((len(stamps), len(joints)), np.nan)
+    arrays = {col: signals.get(topic, {}).get(meaning, empty) for col, (topic, meaning) in COLUMNS.items()}
+    t = (np.asarray(stamps, dtype=np.int64) - stamps[0]) * 1e-9 + stamps[0] * 1e-9
+    aligned = set(stamps)
+    lacking = [s for s in series["ground_truth"] if s <= stamps[-1] and s not in aligned]
+    before = sum(1 for s in lacking if s < stamps[0])
+    return RunData(path=path, joints=joints, t=t, counts=counts, run_info=run_info, parameters=params,
+                   diagnostics=diag or {}, recovered=recovered, missing=missing or [],
+                   unaligned=len(lacking) - before, unaligned_before=before, signals=signals, **arrays)

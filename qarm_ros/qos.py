@@ -1,0 +1,67 @@
+"""The QoS profiles of the wire interface, and the recorder's view of what a publisher offers."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+LOOP_DEPTH = 100  # the sim's topics and every node's readers of them
+STATUS_DEPTH = 10
+# A stalled recorder's transport drops samples, which DDS later repairs from each writer's
+# history. The sim stops stepping while its own samples wait (interface.BACKLOG); a node
+# answering each state can still publish while its own repair waits, so its history must
+# outlast that: about 1.3 s of lockstep at x1.5, where the repair took 0.04 to 0.8 s.
+ANSWER_DEPTH = 1000
+
+
+def reliable_qos(depth: int = LOOP_DEPTH) -> QoSProfile:
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def answer_qos() -> QoSProfile:
+    """QoS for the messages a controller or trajectory publishes in answer to the sim's states."""
+    return reliable_qos(ANSWER_DEPTH)
+
+
+def latched_qos() -> QoSProfile:
+    """Latched like robot_state_publisher's: a late subscriber still gets the last message."""
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+PROFILES = {"loop": reliable_qos, "answer": answer_qos, "latched": latched_qos,
+            "status": lambda: reliable_qos(STATUS_DEPTH)}
+
+
+def profile(name: str) -> QoSProfile:
+    """A profile of the wire interface table by its name (loop, answer, latched, status)."""
+    return PROFILES[name]()
+
+
+def subscription_qos(latched: bool, offered: list[Any] | None) -> QoSProfile:
+    """KEEP_ALL reliable (best effort if every publisher is); transient local for a latched topic."""
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
+    if offered and all(q.reliability == ReliabilityPolicy.BEST_EFFORT for q in offered):
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+    if latched:
+        qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
+    return qos
+
+
+def is_transient_local(offered: list[Any] | None) -> bool:
+    return bool(offered and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered))
+
+
+def qos_dict(qos: Any) -> dict[str, Any]:
+    """A QoS profile as rosbag2 writes it into a bag's offered_qos_profiles."""
+    def dur(d: Any) -> dict[str, int]:
+        ns = int(d.nanoseconds)
+        return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+    return {
+        "history": qos.history.name.lower(), "depth": int(qos.depth),
+        "reliability": qos.reliability.name.lower(), "durability": qos.durability.name.lower(),
+        "deadline": dur(qos.deadline), "lifespan": dur(qos.lifespan), "liveliness": qos.liveliness.name.lower(),
+        "liveliness_lease_duration": dur(qos.liveliness_lease_duration),
+        "avoid_ros_namespace_conventions": bool(qos.avoid_ros_namespace_conventions),
+    }

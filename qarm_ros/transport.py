@@ -1,0 +1,46 @@
+"""DDS transport settings every process of the package starts with: non-blocking UDP sends, and
+the isolation of a run's graph (its own domain, localhost-only discovery)."""
+
+from __future__ import annotations
+
+import os
+import random
+import time
+from collections.abc import MutableMapping
+
+# Fast DDS's own transports (shared memory and UDPv4), with UDP sends that never wait: on a full
+# socket the datagram counts as lost and reliable topics repair it. With the default blocking
+# send a publish waits as long as a dead link lasts (the queue of a neighbour that does not
+# answer ARP holds the socket's whole send buffer), and the arm's loop with it. (Under
+# ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST rmw_fastrtps picks a loopback UDP transport of its own.)
+NONBLOCKING_TRANSPORTS = ("FASTDDS_BUILTIN_TRANSPORTS", "DEFAULT?non_blocking=true")
+TRANSPORT_SETTINGS = ("FASTDDS_BUILTIN_TRANSPORTS", "FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def nonblocking_sends(env: MutableMapping[str, str]) -> bool:
+    """Set NONBLOCKING_TRANSPORTS in `env` (before rclpy.init) unless transports are configured there; True if set."""
+    if any(k in env for k in TRANSPORT_SETTINGS):
+        return False
+    env[NONBLOCKING_TRANSPORTS[0]] = NONBLOCKING_TRANSPORTS[1]
+    return True
+
+
+def random_domain(low: int, high: int) -> int:
+    """A ROS_DOMAIN_ID in [low, high], different for every process and call."""
+    return random.Random(os.getpid() ^ time.time_ns() ^ int.from_bytes(os.urandom(4), "little")).randint(low, high)
+
+
+def isolated_env(env: MutableMapping[str, str], low: int = 110, high: int = 200, keep_domain: bool = True,
+                 discovery: str = "LOCALHOST") -> MutableMapping[str, str]:
+    """`env` for a private DDS graph: a random ROS_DOMAIN_ID in [low, high] (unless one is set and
+    `keep_domain`), discovery limited to `discovery` (set only if absent, unless `keep_domain` is
+    False) and no static peers from outside. Changed in place and returned."""
+    if not keep_domain or "ROS_DOMAIN_ID" not in env:
+        env["ROS_DOMAIN_ID"] = str(random_domain(low, high))
+    if keep_domain:
+        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", discovery)
+    else:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery
+        env.pop("ROS_STATIC_PEERS", None)
+    env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    return env
