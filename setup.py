@@ -10,7 +10,8 @@ EXECUTABLES = ["qarm_sim", "ehgo_controller", "trajectory", "recorder", "closed_
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=find_packages(include=["qarm_sim", "qarm_sim.*", "ehgo_control", "ehgo_control.*"]),
+    packages=find_packages(include=["qarm_ros", "qarm_ros.*", "qarm_sim", "qarm_sim.*", "ehgo_control",
+                                    "ehgo_control.*"]),
     package_data={"qarm_sim": ["models/*.xml", "models/*.urdf"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),

@@ -18,7 +18,9 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
+import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -34,7 +36,7 @@ from ehgo_control.nodes.trajectory_node import TrajectoryNode
 from ehgo_control.recording.run_data import RefPoint, RunData, align_series
 from qarm_ros import interface
 from qarm_ros.files import config_dir, params_file_values
-from qarm_ros.interface import ARM_JOINTS, SIM_STATUS
+from qarm_ros.interface import ARM_JOINTS, CONTROLLER_STATUS, SIM_STATUS
 from qarm_ros.qos import reliable_qos
 from qarm_ros.services import set_paused
 from qarm_ros.stamps import stamp_to_ns
@@ -69,21 +71,31 @@ class Ros:
         get = getattr(pub_or_sub, "get_subscription_count", None) or pub_or_sub.get_publisher_count
         self.spin_until(lambda: get() >= count, timeout, f"{count} match(es) on {pub_or_sub.topic_name}")
 
+    def call(self, node: Node, srv_type: Any, name: str, request: Any, timeout: float = 10.0) -> Any:
+        """Call the service `name` (relative to `node`'s namespace) and return its response."""
+        client = node.create_client(srv_type, name)
+        self.spin_until(client.service_is_ready, timeout, f"the {name} service")
+        future = client.call_async(request)
+        self.spin_until(future.done, timeout, f"the {name} service's answer")
+        return future.result()
+
+    def reset(self) -> None:
+        """Every node added so far removed and destroyed (a fresh graph in the same process)."""
+        for n in self.nodes:
+            self.executor.remove_node(n)
+            n.destroy_node()
+        self.nodes.clear()
+
 
 @contextmanager
 def ros_session(make_executor: Callable[[], Any] | None = None) -> Iterator[Ros]:
     """rclpy up with one executor (single-threaded by default); on exit every node added goes, then rclpy."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
     rclpy.init()
     ros = Ros((make_executor or SingleThreadedExecutor)())
     try:
         yield ros
     finally:
-        for n in ros.nodes:
-            ros.executor.remove_node(n)
-            n.destroy_node()
+        ros.reset()
         ros.executor.shutdown()
         rclpy.try_shutdown()
 
@@ -100,8 +112,14 @@ def as_parameters(values: dict[str, Any]) -> list[Parameter]:
     return [Parameter(k, value=v) for k, v in values.items()]
 
 
+def params(file: str | Path, node: str, **extra: Any) -> list[Parameter]:
+    """`node`'s parameters from a params file (a name in config/ or a path), with `extra` on top."""
+    return as_parameters(config_values(file, node, **extra))
+
+
 class Samples(Node):
-    """Holds every message of the loop's topics by stamp, as a bag would (what align_series reads)."""
+    """Holds every message of the loop's topics by stamp, as a bag would (what align_series reads), and
+    in the order they came (`arrived`); the arm's diagnostics and the controller's status."""
 
     TOPICS: ClassVar[tuple[str, ...]] = ("joint_states", "ground_truth", "reference", "controller_state",
                                          "observer_state", "joint_effort_cmd")
@@ -109,17 +127,21 @@ class Samples(Node):
     def __init__(self, namespace: str = NS) -> None:
         super().__init__("samples", namespace=namespace)
         self.series: dict[str, dict[int, Any]] = {}
+        self.arrived: dict[str, list[tuple[int, Any]]] = {name: [] for name in self.TOPICS}
         self.counts: dict[str, int] = {}
         self.diagnostics: dict[str, str] = {}
+        self.controller_status: list[dict[str, str]] = []
         qos = reliable_qos(1000)
         self.subs = {name: self.create_subscription(msg_class(interface.topic(name).type), name, self._keeper(name),
                                                     qos) for name in self.TOPICS}
         self.create_subscription(DiagnosticArray, "diagnostics", self._diag, qos)
+        self.create_subscription(DiagnosticArray, "controller_status", self._diag, qos)
 
     def _keeper(self, name: str) -> Callable[[Any], None]:
         def keep(msg: Any) -> None:
             self.counts[name] = self.counts.get(name, 0) + 1
             stamp = stamp_to_ns(msg.header.stamp)
+            self.arrived[name].append((stamp, msg))
             if name == "reference":  # a window: one reference per point, at its own time
                 for at, pt in interface.window_points(msg):
                     self.series.setdefault(name, {})[at] = RefPoint(list(msg.joint_names), pt)
@@ -131,6 +153,8 @@ class Samples(Node):
         for st in msg.status:
             if st.name == SIM_STATUS:
                 self.diagnostics = {kv.key: kv.value for kv in st.values}
+            elif st.name == CONTROLLER_STATUS:
+                self.controller_status.append({kv.key: kv.value for kv in st.values})
 
     def commands(self) -> tuple[np.ndarray, np.ndarray]:
         """(stamps in ns, u) of every joint_effort_cmd received, in stamp order."""
@@ -182,15 +206,17 @@ def closed_loop(ros: Ros, controller: str | Node | Callable[[], Node] = "ehgo", 
         ctl = ros.add(controller if isinstance(controller, Node) else controller())
     traj_values = config_values("trajectory.yaml", "trajectory", **scen.trajectory, **(trajectory_params or {}))
     ros.add(TrajectoryNode(as_parameters(traj_values), namespace=namespace))
-    ros.wait_matched(sim.pub_js, 3)  # the controller, the trajectory and the samples
-    ros.wait_matched(samples.subs["joint_effort_cmd"], 1)
+    # What answers each state: the shipped controllers' controller_state (every mode), a user's commands.
+    answer = "controller_state" if isinstance(controller, str) else "joint_effort_cmd"
+    ros.wait_matched(sim.outbox.pubs["joint_states"], 3)  # the controller, the trajectory and the samples
+    ros.wait_matched(samples.subs[answer], 1)
     ros.wait_matched(samples.subs["ground_truth"], 1)
     _unpause(ros, namespace)
     ros.spin_until(lambda: sim.loop.time >= seconds - 1e-9, timeout, f"the sim to reach {seconds} s")
     # The last state and its command have arrived (a bag of the same run holds them too).
     last = sim.loop.time_ns
-    ros.spin_until(lambda: all(last in samples.series.get(t, {}) for t in ("ground_truth", "joint_effort_cmd")),
-                   30.0, "the last state's ground truth and command")
+    ros.spin_until(lambda: all(last in samples.series.get(t, {}) for t in ("ground_truth", answer)),
+                   30.0, "the last state's ground truth and answer")
     run = loop_run(samples, sim, ctl, scen.name, gains if isinstance(controller, str) else "own",
                    controller if isinstance(controller, str) else type(ctl).__name__)
     return LoopResult(run, measure(Run.of(run)).values, sim, samples, ctl)

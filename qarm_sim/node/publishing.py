@@ -31,6 +31,9 @@ class Counted:
         self.pub.publish(msg)
         self.counts[self.name] += 1
 
+    def __getattr__(self, name: str) -> Any:  # the rest is the publisher's (matching, QoS)
+        return getattr(self.pub, name)
+
 
 class Outbox:
     """The arm's publishers of the wire interface, each counting what it sends."""

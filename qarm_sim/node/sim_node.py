@@ -94,13 +94,14 @@ class QArmSimNode(Node):
         return SetParametersResult(successful=True)
 
     def _wait_ready(self) -> None:
-        """Start the recorder; once it matched every topic of the namespace that has a publisher (and, in
-        lockstep, every reader of joint_states and a controller's command are matched to the arm), the
-        state at t = 0 goes out.
+        """Start the recorder; once it matched every topic of the namespace that has a publisher, the state
+        at t = 0 goes out.
 
         Even while paused: the trajectory and the controller start on it, so the first command is
-        already there when the clock starts. In lockstep nothing of the loop is then lost to a match
-        not yet made: a run holds each state once, and its answer.
+        already there when the clock starts. A lockstep sim that starts paused (run_experiment's)
+        waits for its loop too, every reader of joint_states and a controller's command matched to
+        it, so that nothing of the start is lost to a match not yet made: such a run holds each
+        state once, and its answer.
         """
         if self.loop.ready:
             return
@@ -108,7 +109,8 @@ class QArmSimNode(Node):
             self._recorder_due = False
             self.recorder.start()
             return
-        if self.recorder.ready() and (not self.settings.lockstep or self._loop_matched()):
+        waits_for_loop = self.settings.lockstep and self.settings.start_paused
+        if self.recorder.ready() and (not waits_for_loop or self._loop_matched()):
             self.loop.ready = True
             self.publisher.publish_state()
             self.clock.started()

@@ -12,13 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import REPO, RUN
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from ehgo_control.recording.bag_reader import load_run
 
-REPO = Path(__file__).resolve().parents[1]
-RUN = str(REPO / "scripts" / "run_experiment")
 STORE = get_typestore(Stores.ROS2_JAZZY)
 
 

@@ -9,9 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
-
-REPO = Path(__file__).resolve().parents[1]
-
+from conftest import REPO
 
 # The venv's colcon (scripts/requirements.txt), found even when the venv's bin is not on PATH.
 COLCON = shutil.which("colcon") or next((str(p) for p in (Path(sys.prefix) / "bin" / "colcon",) if p.is_file()), None)

@@ -8,6 +8,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
+from conftest import REPO
 
 EXES = ["qarm_sim", "ehgo_controller", "trajectory", "recorder", "closed_loop", "foxglove_live"]
 
@@ -122,7 +123,7 @@ def test_namespace_remap_runs_a_second_arm():
 
 
 def test_closed_loop_runs_the_three_nodes_in_one_process_and_stops_cleanly(tmp_path):
-    config = Path(__file__).resolve().parents[1] / "config"
+    config = REPO / "config"
     files = [config / "qarm_sim.yaml", config / "ehgo_tuned.yaml", config / "trajectory.yaml"]
     extra = tmp_path / "sim.yaml"
     extra.write_text(f"/**/qarm_sim:\n  ros__parameters:\n    record_dir: {tmp_path / 'bag'}\n")

@@ -4,19 +4,17 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
+from conftest import REPO
 
 from ehgo_control import scenarios
 from ehgo_control.experiment.studies import monte_carlo as mc
 from ehgo_control.experiment.studies import robustness
+from ehgo_control.experiment.studies.cluster import dask_client
 from qarm_sim.twin import QArmTwin, TwinConfig
 
-REPO = Path(__file__).resolve().parents[1]
 DEFAULT = REPO / "config" / "robustness" / "default.yaml"
 
 
@@ -87,13 +85,9 @@ def test_a_local_cluster_gives_the_in_process_results_bit_for_bit():
     dist = mc.load(DEFAULT).with_duration(2.0)
     dist.chunk = 3  # uneven chunks: 8 twins in 3 + 3 + 2
     alone = robustness.evaluate(dist, 8, robustness.COMPARED, progress=False)
-    client, cluster = robustness.connect(2, None)
-    try:
+    with dask_client(2, None) as client:
         assert len(client.scheduler_info()["workers"]) == 2
         spread = robustness.evaluate(dist, 8, robustness.COMPARED, client, progress=False)
-    finally:
-        client.close()
-        cluster.close()
     assert list(spread) == list(alone)
     for key in alone:
         assert len(alone[key]) == 8
@@ -138,32 +132,13 @@ def test_update_docs_writes_the_table_the_figure_and_the_readme_line(tmp_path):
     (tmp_path / "docs").mkdir()
     shutil.copy(REPO / "README.md", tmp_path / "README.md")
     shutil.copy(REPO / "docs" / "robustness.md", tmp_path / "docs" / "robustness.md")
-    robustness.update_docs(data, out, repo=tmp_path)
+    robustness.update_docs(data, out, docs=tmp_path / "docs")
     page = (tmp_path / "docs" / "robustness.md").read_text()
     assert robustness.table(data) in page and "--twins 3 --update-docs" in page
     assert (tmp_path / "docs" / "figures" / "robustness_cdf.png").is_file()
     readme = (tmp_path / "README.md").read_text()
     p95 = data["summary"]["ehgo/tuned"]["ee_error_max_mm"]["p95"]
     assert "Over 3 uncertain twins" in readme and "tuned gains" in readme and f"p95 {p95:.1f} mm for the EHGO" in readme
-
-
-def test_a_worst_twin_re_runs_through_ros_with_the_batch_numbers(tmp_path):
-    """The printed command, on a noiseless twin: ROS and batch give the same tool error."""
-    spec = yaml.safe_load(DEFAULT.read_text())
-    spec["draw"]["encoder_noise_std"] = {"value": 0.0}
-    spec["draw"]["command_delay_steps"] = {"value": 0}
-    spec["transient_s"] = 1.0
-    (tmp_path / "quiet.yaml").write_text(yaml.safe_dump(spec))
-    out = tmp_path / "mc"
-    robustness.main(["--twins", "2", "--duration", "2.0", "--controllers", "ehgo/tuned", "--file",
-                     str(tmp_path / "quiet.yaml"), "--out", str(out), "--no-progress"])
-    worst = json.loads((out / "robustness.json").read_text())["summary"]["ehgo/tuned"]["worst"][0]
-    run = tmp_path / "ros"
-    cmd = [str(REPO / "scripts" / "run_experiment"), *worst["rerun"].split()[1:], "--out", str(run), "--no-progress"]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    assert res.returncode == 0, res.stderr
-    metrics = json.loads((run / "metrics.json").read_text())
-    assert 1000.0 * metrics["ee_error_max_m"] == pytest.approx(worst["ee_error_max_mm"], rel=0.02)
 
 
 def test_the_command_runs_on_any_dask_scheduler_by_its_address(tmp_path):

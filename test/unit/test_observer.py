@@ -13,10 +13,13 @@ TUNED = JointGains(30.0, 30.0, 1 / 150, 3.0, 3.0, 1.0, 0.38, 15.0)
 @pytest.mark.parametrize("gains", [PAPER_J1, TUNED])
 @pytest.mark.parametrize("h", [0.002, 0.004, 0.0005])
 def test_discrete_eigenvalues_are_exp_of_continuous_poles(gains, h):
+    """Compared as characteristic polynomials: the tuned gains place a triple pole ((s + 1)^3 / eps),
+    whose eigenvalues a round-off of 1e-16 moves by 1e-5 (its cube root), differently on each CPU,
+    while the polynomial's coefficients move by the round-off itself."""
     d = discretise(gains, h)
-    got = np.sort_complex(np.linalg.eigvals(d.ad))
-    want = np.sort_complex(np.exp(h * np.array(observer_poles(gains))))
-    assert np.allclose(got, want, atol=1e-9)
+    want = np.exp(h * np.array(observer_poles(gains)))
+    assert np.allclose(np.poly(d.ad), np.real(np.poly(want)), atol=1e-9)
+    assert np.allclose(np.sort(np.abs(np.linalg.eigvals(d.ad))), np.sort(np.abs(want)), atol=1e-4)
 
 
 def test_paper_joint1_poles_match_the_facts():

@@ -2,20 +2,20 @@
 
 import math
 from dataclasses import fields
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import REPO
 
 from ehgo_control.control.batch import BatchResult, run_batch, run_sweep, sampled_circle
 from ehgo_control.control.controller import EhgoBank, EhgoController
-from ehgo_control.control.gains import DEFAULT_MU, JointGains
+from ehgo_control.control.gains import DEFAULT_MU, DEFAULT_SATURATION, JointGains
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.twin import QArmTwin, TwinConfig
 from qarm_sim.twin_bank import TwinBank
 
 SECONDS = 1.0
-SAT = (15.0, 15.0, 7.0, 4.0)
+SAT = DEFAULT_SATURATION
 QUANTUM = 2 * math.pi / 4096
 
 # Runs that differ in everything a bank handles per run.
@@ -91,7 +91,7 @@ def test_banks_refuse_what_they_cannot_step():
 
 
 def test_the_documented_batch_example_runs(monkeypatch, capsys):
-    root = Path(__file__).resolve().parents[1]
+    root = REPO
     text = (root / "docs" / "reference.md").read_text()
     section = text[text.index("## Batch mode and sweeps"):]
     start = section.index("```python\n") + len("```python\n")

@@ -4,149 +4,144 @@ with the one documented setting, a clean start in any order, one stamp rule, two
 from __future__ import annotations
 
 import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import REPO
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import Log
 from rcl_interfaces.srv import DescribeParameters
-from rclpy.executors import SingleThreadedExecutor
-from ros_helpers import Probe, overrides, running, spin_until, wait_matched, wall_sim_and_commander
+from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from ehgo_control.analysis.measure import measure
+from ehgo_control.analysis.run import load
 from ehgo_control.control.gains import changed_joints
 from ehgo_control.nodes.controller_node import EhgoControllerNode
 from ehgo_control.nodes.controller_params import default_gain_params
 from ehgo_control.nodes.trajectory_node import TrajectoryNode
+from ehgo_control.testing.harness import Samples, params
+from qarm_ros.launch import package_executable
 from qarm_ros.stamps import set_stamp
+from qarm_sim import kinematics
 from qarm_sim.node.sim_node import QArmSimNode
 from qarm_sim.specs import ARM_JOINTS
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture
-def ros():
-    with running(SingleThreadedExecutor) as (executor, add):
-        yield executor, add
 
 
 def test_sourcing_setup_env_leaves_the_shell_as_it_was():
     script = ("source scripts/setup_env >/dev/null 2>&1; false; echo ${UNSET_VARIABLE_X:-}; echo alive; "
               "set -o | grep -E '^(errexit|nounset|pipefail) '")
-    out = subprocess.run(["bash", "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    out = subprocess.run(["bash", "-c", script], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert "alive" in out.stdout
     assert all(line.split()[-1] == "off" for line in out.stdout.splitlines()[-3:]), out.stdout
 
 
 def test_position_mode_holds_from_the_start_and_one_message_moves_the_arm_for_good(ros):
-    executor, add = ros
     start = [0.0, 0.1, -0.1, 0.0]
-    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
+    sim = ros.add(QArmSimNode(params("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
                                     real_time_factor=4.0, joint_modes=["position"] * 4, initial_pose=start)))
-    probe = add(Probe())
-    spin_until(executor, lambda: sim.twin.time >= 1.0, 30, "1 s of sim time")
+    probe = ros.add(Samples())
+    ros.spin_until(lambda: sim.twin.time >= 1.0, 30, "1 s of sim time")
     # Holds the start pose (within the P-only servo's sag under gravity), not falling onto its stops.
     assert np.abs(sim.twin.q - start).max() < 0.03
     pub = probe.create_publisher(Float64MultiArray, "joint_position_cmd", 10)
-    wait_matched(executor, pub, 1)
+    ros.wait_matched(pub, 1)
     goal = [0.3, 0.2, -0.2, 0.1]
     pub.publish(Float64MultiArray(data=goal))  # once, as `ros2 topic pub --once` does
-    spin_until(executor, lambda: sim.counters["commands"] == 1, 10, "the command")
+    ros.spin_until(lambda: sim.loop.counters.commands == 1, 10, "the command")
     t0 = sim.twin.time
-    spin_until(executor, lambda: sim.twin.time >= t0 + 3.0, 60, "3 s more")
+    ros.spin_until(lambda: sim.twin.time >= t0 + 3.0, 60, "3 s more")
     there = sim.twin.q
     assert abs(there[0] - goal[0]) < 0.005 and np.abs(there - goal).max() < 0.05  # gravity-free base: exact
-    spin_until(executor, lambda: sim.twin.time >= t0 + 4.0, 60, "1 s more")
+    ros.spin_until(lambda: sim.twin.time >= t0 + 4.0, 60, "1 s more")
     assert np.abs(sim.twin.q - there).max() < 5e-3  # and stays there (the last mrad of settling aside)
-    assert sim.counters["watchdog_trips"] == 0 and sim.twin.torque_enabled
+    assert sim.loop.counters.watchdog_trips == 0 and sim.twin.torque_enabled
 
 
-def _tool_error_after(probe: Probe, t_from: float) -> float:
-    from qarm_sim import kinematics
-
-    stamps = [s for s in sorted(set(probe.truth) & set(probe.ref)) if s >= t_from * 1e9]
+def _tool_error_after(samples: Samples, t_from: float) -> float:
+    truth, ref = samples.series["ground_truth"], samples.series["reference"]
+    stamps = [s for s in sorted(set(truth) & set(ref)) if s >= t_from * 1e9]
     assert len(stamps) > 100
-    return max(float(np.linalg.norm(kinematics.forward(np.array(probe.truth[s]))
-                                    - kinematics.forward(np.array(probe.ref[s])))) for s in stamps)
+    return max(float(np.linalg.norm(kinematics.forward(np.array(truth[s].points[0].positions))
+                                    - kinematics.forward(np.array(ref[s].points[0].positions)))) for s in stamps)
 
 
 @pytest.mark.parametrize("last", ["trajectory", "controller"])
 def test_lockstep_by_hand_needs_only_the_sims_clock_mode_and_any_start_order(ros, last):
-    executor, add = ros
-    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="lockstep",
+    sim = ros.add(QArmSimNode(params("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="lockstep",
                                     max_sim_time=4.0)))
-    probe = add(Probe())
-    first = (lambda: EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller")),  # nothing else set
-             lambda: TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
-    early = add((first[0] if last == "trajectory" else first[1])())
-    wait_matched(executor, sim.pub_js, 2)
+    probe = ros.add(Samples())
+    first = (lambda: EhgoControllerNode(params("ehgo_tuned.yaml", "ehgo_controller")),  # nothing else set
+             lambda: TrajectoryNode(params("trajectory.yaml", "trajectory")))
+    early = ros.add((first[0] if last == "trajectory" else first[1])())
+    ros.wait_matched(sim.outbox.pubs["joint_states"], 2)
     # The late node is missing: the sim republishes its unanswered state at t = 0; time stands still.
-    spin_until(executor, lambda: sum(1 for s, _ in probe.states if s == 0) >= 2, 20, "the state republished")
-    assert sim.twin.time_ns == 0 and sim.counters["commands"] == 0
+    ros.spin_until(lambda: sum(1 for s, _ in probe.arrived["joint_states"] if s == 0) >= 2, 20, "the state republished")
+    assert sim.twin.time_ns == 0 and sim.loop.counters.commands == 0
     # A controller that comes last missed the trajectory's first window: the republished state brings it again.
-    late = add((first[1] if last == "trajectory" else first[0])())
+    late = ros.add((first[1] if last == "trajectory" else first[0])())
     ctl = early if last == "trajectory" else late
-    spin_until(executor, lambda: ctl.sim_clock_mode == "lockstep", 20, "the controller to learn the clock")
-    spin_until(executor, lambda: sim.twin.time >= 4.0 - 1e-9, 120, "the end")
-    assert not ctl.stale_reference
+    ros.spin_until(lambda: ctl.gate.clock_mode == "lockstep", 20, "the controller to learn the clock")
+    ros.spin_until(lambda: sim.twin.time >= 4.0 - 1e-9, 120, "the end")
+    assert not ctl.gate.stale_reference
     assert _tool_error_after(probe, 2.0) < 0.003
 
 
 def test_a_controller_started_before_the_trajectory_waits_and_stays_ok(ros):
-    executor, add = ros
-    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
+    sim = ros.add(QArmSimNode(params("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
                                     real_time_factor=2.0)))
-    ctl = add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller")))
-    probe = add(Probe())
-    spin_until(executor, lambda: ctl.samples_before_first_reference > 50, 30, "samples before a reference")
-    add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
-    spin_until(executor, lambda: not ctl.refs.empty, 30, "the first reference")
+    ctl = ros.add(EhgoControllerNode(params("ehgo_tuned.yaml", "ehgo_controller")))
+    probe = ros.add(Samples())
+    ros.spin_until(lambda: ctl.gate.samples_before_first_reference > 50, 30, "samples before a reference")
+    ros.add(TrajectoryNode(params("trajectory.yaml", "trajectory")))
+    ros.spin_until(lambda: not ctl.gate.refs.empty, 30, "the first reference")
     t0 = sim.twin.time
-    spin_until(executor, lambda: sim.twin.time > t0 + 1.0, 60, "1 s of tracking")
+    ros.spin_until(lambda: sim.twin.time > t0 + 1.0, 60, "1 s of tracking")
     assert ctl.problems.counts.total() == 0, ctl.problems.counts
-    status = [s for s in probe.ctl_status if float(s["sim_time"]) > t0]
+    status = [s for s in probe.controller_status if float(s["sim_time"]) > t0]
     assert status and all(int(s["samples_before_first_reference"]) > 50 for s in status)
     levels: list[int] = []
     probe.create_subscription(DiagnosticArray, "controller_status",
                               lambda m: levels.extend(int.from_bytes(st.level, "little") for st in m.status), 10)
-    spin_until(executor, lambda: len(levels) >= 3, 30, "statuses")
+    ros.spin_until(lambda: len(levels) >= 3, 30, "statuses")
     assert set(levels) == {0}  # OK: waiting for the first reference is not an error
 
 
 def test_one_stamp_rule_stale_and_future_commands_are_refused_in_both_clocks(ros):
-    executor, add = ros
-    sim, pub = wall_sim_and_commander(executor, add, real_time_factor=4.0)
-    spin_until(executor, lambda: sim.twin.time > 0.5, 30, "0.5 s of sim time")
-    counts = sim.commands.problems.counts
+    sim = ros.add(QArmSimNode(params("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
+                                     real_time_factor=4.0)))
+    pub = ros.add(Node("commander", namespace="qarm")).create_publisher(JointState, "joint_effort_cmd", 10)
+    ros.wait_matched(pub, 1)
+    ros.spin_until(lambda: sim.twin.time > 0.5, 30, "0.5 s of sim time")
+    counts = sim.problems.counts
     pub.publish(JointState(name=list(ARM_JOINTS), effort=[0.0] * 4))  # stamped 0, 0.5 s ago
-    spin_until(executor, lambda: counts["stale_command"] == 1, 10, "the stale count")
+    ros.spin_until(lambda: counts["stale_command"] == 1, 10, "the stale count")
     future = JointState(name=list(ARM_JOINTS), effort=[0.0] * 4)
     set_stamp(future.header.stamp, sim.twin.time_ns + 10_000_000_000)
     pub.publish(future)
-    spin_until(executor, lambda: counts["future_command"] == 1, 10, "the future count")
+    ros.spin_until(lambda: counts["future_command"] == 1, 10, "the future count")
     late = JointState(name=list(ARM_JOINTS), effort=[0.0] * 4)
     set_stamp(late.header.stamp, sim.twin.time_ns - 2 * 2_000_000)  # two periods late: applied, as on hardware
     pub.publish(late)
-    spin_until(executor, lambda: sim.counters["commands"] == 1, 10, "the late command applied")
-    assert sim.counters["commands"] == 1 and counts["stale_command"] == 1
+    ros.spin_until(lambda: sim.loop.counters.commands == 1, 10, "the late command applied")
+    assert sim.loop.counters.commands == 1 and counts["stale_command"] == 1
 
 
 def test_two_arms_in_one_domain_track_with_one_clock(ros):
-    executor, add = ros
     sims, probes = [], []
     for ns, clock in (("qarm", True), ("arm2", False)):
-        sims.append(add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="lockstep",
+        sims.append(ros.add(QArmSimNode(params("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="lockstep",
                                               max_sim_time=3.0, publish_clock=clock), namespace=ns)))
-        add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller"), namespace=ns))
-        add(TrajectoryNode(overrides("trajectory.yaml", "trajectory"), namespace=ns))
-        probes.append(add(Probe(ns)))
-    spin_until(executor, lambda: all(s.twin.time >= 3.0 - 1e-9 for s in sims), 180, "both arms at the end")
+        ros.add(EhgoControllerNode(params("ehgo_tuned.yaml", "ehgo_controller"), namespace=ns))
+        ros.add(TrajectoryNode(params("trajectory.yaml", "trajectory"), namespace=ns))
+        probes.append(ros.add(Samples(ns)))
+    ros.spin_until(lambda: all(s.twin.time >= 3.0 - 1e-9 for s in sims), 180, "both arms at the end")
     assert probes[0].count_publishers("/clock") == 1
-    assert sims[1].published["/clock"] == 0 and sims[0].published["/clock"] == sims[0].published["joint_states"]
+    assert sims[1].outbox.counts.get("/clock", 0) == 0
+    assert sims[0].outbox.counts["/clock"] == sims[0].outbox.counts["joint_states"]
     for probe in probes:
         assert _tool_error_after(probe, 2.0) < 0.003
 
@@ -160,70 +155,62 @@ def test_small_ones_hurwitz_names_what_was_set_mode_is_read_only_services_are_lo
     with pytest.raises(ValueError, match=r"arm_joint\.gamma1: .* is not Hurwitz"):
         changed_joints(values, ["arm_joint.gamma1"])
 
-    executor, add = ros
-    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="lockstep")))
-    add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller")))
-    probe = add(Probe())
+    sim = ros.add(QArmSimNode(params("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="lockstep")))
+    ros.add(EhgoControllerNode(params("ehgo_tuned.yaml", "ehgo_controller")))
+    probe = ros.add(Samples())
     logs: list[str] = []
     probe.create_subscription(Log, "/rosout", lambda m: logs.append(m.msg), 100)
     describe = probe.create_client(DescribeParameters, "ehgo_controller/describe_parameters")
     assert describe.wait_for_service(timeout_sec=10)
     fut = describe.call_async(DescribeParameters.Request(names=["mode", "base_joint.alpha1"]))
-    spin_until(executor, fut.done, 10, "describe_parameters")
+    ros.spin_until(fut.done, 10, "describe_parameters")
     assert [d.read_only for d in fut.result().descriptors] == [True, False]
     reset = probe.create_client(Trigger, "reset")
     assert reset.wait_for_service(timeout_sec=10)
     fut = reset.call_async(Trigger.Request())
-    spin_until(executor, fut.done, 10, "reset")
-    spin_until(executor, lambda: any("reset service" in m for m in logs), 10, "the reset in the log")
+    ros.spin_until(fut.done, 10, "reset")
+    ros.spin_until(lambda: any("reset service" in m for m in logs), 10, "the reset in the log")
     assert sim.twin.time_ns == 0
 
 
 def test_analysis_keeps_the_last_segment_after_a_reset_and_lists_parameter_changes(ros, tmp_path):
-    from rclpy.parameter import Parameter
-
-    from ehgo_control.analysis.analyze import run_metrics
-    from ehgo_control.recording.bag_reader import load_run
-
-    executor, add = ros
-    sim = add(QArmSimNode(overrides("qarm_sim.yaml", "qarm_sim", record=True, record_dir=str(tmp_path / "bag"),
+    sim = ros.add(QArmSimNode(params("qarm_sim.yaml", "qarm_sim", record=True, record_dir=str(tmp_path / "bag"),
                                     clock_mode="lockstep", max_sim_time=1.5)))
-    ctl = add(EhgoControllerNode(overrides("ehgo_tuned.yaml", "ehgo_controller")))
-    add(TrajectoryNode(overrides("trajectory.yaml", "trajectory")))
+    ctl = ros.add(EhgoControllerNode(params("ehgo_tuned.yaml", "ehgo_controller")))
+    ros.add(TrajectoryNode(params("trajectory.yaml", "trajectory")))
     try:
-        spin_until(executor, lambda: sim.twin.time >= 0.8, 120, "0.8 s")
+        ros.spin_until(lambda: sim.twin.time >= 0.8, 120, "0.8 s")
         assert ctl.set_parameters([Parameter("base_joint.alpha1", value=25.0)])[0].successful
-        spin_until(executor, lambda: sim.twin.time >= 1.5 - 1e-9, 120, "the end of the first segment")
+        ros.spin_until(lambda: sim.twin.time >= 1.5 - 1e-9, 120, "the end of the first segment")
         # A shorter second segment: overlaid on the first, samples after 1.0 s would remain.
         assert sim.set_parameters([Parameter("max_sim_time", value=1.0)])[0].successful
         res = Trigger.Response()
-        sim.sim_services.reset(Trigger.Request(), res)
+        sim.arm_services.reset(Trigger.Request(), res)
         assert res.success and sim.twin.time_ns == 0
-        spin_until(executor, lambda: sim.twin.time >= 1.0 - 1e-9, 120, "the end of the second segment")
+        ros.spin_until(lambda: sim.twin.time >= 1.0 - 1e-9, 120, "the end of the second segment")
         recorded: dict[str, str] = {}
-        probe = add(Probe())
+        probe = ros.add(Samples())
         probe.create_subscription(DiagnosticArray, "recorder_status", lambda m: recorded.update(
             {kv.key: kv.value for st in m.status for kv in st.values}), 10)
-        spin_until(executor, lambda: recorded.get("/qarm/ground_truth") == str(sim.published["ground_truth"]),
+        ros.spin_until(lambda: recorded.get("/qarm/ground_truth") == str(sim.outbox.counts["ground_truth"]),
                    30, "the recorder to hold every ground_truth")
     finally:
         sim.close()
-    run = load_run(tmp_path / "bag")
+    loaded = load(tmp_path / "bag")
+    run = loaded.data
     assert run.segments == 2
     assert run.t[0] == 0.0 and np.all(np.diff(run.t) > 0) and run.t[-1] <= 1.0 + 1e-9
     assert len(run.t) > 450  # the second segment's 500 samples, not the two overlaid
     change = [c for c in run.parameter_changes if c["name"] == "base_joint.alpha1"]
     assert change and change[0]["value"] == 25.0 and 0.7 <= change[0]["sim_time"] <= 1.0
     assert change[0]["segment"] == 1
-    m = run_metrics(run)
+    m = measure(loaded).values
     assert m["segments"] == 2 and "the last of 2" in m["analysed_segment"]
     assert m["gains"] == "tuned"  # read from the recorded parameters, not "unknown"
 
 
 
 def _sim_exe() -> str:
-    from qarm_ros.launch import package_executable
-
     exe = package_executable("qarm_sim")
     assert exe is not None
     return str(exe)

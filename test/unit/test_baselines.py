@@ -1,24 +1,23 @@
 """Baselines in batch mode, the fairness figures, the recovery sweep, the position servo."""
 
 
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import REPO
 
 from ehgo_control.analysis.loop_figures import figures
-from ehgo_control.control.baselines import ComputedTorque, PidController, PidGains
+from ehgo_control.control.baselines import DEFAULT_PID, ComputedTorque, PidController, PidGains
 from ehgo_control.control.batch import run_batch
 from ehgo_control.control.controller import EhgoController
-from ehgo_control.control.gains import DEFAULT_MU, GainError, JointGains
+from ehgo_control.control.gains import DEFAULT_MU, DEFAULT_SATURATION, GainError, JointGains
 from ehgo_control.control.reference import CartesianReference, CirclePath, SmoothStart
-from ehgo_control.experiment.studies.recovery import SATURATION, _slopes, sweep
-from ehgo_control.nodes.controller_params import default_pid_params
+from ehgo_control.experiment.studies.recovery import _slopes, sweep
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.position_mode import PositionServo
 from qarm_sim.twin import QArmTwin, TwinConfig
 
-SAT = (15.0, 15.0, 7.0, 4.0)
+SAT = DEFAULT_SATURATION
 DIST = Disturbance(amplitude=[1.0, 1.0, 1.0, 0.0], enabled=[True, True, True, False])
 
 
@@ -60,10 +59,9 @@ def test_pid_validation_names_the_gain():
 
 def test_pid_and_ehgo_are_tuned_to_the_same_bandwidth_and_noise_sensitivity():
     mu = DEFAULT_MU[1]
-    pid = {k.split(".")[1]: v for k, (v, _d) in default_pid_params().items() if k.startswith("shoulder_joint.")}
     e = figures(lambda: EhgoController([JointGains(30, 30, 1 / 150, 3, 3, 1, mu, 1e9)], hold="foh"), mu)
-    p = figures(lambda: PidController([PidGains(pid["pid_kp"], pid["pid_ki"], pid["pid_kd"],
-                                                pid["pid_filter_rad_s"], mu, 1e9)]), mu)
+    p = figures(lambda: PidController([PidGains(DEFAULT_PID.kp, DEFAULT_PID.ki, DEFAULT_PID.kd,
+                                                DEFAULT_PID.filter_rad_s, mu, 1e9)]), mu)
     assert p["bandwidth_rad_s"] == pytest.approx(e["bandwidth_rad_s"], rel=0.1)
     assert p["noise_u_per_rad"] == pytest.approx(e["noise_u_per_rad"], rel=0.15)
     paper = figures(lambda: EhgoController([JointGains(1.5, 3, 0.075, 15, 3, 15, mu, 1e9)], hold="foh"), mu)
@@ -83,7 +81,7 @@ def test_without_eq_19_the_smallest_epsilon_peaks_at_47_as_design_md_says():
     """docs/design.md (Theorem 1, saturation): |u| = 47 at eps = 0.002 without eq. 19, within S with it."""
     pk = sweep(alpha=10.0, seconds=2.0, epsilons=(0.002,))["peaking"]
     assert round(pk["without_saturation"]["max_abs_u"]) == 47
-    assert pk["with_saturation"]["max_abs_u"] <= max(SATURATION)
+    assert pk["with_saturation"]["max_abs_u"] <= max(DEFAULT_SATURATION)
 
 
 def test_slope_fit_stops_where_the_error_turns():
@@ -122,7 +120,7 @@ def test_the_paper_s_gains_with_mu_ten_times():
     from ehgo_control.control.gain_files import controller_values
     from ehgo_control.experiment.studies import monte_carlo as mc
 
-    values = controller_values(str(Path(__file__).resolve().parents[1] / "config" / "ehgo_paper_mu10.yaml"))
+    values = controller_values(str(REPO / "config" / "ehgo_paper_mu10.yaml"))
     scores, _ = mc.run_chunk("ehgo", values, [scenarios.load("disturbance").sim], 10.0, 2.0, {})
     assert [round(v, 3) for v in scores[0]["joint_error_max_rad"]] == [0.011, 0.007, 0.019]
     assert round(1000 * scores[0]["ee_error_max_m"], 1) == 7.4

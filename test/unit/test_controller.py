@@ -1,11 +1,11 @@
 """Backstepping law (11), saturation (19), gain validation, mu, and closed loops in batch."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from conftest import REPO
 
 from ehgo_control.control.backstepping import backstepping, saturate
 from ehgo_control.control.batch import run_batch
@@ -17,7 +17,7 @@ from qarm_sim import kinematics
 from qarm_sim.specs import ARM_JOINTS
 from qarm_sim.twin import QArmTwin
 
-CONFIG = Path(__file__).resolve().parents[1] / "config"
+CONFIG = REPO / "config"
 
 
 def load_gains(name):

@@ -1,19 +1,20 @@
 """The experiment runner's pieces that need no processes: params merging, scenarios, overrides."""
 
-from pathlib import Path
 
 import pytest
 import yaml
+from conftest import REPO
 
 from ehgo_control import scenarios
-from ehgo_control.experiment.run.graph import ExperimentError, find_executable
+from ehgo_control.experiment.run.procs import ExperimentError, find_executable
 from ehgo_control.experiment.run.runner import controller_overrides, node_params
+from qarm_ros.transport import isolated_env
 
-CONFIG = Path(__file__).resolve().parents[1] / "config"
+CONFIG = REPO / "config"
 
 
 def test_every_scenario_file_loads_and_names_only_sim_parameters():
-    from qarm_sim.node.sim_node import PARAMS as SIM_PARAMS
+    from qarm_sim.settings import PARAMS as SIM_PARAMS
 
     names = scenarios.available()
     assert {"nominal", "disturbance", "disturbance-joint-1", "disturbance-joint-2", "disturbance-joint-3",
@@ -64,10 +65,8 @@ def test_find_executable_uses_the_ament_index():
 
 
 def test_isolate_env_gives_a_private_domain_on_localhost_and_keeps_a_chosen_one():
-    from ehgo_control.experiment.run.graph import isolate_env
-
-    domains = {isolate_env({})["ROS_DOMAIN_ID"] for _ in range(20)}
+    domains = {isolated_env({})["ROS_DOMAIN_ID"] for _ in range(20)}
     assert all(110 <= int(d) <= 200 for d in domains) and len(domains) > 1  # random, off the default 0
-    env = isolate_env({})
+    env = isolated_env({})
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
-    assert isolate_env({"ROS_DOMAIN_ID": "42"})["ROS_DOMAIN_ID"] == "42"
+    assert isolated_env({"ROS_DOMAIN_ID": "42"})["ROS_DOMAIN_ID"] == "42"

@@ -2,28 +2,27 @@
 
 from __future__ import annotations
 
+import re
 import shutil
-from pathlib import Path
 
 import pytest
+from conftest import REPO
 
 from ehgo_control.experiment.reports import matrix
 from ehgo_control.experiment.reports.parameter_docs import PARAMS_BEGIN, PARAMS_END, parameter_tables
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 def test_the_reference_lists_every_parameter_as_the_nodes_declare_it():
-    text = (ROOT / "docs" / "reference.md").read_text()
+    text = (REPO / "docs" / "reference.md").read_text()
     block = text.split(PARAMS_BEGIN, 1)[1].split(PARAMS_END, 1)[0].strip()
     assert block == parameter_tables().strip(), "run: python -m ehgo_control.experiment.reports.parameter_docs"
 
 
 def test_the_readme_is_a_front_page_that_links_the_docs():
-    text = (ROOT / "README.md").read_text()
+    text = (REPO / "README.md").read_text()
     assert len(text.encode()) < 10_500
     for page in ("reference", "results", "design", "performance"):
-        assert f"docs/{page}.md" in text and (ROOT / "docs" / f"{page}.md").is_file()
+        assert f"docs/{page}.md" in text and (REPO / "docs" / f"{page}.md").is_file()
 
 
 def _row(scenario, controller, gains, ee_mm, joint_rad=0.002, tv=None):
@@ -33,16 +32,18 @@ def _row(scenario, controller, gains, ee_mm, joint_rad=0.002, tv=None):
 
 def test_update_docs_writes_the_results_block_and_the_readme_headline(tmp_path):
     (tmp_path / "docs").mkdir()
-    shutil.copy(ROOT / "README.md", tmp_path / "README.md")
-    shutil.copy(ROOT / "docs" / "results.md", tmp_path / "docs" / "results.md")
+    shutil.copy(REPO / "README.md", tmp_path / "README.md")
+    shutil.copy(REPO / "docs" / "results.md", tmp_path / "docs" / "results.md")
     rows = [_row("disturbance", "ehgo", "tuned", 1.5, 0.0031), _row("disturbance", "pid", "tuned", 3.0),
             _row("nominal", "ehgo", "tuned", 0.5, tv=3000.0), _row("nominal", "pid", "tuned", 0.4, tv=1000.0),
             _row("nominal", "ehgo", "paper", 40.0), _row("disturbance", "ehgo", "paper", 60.0)]
     matrix.add_ratios(rows)
     table = matrix.markdown_table(rows)
-    matrix.update_docs(tmp_path / "matrix_x", table, {}, rows, repo=tmp_path)
+    matrix.update_docs(tmp_path / "matrix_x", table, {}, rows, docs=tmp_path / "docs")
     results = (tmp_path / "docs" / "results.md").read_text()
-    assert "matrix_x" in results and "| disturbance | pid | tuned |" in results
+    # The run is named by its UTC time and commit, not by a label given by hand.
+    assert re.search(r"at \d{8}T\d{6}Z \(commit [0-9a-f]{12}|unknown\)", results) and "matrix_x" not in results
+    assert "| disturbance | pid | tuned |" in results
     assert ("- nominal: EHGO 0.50 mm at TV(u) 3000/s, PID 0.40 mm at TV(u) 1000/s (PID more accurate, x1.2; "
             "the EHGO's u varies x3.0 as much)") in results
     readme = (tmp_path / "README.md").read_text()
@@ -50,7 +51,7 @@ def test_update_docs_writes_the_results_block_and_the_readme_headline(tmp_path):
     assert "a smaller tool error in 1 of 2 scenarios (x2.0 to x2.0); the PID wins in nominal" in readme
     assert "The paper's own gains give 40-60 mm" in readme
     # Everything outside the markers is kept.
-    assert readme.split("<!-- headline:begin -->")[0] == (ROOT / "README.md").read_text().split(
+    assert readme.split("<!-- headline:begin -->")[0] == (REPO / "README.md").read_text().split(
         "<!-- headline:begin -->")[0]
 
 
@@ -79,11 +80,11 @@ def test_the_performance_table_is_written_from_the_committed_benchmark_record(tm
     from ehgo_control.experiment.reports import benchmark_report
 
     (tmp_path / "benchmarks").mkdir()
-    record = json.loads((ROOT / "docs" / "benchmarks" / "latest.json").read_text())
+    record = json.loads((REPO / "docs" / "benchmarks" / "latest.json").read_text())
     (tmp_path / "benchmarks" / "latest.json").write_text(json.dumps(record))
-    shutil.copy(ROOT / "docs" / "performance.md", tmp_path / "performance.md")
+    shutil.copy(REPO / "docs" / "performance.md", tmp_path / "performance.md")
     benchmark_report.write_table(tmp_path)
     page = (tmp_path / "performance.md").read_text()
     assert f"commit {record['provenance']['git_commit'][:12]}" in page
     assert benchmark_report.performance_table(record["results"]) in page
-    assert page == (ROOT / "docs" / "performance.md").read_text()  # the committed page is that file's table
+    assert page == (REPO / "docs" / "performance.md").read_text()  # the committed page is that file's table

@@ -11,30 +11,20 @@ from pathlib import Path
 
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from mcap.reader import make_reader
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
-from ros_helpers import spin_until, wait_matched
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
 from ehgo_control.recording.mcap_files import has_summary, recover
 from ehgo_control.recording.recorder_node import RecorderNode
+from ehgo_control.testing.harness import ros_session
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
-
-
-@pytest.fixture
-def ros():
-    rclpy.init()
-    ex = SingleThreadedExecutor()
-    yield ex
-    for n in list(ex.get_nodes()):
-        ex.remove_node(n)
-        n.destroy_node()
-    rclpy.try_shutdown()
 
 
 def make_msg(k: int) -> JointState:
@@ -45,20 +35,18 @@ def make_msg(k: int) -> JointState:
 
 
 def record(ros, folder: Path, count: int) -> tuple[RecorderNode, int]:
-    rec = RecorderNode([rclpy.parameter.Parameter("output_dir", value=str(folder))])
-    ros.add_node(rec)
-    src = Node("source", namespace="qarm")
-    ros.add_node(src)
+    rec = ros.add(RecorderNode([Parameter("output_dir", value=str(folder))]))
+    src = ros.add(Node("source", namespace="qarm"))
     pub = src.create_publisher(JointState, "joint_states", 1000)
-    wait_matched(ros, pub, 1)
-    wait_matched(ros, rec.subs["/qarm/joint_states"], 1)  # both sides, or the first message can be lost
+    ros.wait_matched(pub, 1)
+    ros.wait_matched(rec.mirror.subs["/qarm/joint_states"], 1)  # both sides, or the first message can be lost
     def taken() -> int:
         return rec.writer.counts().get("/qarm/joint_states", 0) if rec.writer is not None else count
 
     for k in range(count):  # paced by what the recorder took: never more than 500 ahead (depth 1000)
-        spin_until(ros, lambda k=k: taken() >= k - 500, 30, "the recorder to keep up")
+        ros.spin_until(lambda k=k: taken() >= k - 500, 30, "the recorder to keep up")
         pub.publish(make_msg(k))
-    spin_until(ros, lambda: taken() >= count, 30, "the recorder to take every message")
+    ros.spin_until(lambda: taken() >= count, 30, "the recorder to take every message")
     return rec, count
 
 
@@ -112,32 +100,26 @@ def taken_by_status(msgs: list, topic: str = "/qarm/joint_states") -> int:
 def test_sigkill_keeps_every_message_taken_before_the_last_flush(tmp_path, flush_period_s, kept):
     """The bound on a SIGKILL's loss is the flush period (0.5 s by default): flushing after every
     write keeps every message the recorder had taken; never flushing keeps none of an open chunk."""
-    from diagnostic_msgs.msg import DiagnosticArray
-
     folder = tmp_path / "killed"
     count = 800  # < the publisher's depth (1000): none can be dropped before the recorder takes it
     proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.recording.recorder_node", "--ros-args",
                              "-p", f"output_dir:={folder}", "-p", f"flush_period_s:={flush_period_s}"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    rclpy.init()
-    ex = SingleThreadedExecutor()
-    node = Node("source", namespace="qarm")
-    ex.add_node(node)
-    status: list[DiagnosticArray] = []
-    node.create_subscription(DiagnosticArray, "recorder_status", status.append, 10)
-    pub = node.create_publisher(JointState, "joint_states", 1000)
     try:
-        wait_matched(ex, pub, 1, 30)
-        spin_until(ex, lambda: bool(status), 30, "the recorder's first status")
-        for k in range(count):
-            pub.publish(make_msg(k))
-        spin_until(ex, lambda: taken_by_status(status) >= count, 30, "the recorder to take every message")
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
+        with ros_session() as ros:
+            node = ros.add(Node("source", namespace="qarm"))
+            status: list[DiagnosticArray] = []
+            node.create_subscription(DiagnosticArray, "recorder_status", status.append, 10)
+            pub = node.create_publisher(JointState, "joint_states", 1000)
+            ros.wait_matched(pub, 1, 30)
+            ros.spin_until(lambda: bool(status), 30, "the recorder's first status")
+            for k in range(count):
+                pub.publish(make_msg(k))
+            ros.spin_until(lambda: taken_by_status(status) >= count, 30, "the recorder to take every message")
+            proc.send_signal(signal.SIGKILL)
+            proc.wait()
     finally:
         proc.kill()
-        node.destroy_node()
-        rclpy.try_shutdown()
     file = next(folder.glob("*.mcap"))
     assert not has_summary(file)
     out = recover(file)
@@ -156,22 +138,19 @@ def test_a_full_disk_stops_the_recording_loudly_and_nothing_else(ros, tmp_path):
     folder = tmp_path / "full"
     folder.mkdir()
     (folder / "full_0.mcap").symlink_to("/dev/full")
-    rec = RecorderNode([rclpy.parameter.Parameter("output_dir", value=str(folder)),
-                        rclpy.parameter.Parameter("flush_period_s", value=0.0)])
-    ros.add_node(rec)
-    src = Node("source", namespace="qarm")
-    ros.add_node(src)
+    rec = ros.add(RecorderNode([Parameter("output_dir", value=str(folder)), Parameter("flush_period_s", value=0.0)]))
+    src = ros.add(Node("source", namespace="qarm"))
     pub = src.create_publisher(JointState, "joint_states", 1000)
     if rec.writer is not None:
-        wait_matched(ros, pub, 1)
+        ros.wait_matched(pub, 1)
     for k in range(500):
         pub.publish(make_msg(k))
-        ros.spin_once(timeout_sec=0.0)
-    spin_until(ros, lambda: rec.writer is None, 20, "the recorder to notice the full disk")
+        ros.executor.spin_once(timeout_sec=0.0)
+    ros.spin_until(lambda: rec.writer is None, 20, "the recorder to notice the full disk")
     assert rec.failed is not None and "disk full" in rec.failed
     # The node is still alive: it goes on answering (its status says why it stopped recording).
     pub.publish(make_msg(500))
-    spin_until(ros, lambda: rec.failed is not None and rec.context.ok(), 5, "the recorder to stay up")
+    ros.spin_until(lambda: rec.failed is not None and rec.context.ok(), 5, "the recorder to stay up")
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
@@ -179,8 +158,6 @@ def test_sigint_and_sigterm_finish_the_bag(tmp_path, sig):
     folder = tmp_path / "bag"
     proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.recording.recorder_node", "--ros-args",
                              "-p", f"output_dir:={folder}"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    from diagnostic_msgs.msg import DiagnosticArray
-
     rclpy.init()
     node = Node("status_probe", namespace="qarm")
     got: list[DiagnosticArray] = []

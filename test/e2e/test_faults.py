@@ -16,9 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-
-REPO = Path(__file__).resolve().parents[1]
-RUN = str(REPO / "scripts" / "run_experiment")
+from conftest import RUN
 
 
 def _recorder_pid(folder: Path, timeout: float = 60.0) -> int:

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
+from conftest import REPO
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
@@ -171,7 +172,7 @@ def test_replay_into_another_namespace_without_the_commands_drives_a_live_contro
     from ehgo_control.testing.harness import controller_node
     from qarm_ros.qos import reliable_qos
 
-    repo = Path(__file__).resolve().parents[1]
+    repo = REPO
     run = tmp_path / "run"
     res = subprocess.run([str(repo / "scripts" / "run_experiment"), "--scenario", "nominal", "--duration", "1.5",
                           "--out", str(run), "--no-progress"], capture_output=True, text=True, timeout=300)

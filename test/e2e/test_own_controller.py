@@ -11,10 +11,10 @@ import json
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import REPO
 
 from ehgo_control.control.batch import run_batch
 from ehgo_control.control.controllers import load_factory
@@ -23,7 +23,6 @@ from ehgo_control.experiment.studies import monte_carlo as mc
 from ehgo_control.recording.bag_reader import load_run
 from qarm_sim.twin import QArmTwin
 
-REPO = Path(__file__).resolve().parents[1]
 EXAMPLE = REPO / "docs" / "examples" / "pd_gravity"
 
 

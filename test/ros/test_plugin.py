@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
 import pytest
+from rclpy.node import Node
+from std_msgs.msg import Float64, Float64MultiArray
 
 from ehgo_control import scenarios
 from ehgo_control.control.batch import run_batch
 from ehgo_control.control.controllers import make_controller
 from ehgo_control.control.gain_files import controller_values
 from ehgo_control.experiment.studies import monte_carlo as mc
+from qarm_ros.qos import reliable_qos
 from qarm_sim.twin import QArmTwin, TwinConfig
 
 
@@ -37,20 +41,14 @@ def test_a_loop_around_the_ehgo_gives_the_batch_run_bit_for_bit_and_its_metrics(
 def test_disturbing_the_running_sim_changes_its_parameters(qarm_ros, qarm_loop, qarm_disturb):
     res = qarm_loop("pid", scenario="nominal", seconds=0.2)
     qarm_disturb([0.5, 0.0, 0.0, 0.0], frequency=[2.0, 0.75, 0.75, 0.75])
-    qarm_ros.spin_until(lambda: res.sim.p["disturbance_enabled"][0], 10.0, "the sim to take the disturbance")
-    assert res.sim.p["disturbance_amplitude"][0] == pytest.approx(0.5)
-    assert res.sim.p["disturbance_frequency"][0] == pytest.approx(2.0)
+    value = lambda name: res.sim.get_parameter(name).value
+    qarm_ros.spin_until(lambda: value("disturbance_enabled")[0], 10.0, "the sim to take the disturbance")
+    assert value("disturbance_amplitude")[0] == pytest.approx(0.5)
+    assert value("disturbance_frequency")[0] == pytest.approx(2.0)
 
 
 def test_the_sim_s_other_command_topics_and_what_its_state_reports(qarm_ros, qarm_loop):
     """led_cmd and gripper_cmd reach the sim; diagnostics, ground truth and velocities say what they claim."""
-    import math
-
-    from rclpy.node import Node
-    from std_msgs.msg import Float64, Float64MultiArray
-
-    from qarm_ros.qos import reliable_qos
-
     res = qarm_loop("ehgo", scenario="nominal", seconds=1.0)
     node = qarm_ros.add(Node("commander", namespace="qarm"))
     led = node.create_publisher(Float64MultiArray, "led_cmd", reliable_qos(10))
@@ -59,8 +57,8 @@ def test_the_sim_s_other_command_topics_and_what_its_state_reports(qarm_ros, qar
     qarm_ros.wait_matched(grip, 1)
     led.publish(Float64MultiArray(data=[0.2, 2.0, -1.0]))  # clipped into 0..1
     grip.publish(Float64(data=0.5))
-    qarm_ros.spin_until(lambda: list(res.sim.commands.led) == [0.2, 1.0, 0.0], 10, "the LED colour")
-    qarm_ros.spin_until(lambda: res.sim.commands.gripper_goal > 0, 10, "the gripper goal")
+    qarm_ros.spin_until(lambda: list(res.sim.loop.led) == [0.2, 1.0, 0.0], 10, "the LED colour")
+    qarm_ros.spin_until(lambda: res.sim.loop.gripper_goal > 0, 10, "the gripper goal")
     # Velocities in the Dynamixel's 0.229 rev/min steps; ground truth carries q, qd, qdd and torque.
     unit = 0.229 * 2 * math.pi / 60
     for msg in list(res.samples.series["joint_states"].values())[::50]:
@@ -69,5 +67,5 @@ def test_the_sim_s_other_command_topics_and_what_its_state_reports(qarm_ros, qar
     truth = res.samples.series["ground_truth"][max(res.samples.series["ground_truth"])].points[0]
     assert len(truth.velocities) == len(truth.accelerations) == len(truth.effort) == 4
     np.testing.assert_allclose(truth.velocities, res.sim.twin.qd, atol=1e-12)
-    assert 0 < int(res.samples.diagnostics["steps"]) <= res.sim.counters["steps"]
+    assert 0 < int(res.samples.diagnostics["steps"]) <= res.sim.loop.counters.steps
     assert {"late_commands", "watchdog_trips", "published_joint_states", "led_rgb"} <= set(res.samples.diagnostics)

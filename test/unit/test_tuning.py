@@ -4,19 +4,17 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import optuna
 import pytest
+from conftest import REPO
 
 from ehgo_control.control.baselines import pid_gains_from
 from ehgo_control.control.gain_files import controller_values
 from ehgo_control.control.gains import JointGains, gains_from
 from ehgo_control.experiment.studies import tune, tuning
 from qarm_ros.files import params_file_values
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("rho", [0.1, 0.5, 1.0, 2.0])

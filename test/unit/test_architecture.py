@@ -5,7 +5,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import REPO
+
 # Lower layers first; a module may import only from its own layer or a lower one.
 LAYERS = ("qarm_sim", "ehgo_control", "ehgo_control.recording", "ehgo_control.viewing", "ehgo_control.analysis",
           "ehgo_control.experiment", "ehgo_control.testing")
@@ -14,8 +15,8 @@ LAYERS = ("qarm_sim", "ehgo_control", "ehgo_control.recording", "ehgo_control.vi
 def modules() -> dict[str, Path]:
     out = {}
     for pkg in ("qarm_sim", "ehgo_control"):
-        for path in (ROOT / pkg).rglob("*.py"):
-            parts = path.relative_to(ROOT).with_suffix("").parts
+        for path in (REPO / pkg).rglob("*.py"):
+            parts = path.relative_to(REPO).with_suffix("").parts
             name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
             out[name] = path
     return out
@@ -79,5 +80,5 @@ def test_no_import_circles():
 
 def test_the_arm_names_nothing_of_the_control_package():
     """Not even as a module string (python -m ...), which no import would show."""
-    for path in (ROOT / "qarm_sim").rglob("*.py"):
+    for path in (REPO / "qarm_sim").rglob("*.py"):
         assert "ehgo_control" not in path.read_text(), path

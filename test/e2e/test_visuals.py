@@ -15,9 +15,11 @@ import mujoco
 import numpy as np
 import pytest
 import yaml
+from conftest import REPO
 from rosbags.highlevel import AnyReader
 
-from ehgo_control.analysis.analyze import run_sigma
+from ehgo_control.analysis.measure import run_sigma
+from ehgo_control.analysis.run import load
 from ehgo_control.recording.bag_reader import load_run
 from ehgo_control.viewing.video import VideoError, VideoJob, frame_indices, parse_size, render
 from qarm_sim import kinematics
@@ -26,7 +28,6 @@ from qarm_sim.models import model_path
 from qarm_sim.scene import ArmScene
 from qarm_sim.specs import ARM_JOINTS, GRIPPER_JOINT, JOINT_LOWER, JOINT_UPPER
 
-REPO = Path(__file__).resolve().parents[1]
 URDF = REPO / "qarm_sim" / "models" / "qarm.urdf"
 LAYOUT = REPO / "config" / "foxglove" / "qarm.json"
 
@@ -169,7 +170,8 @@ def test_robot_description_is_the_urdf_recorded_latched(run):
 
 
 def test_pwm_duty_is_xi_times_the_command_and_disturbance_of_the_period_and_sigma_true_is_eq_3(run):
-    data = load_run(run)
+    loaded = load(run)
+    data = loaded.data
     sim = {fqn: p for fqn, p in data.parameters.items() if fqn.endswith("/qarm_sim")}
     params = next(iter(sim.values()))
     xi, delta = np.array(params["xi"]), Disturbance.from_params(params)
@@ -181,7 +183,7 @@ def test_pwm_duty_is_xi_times_the_command_and_disturbance_of_the_period_and_sigm
         v = xi * (data.u[i - 1] + delta(data.t[i - 1]))
         np.testing.assert_allclose(duty[round(data.t[i] * 1e9)], np.clip(v, -1, 1), atol=1e-12)
     sigma = {stamp(m): np.array(m.effort) for _t, m in messages(run, "/qarm/sigma_true")}
-    expected = run_sigma(data)
+    expected = run_sigma(loaded)
     checked = 0
     for i, t in enumerate(data.t):
         if np.isfinite(expected[i]).all() and round(t * 1e9) in sigma:

@@ -1,5 +1,5 @@
 """Fuzzed input (hypothesis): every command check and every file loader refuses bad input with a
-one-line reason that names it, never a traceback; the sim stays up and its counters add up."""
+one-line reason that names it, never a traceback (the sim's side: ros/test_fuzz_sim.py)."""
 
 from __future__ import annotations
 
@@ -13,9 +13,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ehgo_control import scenarios
+from ehgo_control.control.gain_files import file_values
 from ehgo_control.control.gains import GainError
 from ehgo_control.experiment.studies import monte_carlo, tuning
-from qarm_ros.files import params_file_values
 from qarm_sim.specs import ARM_JOINTS, N_ARM
 from qarm_sim.validation import (
     GRIPPER_CLOSED_RAD,
@@ -138,48 +138,6 @@ def test_a_params_file_of_any_text_is_read_or_refused_in_one_line(text, tmp_path
     path = Path(tmp_path_factory.mktemp("params")) / "p.yaml"
     path.write_text(text)
     try:
-        params_file_values(path, "ehgo_controller")
+        file_values(path)
     except GainError as exc:
         _one_line(exc, str(path))
-
-
-STAMPS = st.tuples(st.integers(-2**31, 2**31 - 1), st.integers(0, 2**32 - 1))
-
-
-def test_the_sim_survives_fuzzed_commands_and_counts_each_one(qarm_ros):
-    """Every message sent is either applied or refused by kind: the counts add up, the node stays up."""
-    from builtin_interfaces.msg import Time
-    from rclpy.node import Node
-    from sensor_msgs.msg import JointState
-
-    from ehgo_control.testing.harness import as_parameters, config_values
-    from qarm_ros.qos import reliable_qos
-    from qarm_sim.node.sim_node import QArmSimNode
-
-    sim = qarm_ros.add(QArmSimNode(as_parameters(config_values(
-        "qarm_sim.yaml", "qarm_sim", record=False, clock_mode="lockstep", start_paused=True))))
-    sender = qarm_ros.add(Node("fuzzer", namespace="qarm"))
-    pub = sender.create_publisher(JointState, "joint_effort_cmd", reliable_qos(100))
-    qarm_ros.wait_matched(pub, 1)
-    sent = [0]
-
-    def handled() -> int:
-        return sim.counters["commands"] + sum(sim.commands.problems.counts.values())
-
-    @settings(max_examples=120, deadline=None, suppress_health_check=list(HealthCheck))
-    @given(names=NAMES, efforts=st.lists(FLOATS, max_size=6), stamp=STAMPS)
-    def send(names, efforts, stamp):
-        msg = JointState(name=list(names), effort=[float(e) for e in efforts])
-        sec, nanosec = stamp
-        try:
-            msg.header.stamp = Time(sec=sec, nanosec=min(nanosec, 999_999_999))
-        except (AssertionError, ValueError):
-            return
-        pub.publish(msg)
-        sent[0] += 1
-        qarm_ros.spin_until(lambda: handled() == sent[0], 10.0, "the sim to handle the message")
-
-    send()
-    assert sent[0] > 50
-    assert handled() == sent[0]
-    assert sim.twin.time_ns == 0 and sim.paused  # never stepped by a refused or stale command
