@@ -206,7 +206,7 @@ class LeanExecutor(Executor):
             else:
                 self._run(sub.callback, *taken)
 
-    def spin_once_until_future_complete(self, future: Any, timeout_sec: float | None = None) -> None:
+    def spin_once_until_future_complete(self, future: Any, timeout_sec: Any = None) -> None:
         future.add_done_callback(lambda _f: self.wake())
         self.spin_once(timeout_sec)
 

@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable, Container, Iterator
-from typing import Any
+from typing import Any, cast
 
 from rclpy.node import Node
 
 from qarm_ros import interface
 from qarm_ros.qos import is_transient_local, profile, subscription_qos
 
-Sink = Callable[[bytes, dict[str, int]], None]
+Sink = Callable[..., None]  # (bytes) or (bytes, message info)
 # open(topic, type name, latched, offered QoS or None) -> what takes its messages, or None to leave it out
 Opener = Callable[[str, str, bool, "list[Any] | None"], "Sink | None"]
 
@@ -86,8 +86,8 @@ class RawMirror:
         if sink is None:
             self.subs[topic] = None
             return
-        self.subs[topic] = self.node.create_subscription(cls, topic, sink, subscription_qos(latched, offered),
-                                                         raw=True)
+        self.subs[topic] = self.node.create_subscription(cls, topic, cast(Any, sink),
+                                                         subscription_qos(latched, offered), raw=True)
 
     def discover(self) -> None:
         """Take every topic that appeared since the last call."""

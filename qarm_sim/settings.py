@@ -93,7 +93,7 @@ class SimSettings:
         problem = start_problem(p)
         if problem:
             raise ValueError(problem)
-        out = {}
+        out: dict[str, Any] = {}
         for f in fields(cls):
             kind = {"float": float, "bool": bool, "int": int, "str": str}.get(str(f.type))
             out[f.name] = kind(p[f.name]) if kind is not None else [float(v) for v in p[f.name]]

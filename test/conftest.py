@@ -31,3 +31,44 @@ def pytest_configure(config: pytest.Config) -> None:
 def ros(qarm_ros: Any) -> Any:
     """rclpy and a single-threaded executor (harness.Ros: add, spin_until, wait_matched, call, reset)."""
     return qarm_ros
+
+
+class RunWatch:
+    """Follows a run from the test process, as the runner does: the arm's sim time (its diagnostics)
+    and the recorder's counts (recorder_status). Waits spin `ros` (harness.Ros)."""
+
+    def __init__(self, ros: Any, namespace: str = "qarm") -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.node import Node
+
+        from qarm_ros.interface import RECORDER_STATUS, SIM_STATUS
+
+        self.ros = ros
+        self.sim: dict[str, str] = {}
+        self.recorder: dict[str, str] = {}
+        node = ros.add(Node("run_watch", namespace=namespace))
+
+        def on_diag(msg: Any) -> None:
+            for st in msg.status:
+                if st.name == SIM_STATUS:
+                    self.sim = {kv.key: kv.value for kv in st.values}
+
+        def on_rec(msg: Any) -> None:
+            for st in msg.status:
+                if st.name == RECORDER_STATUS:
+                    self.recorder = {kv.key: kv.value for kv in st.values}
+
+        node.create_subscription(DiagnosticArray, "diagnostics", on_diag, 10)
+        node.create_subscription(DiagnosticArray, "recorder_status", on_rec, 10)
+
+    @property
+    def sim_time(self) -> float:
+        return float(self.sim.get("sim_time", "0"))
+
+    def until_sim_time(self, t: float, proc: Any, timeout: float = 120.0) -> None:
+        """Spin until the arm says its sim time reached `t`; fail (with its stderr) if `proc` ends first."""
+        def reached() -> bool:
+            assert proc.poll() is None, proc.communicate()[1][-2000:]
+            return self.sim_time >= t
+
+        self.ros.spin_until(reached, timeout, f"sim time {t} s")

@@ -10,6 +10,7 @@ sampled at the controller's rate with the discrete controller itself (no lineari
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -37,6 +38,10 @@ def _simulate(ctl: Any, mu: float, steps: int, d: Callable[[float], float], nois
     return es, us
 
 
+def _sine(w: float, t: float) -> float:
+    return float(np.sin(w * t))
+
+
 def rejection_bandwidth(make: Callable[[], Any], mu: float, freqs: np.ndarray | None = None) -> float:
     """rad/s; `make()` builds a fresh single-joint controller."""
     freqs = np.logspace(0.0, 2.7, 28) if freqs is None else freqs
@@ -44,7 +49,7 @@ def rejection_bandwidth(make: Callable[[], Any], mu: float, freqs: np.ndarray | 
     for w in freqs:
         periods = 6
         steps = int(max(1.0, periods * 2 * np.pi / w) / H)
-        e, _u = _simulate(make(), mu, steps, lambda t, w=w: float(np.sin(w * t)))
+        e, _u = _simulate(make(), mu, steps, functools.partial(_sine, float(w)))
         tail = e[steps // 2:]
         ratio.append(0.5 * (tail.max() - tail.min()) * w * w)
     ratio_a = np.array(ratio)

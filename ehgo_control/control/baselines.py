@@ -21,7 +21,7 @@ import numpy as np
 from ehgo_control.control.backstepping import backstepping, saturate
 from ehgo_control.control.gains import GainError, GainSet, JointGains, changed_joints
 from ehgo_control.control.observer import sigma_of
-from ehgo_control.control.types import ControlStep, Reference
+from ehgo_control.control.types import Angles, ControlStep, Reference
 from qarm_ros.interface import ARM_JOINTS
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.twin import QArmTwin
@@ -103,7 +103,7 @@ class PidController:
             if any(n.startswith(f"{joint}.") for n in names):
                 self.gains[k] = new[k]
 
-    def step(self, stamp_ns: int, y: Sequence[float], ref: Reference) -> ControlStep:
+    def step(self, stamp_ns: int, y: Angles, ref: Reference) -> ControlStep:
         last = self._last
         if last is not None and stamp_ns == last.stamp_ns:
             return last
@@ -157,7 +157,7 @@ class ComputedTorque:
         for k, g in changed_joints(values, names).items():
             self.gains = self.gains.replaced(k, g)
 
-    def step(self, stamp_ns: int, y: Sequence[float], ref: Reference) -> ControlStep:
+    def step(self, stamp_ns: int, y: Angles, ref: Reference) -> ControlStep:
         last = self._last
         if last is not None and stamp_ns == last.stamp_ns:
             return last

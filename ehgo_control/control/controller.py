@@ -15,7 +15,7 @@ import numpy as np
 from ehgo_control.control.backstepping import backstepping, saturate, saturate_array
 from ehgo_control.control.gains import JointGains, changed_joints
 from ehgo_control.control.observer import Ehgo, discretise
-from ehgo_control.control.types import ControlStep, Reference, Vec
+from ehgo_control.control.types import Angles, ControlStep, Reference, Vec
 
 MODES = ("ehgo", "no_sigma")
 MAX_GAP_NS = 500_000_000  # a silence longer than this restarts the observer
@@ -49,7 +49,7 @@ class EhgoController:
     def reset(self) -> None:
         self._last = None
 
-    def step(self, stamp_ns: int, y: Sequence[float], ref: Reference) -> ControlStep:
+    def step(self, stamp_ns: int, y: Angles, ref: Reference) -> ControlStep:
         """One sample: propagate the observers to `stamp_ns`, then evaluate (11) and (19).
 
         A repeated stamp returns the previous output unchanged; a stamp that goes back in

@@ -16,7 +16,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from ehgo_control.control.types import Reference
+from ehgo_control.control.types import Angles, Reference
 from qarm_sim import kinematics
 from qarm_sim.kinematics import WorkspaceError
 from qarm_sim.specs import ARM_JOINTS, JOINT_LOWER, JOINT_UPPER, N_ARM
@@ -155,7 +155,7 @@ class SmoothStart:
     """
 
     def __init__(
-        self, target: JointReference, q0: Sequence[float], v_max: float = 1.0, a_max: float = 1.5,
+        self, target: JointReference, q0: Angles, v_max: float = 1.0, a_max: float = 1.5,
         duration: float = 0.0,
     ) -> None:
         if v_max <= 0.0 or a_max <= 0.0:
@@ -207,7 +207,7 @@ class SampledReference:
         return self.target(t)
 
 
-def paper_circle(q0: Sequence[float] = (0.0, 0.0, 0.0, 0.0)) -> SmoothStart:
+def paper_circle(q0: Angles = (0.0, 0.0, 0.0, 0.0)) -> SmoothStart:
     """The paper's task (section III-A): the tool-point circle through IK from the IK branch of home,
     blended in from the pose q0 within the default speed and acceleration bounds."""
     return SmoothStart(CartesianReference(CirclePath(), [0.0, 0.0, 0.0]), q0)

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 Vec = NDArray[np.float64]
+Angles = Sequence[float] | NDArray[np.float64]  # one value per joint
 
 
 @dataclass(frozen=True)
@@ -21,7 +22,7 @@ class Reference:
     acceleration: Vec
 
     @classmethod
-    def hold(cls, position: Sequence[float]) -> Reference:
+    def hold(cls, position: Angles) -> Reference:
         p = np.asarray(position, dtype=float)
         return cls(p.copy(), np.zeros_like(p), np.zeros_like(p))
 
@@ -44,4 +45,10 @@ class ControlStep:
 class Controller(Protocol):
     """One sample: the measured angles y (rad) stamped stamp_ns and the reference -> the command u."""
 
-    def step(self, stamp_ns: int, y: Sequence[float], ref: Reference) -> ControlStep: ...
+    def step(self, stamp_ns: int, y: Angles, ref: Reference) -> ControlStep: ...
+
+
+class Tunable(Controller, Protocol):
+    """A shipped controller: it also takes changed gains, from flat `<joint>.<gain>` values (GainError if bad)."""
+
+    def update_gains(self, values: Mapping[str, Any], names: Sequence[str]) -> None: ...

@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import sys
 import time
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -27,7 +27,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from ehgo_control.control.controllers import make_controller, oracle_config
 from ehgo_control.control.gains import GainError, mu_of
 from ehgo_control.control.reference_gate import ReferenceGate
-from ehgo_control.control.types import ControlStep
+from ehgo_control.control.types import ControlStep, Tunable
 from ehgo_control.nodes.controller_io import (
     InputRejected,
     StatesWatch,
@@ -64,7 +64,7 @@ class EhgoControllerNode(Node):
         self.mode = str(self.values["mode"])
         self.oracle_twin = QArmTwin(oracle_config(self.values)) if self.mode == "computed_torque" else None
         try:
-            self.core = make_controller(self.mode, self.values, self.oracle_twin)
+            self.core = cast("Tunable | None", make_controller(self.mode, self.values, self.oracle_twin))
             self.mu = mu_of(self.values)  # the input gains in effect (eq. 3), kept with the parameters
         except (GainError, ValueError) as exc:
             raise UserError(f"ehgo_controller: {exc}") from None

@@ -44,7 +44,7 @@ def load_run(path: Path | str) -> RunData:
             cons = [c for c in reader.connections if c.topic.rsplit("/", 1)[-1] in read]
             for con, _t, raw in reader.messages(connections=cons):
                 name = con.topic.rsplit("/", 1)[-1]
-                msg = reader.deserialize(raw, con.msgtype)
+                msg: Any = reader.deserialize(raw, con.msgtype)
                 if name == "diagnostics":
                     for st in msg.status:
                         if st.name == SIM_STATUS:
@@ -90,6 +90,6 @@ def parameter_changes(msg: Any) -> list[dict[str, Any]]:
     out = []
     for p in msg.changed_parameters:
         kind = p.value.type  # rcl_interfaces/ParameterType: 1..9 as PARAMETER_FIELDS, 0 not set
-        value = getattr(p.value, PARAMETER_FIELDS[kind - 1]) if 1 <= kind <= len(PARAMETER_FIELDS) else None
+        value: Any = getattr(p.value, PARAMETER_FIELDS[kind - 1]) if 1 <= kind <= len(PARAMETER_FIELDS) else None
         out.append({"node": msg.node, "name": p.name, "value": value.tolist() if hasattr(value, "tolist") else value})
     return out

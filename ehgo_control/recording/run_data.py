@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -139,10 +139,11 @@ def align_series(path: Path, series: Mapping[str, Mapping[int, Any]], counts: di
                                        "u_raw": u, "u": u}
     empty = np.full((len(stamps), len(joints)), np.nan)
     arrays = {col: signals.get(topic, {}).get(meaning, empty) for col, (topic, meaning) in COLUMNS.items()}
-    t = (np.asarray(stamps, dtype=np.int64) - stamps[0]) * 1e-9 + stamps[0] * 1e-9
+    t = np.asarray((np.asarray(stamps, dtype=np.int64) - stamps[0]) * 1e-9 + stamps[0] * 1e-9, dtype=np.float64)
     aligned = set(stamps)
     lacking = [s for s in series["ground_truth"] if s <= stamps[-1] and s not in aligned]
     before = sum(1 for s in lacking if s < stamps[0])
     return RunData(path=path, joints=joints, t=t, counts=counts, run_info=run_info, parameters=params,
                    diagnostics=diag or {}, recovered=recovered, missing=missing or [],
-                   unaligned=len(lacking) - before, unaligned_before=before, signals=signals, **arrays)
+                   unaligned=len(lacking) - before, unaligned_before=before, signals=signals,
+                   **cast("dict[str, Any]", arrays))

@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 import rclpy
@@ -228,8 +228,8 @@ def _unpause(ros: Ros, namespace: str) -> None:
 
 def loop_run(samples: Samples, sim: Any, controller: Node, scenario: str, gains: str, mode: str) -> RunData:
     """The samples as analyze_run's RunData, with the parameters a bag would carry."""
-    params = {node.get_fully_qualified_name(): {k: p.value for k, p in node.get_parameters_by_prefix("").items()}
-              for node in (sim, controller)}
+    params = {node.get_fully_qualified_name(): {k: p.value for k, p in cast(
+        "dict[str, Parameter]", node.get_parameters_by_prefix("")).items()} for node in (sim, controller)}
     run_info = {"scenario": scenario, "gains": gains, "controller": mode}
     counts = {f"/{samples.get_namespace().strip('/')}/{k}": v for k, v in samples.counts.items()}
     return align_series(Path(f"<memory:{scenario}>"), samples.series, counts, run_info, params,

@@ -21,7 +21,7 @@ import pytest
 def pytest_configure(config: pytest.Config) -> None:
     if os.environ.get("QARM_TEST_KEEP_DOMAIN") == "1":
         return
-    from qarm_ros.transport import isolated_env  # the plugin loads in every pytest run: the rest on use
+    from qarm_ros.transport import isolated_env  # loaded by every pytest run of the install: kept light
 
     isolated_env(os.environ, 1, 100, keep_domain=False)
 
@@ -29,7 +29,7 @@ def pytest_configure(config: pytest.Config) -> None:
 @pytest.fixture
 def qarm_ros() -> Iterator[Any]:
     """rclpy and a single-threaded executor for one test; every node added is destroyed after it."""
-    from ehgo_control.testing.harness import ros_session
+    from ehgo_control.testing.harness import ros_session  # rclpy and MuJoCo: loaded when a fixture is used
 
     with ros_session() as ros:
         yield ros
@@ -39,7 +39,7 @@ def qarm_ros() -> Iterator[Any]:
 def qarm_loop(qarm_ros: Any) -> Callable[..., Any]:
     """Call it with a controller (a mode name such as "ehgo", a Node, or a callable making one) and
     scenario=, gains=, seconds=: it returns a LoopResult (run: the aligned samples; metrics: as analyze_run)."""
-    from ehgo_control.testing.harness import closed_loop
+    from ehgo_control.testing.harness import closed_loop  # rclpy and MuJoCo: loaded when a fixture is used
 
     def run(controller: Any = "ehgo", **kwargs: Any) -> Any:
         return closed_loop(qarm_ros, controller, **kwargs)
@@ -50,7 +50,7 @@ def qarm_loop(qarm_ros: Any) -> Callable[..., Any]:
 @pytest.fixture
 def qarm_disturb(qarm_ros: Any) -> Callable[..., None]:
     """Call it with per-joint amplitudes (and frequency=, phase=) to disturb the sim of this test."""
-    from ehgo_control.testing.harness import inject_disturbance
+    from ehgo_control.testing.harness import inject_disturbance  # rclpy: loaded when a fixture is used
 
     def disturb(amplitude: list[float], **kwargs: Any) -> None:
         inject_disturbance(qarm_ros, amplitude, **kwargs)

@@ -24,7 +24,8 @@ from numpy.typing import NDArray
 
 from ehgo_control.recording.run_data import RunData
 from qarm_sim.kinematics import tool_points
-from qarm_sim.scene import REFERENCE_RGBA, TRACE_RGBA
+from qarm_sim.models import model_path
+from qarm_sim.scene import REFERENCE_RGBA, TRACE_RGBA, ArmScene
 
 Vec = NDArray[np.float64]
 BACKENDS = ("egl", "osmesa")
@@ -110,8 +111,6 @@ def _studio_model() -> Any:
     """The twin's MJCF with a sky gradient and a brighter headlight, for pictures only."""
     import mujoco
 
-    from qarm_sim.models import model_path
-
     spec = mujoco.MjSpec.from_file(str(model_path()))
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
                      rgb1=[0.75, 0.82, 0.9], rgb2=[0.3, 0.35, 0.45], width=256, height=1536)
@@ -127,8 +126,6 @@ def _render(job: VideoJob) -> None:
     import mediapy
     import mujoco
     from tqdm import tqdm
-
-    from qarm_sim.scene import ArmScene
 
     arm = ArmScene(model=_studio_model())
     try:

@@ -6,17 +6,17 @@ import json
 import os
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-from conftest import REPO, RUN
+from conftest import REPO, RUN, RunWatch
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from ehgo_control.recording.bag_reader import load_run
+from ehgo_control.testing.harness import ros_session
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -118,15 +118,8 @@ def test_a_node_that_dies_is_named_and_the_recording_is_kept(tmp_path):
     proc = subprocess.Popen([RUN, "--no-progress", "--duration", "30", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        bag = None
-        end = time.monotonic() + 120
-        while time.monotonic() < end:
-            bags = list(out.glob("*.mcap"))
-            if bags and bags[0].stat().st_size > 50_000:
-                bag = bags[0]
-                break
-            time.sleep(0.2)
-        assert bag is not None, "the run never got going"
+        with ros_session() as ros:
+            RunWatch(ros).until_sim_time(0.5, proc)  # the run got going
         pids = subprocess.run(["pgrep", "-f", f"controller_node.*{out}"], capture_output=True, text=True)
         pid = int(pids.stdout.split()[0])
         os.kill(pid, signal.SIGKILL)

@@ -72,7 +72,7 @@ def _nonblocking_udp_sockets(extra_env: dict[str, str]) -> int:
     import os
     import threading
 
-    from ehgo_control.experiment.run.graph import find_executable
+    from ehgo_control.experiment.run.procs import find_executable
 
     env = {k: v for k, v in os.environ.items() if k != "FASTDDS_BUILTIN_TRANSPORTS"}
     # As across a link (the suite's LOCALHOST range has rmw_fastrtps choose a loopback-only UDP

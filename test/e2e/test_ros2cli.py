@@ -79,16 +79,26 @@ def test_ros2_run_and_topic_hz_show_the_sims_500_hz():
     assert 350.0 < rates[-1] < 520.0  # 500 Hz, give or take a busy 2-core machine
 
 
+def param(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+    """`ros2 param ARGS` without the daemon, again while its node has not yet discovered the target
+    ("Node not found": discovery within --spin-time is a race on a busy machine)."""
+    end = time.monotonic() + timeout
+    while True:
+        out = ros2("param", *args[:1], "--no-daemon", "--spin-time", "2", *args[1:])
+        if "Node not found" not in out.stdout + out.stderr or time.monotonic() > end:
+            return out
+
+
 def test_ros2_param_set_is_accepted_or_refused_with_the_parameters_name():
     with sim("/cli_param"):
         wait_for_service("/cli_param/qarm_sim/set_parameters")
         node = "/cli_param/qarm_sim"
-        ok = ros2("param", "set", "--no-daemon", "--spin-time", "2", node, "command_timeout_s", "0.2")
+        ok = param("set", node, "command_timeout_s", "0.2")
         assert "Set parameter successful" in ok.stdout, ok.stdout + ok.stderr
-        assert "0.2" in ros2("param", "get", "--no-daemon", "--spin-time", "2", node, "command_timeout_s").stdout
-        bad = ros2("param", "set", "--no-daemon", "--spin-time", "2", node, "command_timeout_s", "-1.0")
+        assert "0.2" in param("get", node, "command_timeout_s").stdout
+        bad = param("set", node, "command_timeout_s", "-1.0")
         assert "command_timeout_s must be > 0" in bad.stdout + bad.stderr
-        fixed = ros2("param", "set", "--no-daemon", "--spin-time", "2", node, "clock_mode", "lockstep")
+        fixed = param("set", node, "clock_mode", "lockstep")
         assert "clock_mode" in fixed.stdout + fixed.stderr and "successful" not in fixed.stdout
 
 

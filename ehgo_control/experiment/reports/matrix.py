@@ -157,8 +157,7 @@ def headline(rows: list[dict[str, Any]]) -> str:
                      f"{dist['joint_err_max_rad'] * 1000:.1f} mrad, the tool within {dist['ee_err_max_mm']:.2f} mm "
                      f"(the paper, on hardware: < 0.01 rad and < 10 mm). Without disturbance: "
                      f"{nom['ee_err_max_mm']:.2f} mm (< 3 mm). Gains: {GAIN_SETS[g]}.")
-    pairs = [(by[k], by.get((k[0], "pid", g))) for k in by if k[1:] == ("ehgo", g)]
-    pairs = [(e, p) for e, p in pairs if p is not None]
+    pairs = [(by[k], p) for k in by if k[1:] == ("ehgo", g) and (p := by.get((k[0], "pid", g))) is not None]
     if pairs:
         wins = [p["ee_err_max_mm"] / e["ee_err_max_mm"] for e, p in pairs if e["ee_err_max_mm"] < p["ee_err_max_mm"]]
         losses = [(e, p) for e, p in pairs if e["ee_err_max_mm"] >= p["ee_err_max_mm"]]

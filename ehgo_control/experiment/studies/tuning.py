@@ -136,13 +136,13 @@ def evaluate(controller: str, values: Mapping[str, Any], train: TrainingSet, cli
     With a Dask `client`, the scenarios are cut into one chunk per worker; the scores are the same.
     """
     reference = mc.reference_for(train.duration_s)
-    args = (controller, values)
-    rest = (train.duration_s, train.transient_s, {}, reference)
+    claims: dict[str, float] = {}
+    rest = (train.duration_s, train.transient_s, claims, reference)
     if client is None:
-        scores, _elapsed = mc.run_chunk(*args, train.sims, *rest)
+        scores, _elapsed = mc.run_chunk(controller, values, train.sims, *rest)
     else:
         size = -(-len(train.sims) // max(1, len(client.scheduler_info()["workers"])))
-        futures = [client.submit(mc.run_chunk, *args, train.sims[i:i + size], *rest, pure=False)
+        futures = [client.submit(mc.run_chunk, controller, values, train.sims[i:i + size], *rest, pure=False)
                    for i in range(0, len(train.sims), size)]
         scores = [s for f in futures for s in f.result()[0]]
     per = {n: {"ee_error_max_mm": 1000.0 * s["ee_error_max_m"], "u_tv_per_s": float(s["u_tv_per_s"])}

@@ -29,7 +29,8 @@ def bench_reading(folder: Path) -> dict[str, float]:
         with AnyReader([folder], default_typestore=store) as reader:
             con = [c for c in reader.connections if c.topic == "/qarm/joint_states"]
             for c, _t, raw in reader.messages(connections=con):
-                rows.append(reader.deserialize(raw, c.msgtype).position)
+                msg: Any = reader.deserialize(raw, c.msgtype)
+                rows.append(msg.position)
         return rows
 
     file = next(folder.glob("*.mcap"))
