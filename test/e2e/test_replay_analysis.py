@@ -59,7 +59,8 @@ def test_replay_delivers_every_message_in_order(tmp_path):
     th = threading.Thread(target=spin)
     th.start()
     try:
-        proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.analysis.replay", str(folder), "--rate", "2"],
+        proc = subprocess.Popen([sys.executable, "-m", "ehgo_control.analysis.replay", str(folder), "--rate", "2",
+                                 "--wait", "30"],  # until matched: discovery on a busy machine
                                 stdout=subprocess.PIPE, text=True)
         out, _ = proc.communicate(timeout=60)
         end = time.monotonic() + 10
@@ -183,7 +184,8 @@ def test_replay_into_another_namespace_without_the_commands_drives_a_live_contro
     sub = probe.create_subscription(JointState, "joint_effort_cmd", lambda m: cmds.append(m.header.stamp.nanosec),
                                     reliable_qos(1000))
     replayer = subprocess.Popen([str(repo / "scripts" / "replay_run"), str(run), "--namespace", "/arm9", "--exclude",
-                                 "joint_effort_cmd", "observer_state", "controller_state", "--rate", "2"],
+                                 "joint_effort_cmd", "observer_state", "controller_state", "--rate", "2",
+                                 "--wait", "30"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         qarm_ros.spin_until(lambda: replayer.poll() is not None, 120, "the replay to finish")

@@ -23,14 +23,14 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from ehgo_control.control.gains import DEFAULT_MU
+from ehgo_control.control.gains import DEFAULT_MU, DEFAULT_SATURATION
 from ehgo_control.control.reference_buffer import ReferenceBuffer, window_from_msg
 from ehgo_control.control.types import ControlStep, Reference
 from qarm_ros.qos import answer_qos
 from qarm_sim.specs import ARM_JOINTS, PAPER_XI
 from qarm_sim.twin import QArmTwin
 
-SATURATION = (15.0, 15.0, 7.0, 4.0)
+SATURATION = DEFAULT_SATURATION  # S of eq. 19, as the shipped controllers clip
 
 
 class PdGravity:

@@ -24,9 +24,11 @@ from qarm_ros.interface import (
     ARM,
     CONTROLLER,
     CONTROLLER_STATUS,
+    RECORDER,
     RECORDER_STATUS,
     SIM_STATUS,
     STAMP_KEY,
+    TRAJECTORY,
     full_name,
 )
 from qarm_ros.services import set_paused, spin_node_until
@@ -100,11 +102,11 @@ class GraphWatcher:
                 readers.add(CONTROLLER)
             have = self._readers(t.name) if readers else set()
             missing += [f"{n} on {t.name}" for n in sorted(readers - have)]
-            ours = t.publisher == interface.TRAJECTORY or (t.publisher == CONTROLLER and not own and t.per_step
+            ours = t.publisher == TRAJECTORY or (t.publisher == CONTROLLER and not own and t.per_step
                                                           and not t.twin_only and t.name != "joint_effort_cmd")
             if (ours or t.name == command) and not self._has_publisher(t.name):
                 missing.append(f"{'your controller' if own else t.publisher} publishing {t.name}")
-        if own and not self._readers("joint_states") - {"trajectory", "recorder", ARM, self.node.get_name()}:
+        if own and not self._readers("joint_states") - {TRAJECTORY, RECORDER, ARM, self.node.get_name()}:
             missing.append("your controller on joint_states")
         missing += [f"recorder matched to {t}" for t in recorder_unmatched(self.node, self.recorder)]
         services = {name for name, _types in self.node.get_service_names_and_types()}
