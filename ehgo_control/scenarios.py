@@ -52,10 +52,7 @@ def load(name_or_path: str) -> Scenario:
         path = config_dir() / "scenarios" / f"{name_or_path}.yaml"
     if not path.is_file():
         raise ScenarioError(f"unknown scenario {name_or_path!r}; available: {', '.join(available())}")
-    data = yaml_mapping(path, ScenarioError, str(sorted(KEYS)))
-    unknown = sorted(set(data) - KEYS)
-    if unknown:
-        raise ScenarioError(f"{path}: unknown key(s) {unknown}; known: {sorted(KEYS)}")
+    data = yaml_mapping(path, ScenarioError, str(sorted(KEYS)), known=KEYS)
     for key in ("sim", "trajectory", "controller", "claims"):
         if not isinstance(data.get(key, {}) or {}, dict):
             raise ScenarioError(f"{path}: '{key}' must be a mapping")

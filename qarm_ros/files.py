@@ -6,7 +6,7 @@ No rclpy: the ROS-free cores read their config files through here too.
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -30,9 +30,11 @@ def config_dir() -> Path:
         return Path(sys.prefix) / "share" / PACKAGE / "config"
 
 
-def yaml_mapping(path: Any, error: type[Exception], expected: str) -> dict[Any, Any]:
+def yaml_mapping(path: Any, error: type[Exception], expected: str, known: Collection[str] | None = None
+                 ) -> dict[Any, Any]:
     """The YAML mapping in file `path` ({} when the file is empty), or `error` with a one-line
-    reason naming the file: unreadable, not YAML, or not a mapping (`expected` says of what)."""
+    reason naming the file: unreadable, not YAML, not a mapping (`expected` says of what), or with
+    keys that are not `known` (when given)."""
     try:
         with open(path) as f:
             data = yaml.safe_load(f) or {}
@@ -42,6 +44,9 @@ def yaml_mapping(path: Any, error: type[Exception], expected: str) -> dict[Any, 
         raise error(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
     if not isinstance(data, dict):
         raise error(f"{path}: expected a mapping of {expected}")
+    unknown = sorted(set(map(str, data)) - set(known)) if known is not None else []
+    if unknown:
+        raise error(f"{path}: unknown key(s) {unknown}; known: {sorted(known or ())}")
     return data
 
 

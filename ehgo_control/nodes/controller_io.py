@@ -1,5 +1,6 @@
-"""What the controller node reads and says, apart from the maths: input checks by the wire
-interface's field meanings, the watch on joint_states going silent, and controller_status."""
+"""What the controller node reads, says and sends, apart from the maths: input checks by the wire
+interface's field meanings, its answers to each state, the watch on joint_states going silent,
+and controller_status."""
 
 from __future__ import annotations
 
@@ -8,14 +9,53 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ehgo_control.control.reference_buffer import Window, window_from_msg
 from ehgo_control.control.types import ControlStep
 from qarm_ros import interface
 from qarm_ros.interface import ARM_JOINTS, CONTROLLER_STATUS
+from qarm_ros.stamps import set_stamp
+from qarm_ros.topics import publisher
 
 STATES_WARN_S, STATES_ERROR_S = 1.0, 5.0  # wall seconds without joint_states before WARN, ERROR
 HARDWARE_ID = "qarm_ehgo"
+
+
+class Answers:
+    """What the controller publishes for each state, stamped with it: the command (u, or in position mode
+    the goal), observer_state (eqs. 16-18) and controller_state (e1, e2, Gamma of eq. 11, u after eq. 19)."""
+
+    def __init__(self, node: Any, position: bool) -> None:
+        self.position = position
+        self.cmd_pub = publisher(node, "joint_position_cmd" if position else "joint_effort_cmd")
+        self.obs_pub = publisher(node, "observer_state")
+        self.state_pub = publisher(node, "controller_state")
+        self.spec = {name: interface.topic(name) for name in ("joint_effort_cmd", "observer_state", "controller_state")}
+        # Reused for every publish (publish() serializes at once); only values change.
+        self._cmd = JointState(name=list(ARM_JOINTS))
+        self._obs = JointState(name=list(ARM_JOINTS))
+        self._state = JointTrajectory(joint_names=list(ARM_JOINTS), points=[JointTrajectoryPoint()])
+
+    def publish(self, stamp_ns: int, out: ControlStep, goal: np.ndarray | None) -> None:
+        if self.position:
+            assert goal is not None
+            self.cmd_pub.publish(Float64MultiArray(data=[float(x) for x in goal]))
+        else:
+            set_stamp(self._cmd.header.stamp, stamp_ns)
+            interface.encode(self.spec["joint_effort_cmd"], self._cmd, {"u": out.u.tolist()})
+            self.cmd_pub.publish(self._cmd)
+        set_stamp(self._obs.header.stamp, stamp_ns)
+        interface.encode(self.spec["observer_state"], self._obs,
+                         {"eta1": out.eta1.tolist(), "eta2": out.eta2.tolist(), "sigma_hat": out.sigma.tolist()})
+        self.obs_pub.publish(self._obs)
+        set_stamp(self._state.header.stamp, stamp_ns)
+        interface.encode(self.spec["controller_state"], self._state,
+                         {"e1": out.e1.tolist(), "e2": out.e2.tolist(), "u_raw": out.u_raw.tolist(),
+                          "u": out.u.tolist()})
+        self.state_pub.publish(self._state)
 
 
 class InputRejected(ValueError):

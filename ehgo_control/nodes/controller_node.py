@@ -21,14 +21,14 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from ehgo_control.control.controllers import make_controller, oracle_config
 from ehgo_control.control.gains import GainError, mu_of
 from ehgo_control.control.reference_gate import ReferenceGate
 from ehgo_control.control.types import ControlStep, Tunable
 from ehgo_control.nodes.controller_io import (
+    Answers,
     InputRejected,
     StatesWatch,
     loop_status,
@@ -39,7 +39,6 @@ from ehgo_control.nodes.controller_io import (
 )
 from ehgo_control.nodes.controller_params import PARAMS, READ_ONLY, change_problem, start_problem
 from ehgo_control.nodes.sigma_true import SigmaTrue
-from qarm_ros import interface
 from qarm_ros.errors import UserError
 from qarm_ros.interface import ARM_JOINTS
 from qarm_ros.launch import DEFAULT_NAMESPACE, run_node
@@ -80,15 +79,8 @@ class EhgoControllerNode(Node):
         self.last_out: ControlStep | None = None
         self.last_goal: np.ndarray | None = None  # position mode: the goal sent with last_out
         self.position = self.mode == "position"
-        self.spec = {name: interface.topic(name) for name in ("joint_effort_cmd", "observer_state", "controller_state")}
-        self.pub_cmd = publisher(self, "joint_position_cmd" if self.position else "joint_effort_cmd")
-        self.pub_obs = publisher(self, "observer_state")
-        self.pub_state = publisher(self, "controller_state")
+        self.answers = Answers(self, self.position)
         self.pub_diag = publisher(self, "controller_status")
-        # Reused for every publish (publish() serializes at once); only values change.
-        self._cmd = JointState(name=list(ARM_JOINTS))
-        self._obs = JointState(name=list(ARM_JOINTS))
-        self._state = JointTrajectory(joint_names=list(ARM_JOINTS), points=[JointTrajectoryPoint()])
         self.sigma = (SigmaTrue(publisher(self, "sigma_true"))
                       if self.values["publish_sigma_true"] and not self.position else None)
         if self.mode == "computed_torque" or self.sigma is not None:
@@ -214,24 +206,9 @@ class EhgoControllerNode(Node):
             self.pub_diag.publish(arr)
 
     def _publish(self, stamp_ns: int, out: ControlStep) -> None:
-        if self.position:
-            assert self.last_goal is not None
-            self.pub_cmd.publish(Float64MultiArray(data=[float(x) for x in self.last_goal]))
-        else:
-            set_stamp(self._cmd.header.stamp, stamp_ns)
-            interface.encode(self.spec["joint_effort_cmd"], self._cmd, {"u": out.u.tolist()})
-            self.pub_cmd.publish(self._cmd)
+        self.answers.publish(stamp_ns, out, self.last_goal)
         if self.sigma is not None:
             self.sigma.sent(stamp_ns, out.u)
-        set_stamp(self._obs.header.stamp, stamp_ns)
-        interface.encode(self.spec["observer_state"], self._obs,
-                         {"eta1": out.eta1.tolist(), "eta2": out.eta2.tolist(), "sigma_hat": out.sigma.tolist()})
-        self.pub_obs.publish(self._obs)
-        set_stamp(self._state.header.stamp, stamp_ns)
-        interface.encode(self.spec["controller_state"], self._state,
-                         {"e1": out.e1.tolist(), "e2": out.e2.tolist(), "u_raw": out.u_raw.tolist(),
-                          "u": out.u.tolist()})
-        self.pub_state.publish(self._state)
 
 
 def main(argv: list[str] | None = None) -> int:

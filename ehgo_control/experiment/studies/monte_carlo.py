@@ -131,10 +131,7 @@ SIM_NAMES = {"mass_scale", "payload_mass", "coulomb_scale", "viscous_scale", "en
 def load(path: Path | str) -> Distributions:
     """Read and check a robustness file; a bad one raises DistributionError naming the key."""
     path = Path(path)
-    data = yaml_mapping(path, DistributionError, str(sorted(FILE_KEYS)))
-    unknown = sorted(set(data) - FILE_KEYS)
-    if unknown:
-        raise DistributionError(f"{path}: unknown key(s) {unknown}; known: {sorted(FILE_KEYS)}")
+    data = yaml_mapping(path, DistributionError, str(sorted(FILE_KEYS)), known=FILE_KEYS)
     draw = data.get("draw") or {}
     if not isinstance(draw, dict):
         raise DistributionError(f"{path}: draw must be a mapping of sim parameters")

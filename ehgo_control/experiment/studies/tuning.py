@@ -109,10 +109,7 @@ class TrainingSet:
 
 def load_training(path: Path | str) -> TrainingSet:
     path = Path(path)
-    data = yaml_mapping(path, TrainingError, str(sorted(TRAIN_KEYS)))
-    unknown = sorted(set(data) - TRAIN_KEYS)
-    if unknown:
-        raise TrainingError(f"{path}: unknown key(s) {unknown}; known: {sorted(TRAIN_KEYS)}")
+    data = yaml_mapping(path, TrainingError, str(sorted(TRAIN_KEYS)), known=TRAIN_KEYS)
     names = data.get("scenarios")
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
         raise TrainingError(f"{path}: scenarios must be a non-empty list of scenario names")
