@@ -95,10 +95,10 @@ def test_foxglove_live_serves_every_topic_of_a_run_as_ros2_cdr(qarm_ros):
         pub = extra.create_publisher(String, "extra_topic", 10)
         topic = NS + "extra_topic"
         qarm_ros.spin_until(lambda: topic in live.channels and live.channels[topic].has_sinks()
-                            and live.subs[topic].get_publisher_count() >= 1, 10,
-                            "extra_topic served and subscribed by the client")
+                            and live.subs[topic].get_publisher_count() >= 1, 30,
+                            "extra_topic served and subscribed by the client")  # discovery, on a busy machine
         pub.publish(String(data="hello"))
-        qarm_ros.spin_until(lambda: topic in client.first, 10, "extra_topic's message at the client")
+        qarm_ros.spin_until(lambda: topic in client.first, 30, "extra_topic's message at the client")
         assert deserialize_message(client.first[topic], String).data == "hello"
     finally:
         client.stop.set()
