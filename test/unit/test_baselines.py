@@ -11,7 +11,7 @@ from ehgo_control.control.baselines import DEFAULT_PID, ComputedTorque, PidContr
 from ehgo_control.control.batch import run_batch
 from ehgo_control.control.controller import EhgoController
 from ehgo_control.control.gains import DEFAULT_MU, DEFAULT_SATURATION, GainError, JointGains
-from ehgo_control.control.reference import CartesianReference, CirclePath, SmoothStart
+from ehgo_control.control.reference import paper_circle
 from ehgo_control.experiment.studies.recovery import _slopes, sweep
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.position_mode import PositionServo
@@ -28,7 +28,7 @@ def ehgo_gains():
 def circle_error(make, seconds=4.0):
     twin = QArmTwin(TwinConfig(disturbance=DIST))
     ctl = make(twin)
-    res = run_batch(twin, ctl, SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0]), seconds)
+    res = run_batch(twin, ctl, paper_circle(), seconds)
     return np.max(np.abs(res.q - res.r)[res.t >= 2.0][:, :3], axis=0)
 
 

@@ -11,7 +11,7 @@ from ehgo_control.control.backstepping import backstepping, saturate
 from ehgo_control.control.batch import run_batch
 from ehgo_control.control.controller import EhgoController
 from ehgo_control.control.gains import GainError, JointGains
-from ehgo_control.control.reference import CartesianReference, CirclePath, SmoothStart
+from ehgo_control.control.reference import paper_circle
 from ehgo_control.control.types import Reference
 from qarm_sim import kinematics
 from qarm_sim.specs import ARM_JOINTS
@@ -128,7 +128,7 @@ def test_closed_loop_on_a_double_integrator_decays_at_the_rate_of_eq_15():
 def circle_run(gains, seconds=4.0):
     twin = QArmTwin()
     ctl = EhgoController(gains, hold="foh")
-    ref = SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0])
+    ref = paper_circle()
     res = run_batch(twin, ctl, ref, seconds)
     sel = res.t >= 2.0
     err = np.max(np.abs(res.q - res.r)[sel][:, :3], axis=0)

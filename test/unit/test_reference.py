@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from ehgo_control.control.reference import CartesianReference, CirclePath, JointSinusoid, SampledReference, SmoothStart
+from ehgo_control.control.reference import (
+    CartesianReference,
+    CirclePath,
+    JointSinusoid,
+    SampledReference,
+    SmoothStart,
+    paper_circle,
+)
 from qarm_sim import kinematics
 from qarm_sim.kinematics import WorkspaceError
 
@@ -70,8 +77,8 @@ def test_a_point_past_a_joint_limit_is_refused_with_the_limit():
 
 
 def test_sampled_reference_returns_exactly_what_a_call_would():
-    live = SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0])
-    table = SampledReference(SmoothStart(CartesianReference(CirclePath(), [0, 0, 0]), [0, 0, 0, 0]), 2_000_000, 600)
+    live = paper_circle()
+    table = SampledReference(paper_circle(), 2_000_000, 600)
     for k in (0, 1, 299, 599, 600, 1000):
         t = (k * 2_000_000) * 1e-9
         a, b = live(t), table(t)
