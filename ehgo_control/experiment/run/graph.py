@@ -76,10 +76,10 @@ class GraphWatcher:
     def spin_until(self, condition: Any, timeout: float, what: str) -> None:
         spin_node_until(self.node, condition, timeout, what, ExperimentError)
 
-    def _readers(self, topic: str) -> set[str]:
+    def readers(self, topic: str) -> set[str]:
         return {i.node_name for i in self.node.get_subscriptions_info_by_topic(full_name(topic, self.ns))}
 
-    def _has_publisher(self, topic: str) -> bool:
+    def has_publisher(self, topic: str) -> bool:
         return bool(self.node.get_publishers_info_by_topic(full_name(topic, self.ns)))
 
     def matched(self, controller: str = "ehgo", own: bool = False) -> list[str]:
@@ -100,13 +100,13 @@ class GraphWatcher:
                 readers.discard(CONTROLLER)
             if t.name == feed and not own:
                 readers.add(CONTROLLER)
-            have = self._readers(t.name) if readers else set()
+            have = self.readers(t.name) if readers else set()
             missing += [f"{n} on {t.name}" for n in sorted(readers - have)]
             ours = t.publisher == TRAJECTORY or (t.publisher == CONTROLLER and not own and t.per_step
                                                           and not t.twin_only and t.name != "joint_effort_cmd")
-            if (ours or t.name == command) and not self._has_publisher(t.name):
+            if (ours or t.name == command) and not self.has_publisher(t.name):
                 missing.append(f"{'your controller' if own else t.publisher} publishing {t.name}")
-        if own and not self._readers("joint_states") - {TRAJECTORY, RECORDER, ARM, self.node.get_name()}:
+        if own and not self.readers("joint_states") - {TRAJECTORY, RECORDER, ARM, self.node.get_name()}:
             missing.append("your controller on joint_states")
         missing += [f"recorder matched to {t}" for t in recorder_unmatched(self.node, self.recorder)]
         services = {name for name, _types in self.node.get_service_names_and_types()}

@@ -29,18 +29,16 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import rclpy
 import yaml
-from rclpy.node import Node
 
 from ehgo_control.analysis.measure import measure
 from ehgo_control.analysis.run import load
 from ehgo_control.experiment.reports.docs_blocks import replace_block
-from ehgo_control.experiment.run.procs import find_executable
+from ehgo_control.experiment.run.graph import GraphWatcher, recorder_holds_the_end
+from ehgo_control.experiment.run.procs import ExperimentError, find_executable
 from qarm_ros import interface
 from qarm_ros.files import config_dir, params_file
 from qarm_ros.provenance import docs_dir, generated_by
-from qarm_ros.services import set_paused, spin_node_until
 from qarm_ros.transport import isolated_env
 
 SIM_IP, CTL_IP = "10.78.0.1", "10.78.0.2"
@@ -182,18 +180,20 @@ def run(setting: Setting, out: Path, duration: float = 8.0, outage_at_s: float =
             start(link.ctl_ns, SIM_IP, "ehgo_controller", cfg / "ehgo_tuned.yaml", name="ehgo_controller")
             start(link.ctl_ns, SIM_IP, "trajectory", cfg / "trajectory.yaml", name="trajectory")
             start(link.sim_ns, CTL_IP, "qarm_sim", cfg / "qarm_sim.yaml", sim_params, name="qarm_sim")
-            starter = [sys.executable, "-m", "ehgo_control.experiment.run.network", "--start-when-matched"]
-            res = link.run_in(link.sim_ns, ["env", f"ROS_STATIC_PEERS={CTL_IP}", *starter], env=env, timeout=90)
-            if res.returncode != 0:
-                raise NetworkUnavailable(f"the loop did not come up across the link: {res.stderr.strip()[-300:]}")
-            started = time.monotonic()
+            follower = subprocess.Popen(["ip", "netns", "exec", link.sim_ns, "env", f"ROS_STATIC_PEERS={CTL_IP}",
+                                         sys.executable, "-m", "ehgo_control.experiment.run.network", "--follow",
+                                         str(duration)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+            procs.append(follower)
+            assert follower.stdout is not None
+            if follower.stdout.readline().decode().strip() != STARTED:  # it says so once the loop runs
+                raise NetworkUnavailable(f"the loop did not come up across the link: "
+                                         f"{follower.communicate(timeout=30)[1].decode().strip()[-300:]}")
             if setting.outage_s:
                 time.sleep(outage_at_s)  # the fault: the link goes down at a chosen time, for a while
                 link.down()
                 time.sleep(setting.outage_s)
                 link.up()
-            while time.monotonic() - started < duration + 30.0 and not _sim_done(out):
-                time.sleep(0.2)
+            follower.wait(timeout=duration + FOLLOW_SLACK_S + 30.0)  # until the recorder holds the run
         finally:
             for p in procs:
                 if p.poll() is None:
@@ -212,37 +212,43 @@ def run(setting: Setting, out: Path, duration: float = 8.0, outage_at_s: float =
            "watchdog_trips": metrics["watchdog_trips"], "torque_off_s": metrics["torque_off_steps"] / 500.0,
            "ee_error_max_mm": 1000.0 * metrics["ee_error_max_m"],
            "ee_error_last_2s_mm": 1000.0 * last["ee_error_max_m"],
+           "published_joint_states": metrics["sim_published"].get("joint_states", 0),
            "recording_complete": metrics["recording_complete"]}
     (out / "network.json").write_text(json.dumps(row, indent=1))
     return row
 
 
-def _sim_done(out: Path) -> bool:
-    log = out / "qarm_sim.log"
-    return log.is_file() and b"reached max_sim_time" in log.read_bytes()
+STARTED = "started"
+FOLLOW_SLACK_S = 60.0  # wall seconds past the run's sim time the follower waits for the recorder
 
 
-def start_when_matched(timeout: float = 60.0) -> int:
-    """Inside the sim's namespace: wait until the loop's readers of joint_states (the wire interface's)
-    and the controller's command matched across the link, then un-pause."""
-    rclpy.init()
-    node = Node("link_starter", namespace="qarm")
+def follow(duration: float, timeout: float = 60.0) -> int:
+    """Inside the sim's namespace: wait until the loop matched across the link (the wire interface's
+    readers of joint_states, the controller's command), un-pause, say STARTED, then follow the run
+    until the sim reached its end and the recorder holds it all (as the runner does before it stops
+    the nodes); 1 if the loop never came up."""
+    watcher = GraphWatcher("/qarm")
     readers = set(interface.topic("joint_states").readers)
     try:
         def ready() -> bool:
-            have = {i.node_name for i in node.get_subscriptions_info_by_topic("/qarm/joint_states")}
-            return readers <= have and bool(node.get_publishers_info_by_topic("/qarm/joint_effort_cmd"))
+            return readers <= watcher.readers("joint_states") and watcher.has_publisher("joint_effort_cmd")
 
         try:
-            spin_node_until(node, ready, timeout, "the controller, trajectory and recorder across the link")
-            set_paused(node, lambda c, t, w: spin_node_until(node, c, t, w), paused=False)
-        except TimeoutError as exc:
+            watcher.spin_until(ready, timeout, "the controller, trajectory and recorder across the link")
+            watcher.unpause()
+        except ExperimentError as exc:
             print(exc, file=sys.stderr)
             return 1
+        print(STARTED, flush=True)
+        end = time.monotonic() + duration + FOLLOW_SLACK_S
+        while time.monotonic() < end:
+            watcher.spin(0.2)
+            if float(watcher.sim.get("sim_time", "0")) >= duration - 1e-9 and recorder_holds_the_end(
+                    watcher.sim, watcher.recorder, "/qarm"):
+                break
         return 0
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        watcher.close()
 
 
 def table(rows: list[dict[str, Any]]) -> str:
@@ -267,10 +273,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=8.0)
     ap.add_argument("--out", type=Path, default=Path("runs") / "network")
     ap.add_argument("--update-docs", action="store_true", help="write the table into docs/network.md")
-    ap.add_argument("--start-when-matched", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--follow", type=float, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    if args.start_when_matched:
-        return start_when_matched()
+    if args.follow is not None:
+        return follow(args.follow)
     settings = ([Setting(d, loss) for d in DELAYS_MS for loss in LOSSES_PCT] + [Setting(outage_s=1.0)]
                 if args.table else [Setting(args.delay, args.loss, args.outage)])
     rows = []
