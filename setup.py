@@ -5,7 +5,7 @@ from glob import glob
 from setuptools import find_packages, setup
 
 PACKAGE = "qarm_ehgo"
-EXECUTABLES = ["qarm_sim", "ehgo_controller", "trajectory", "recorder", "closed_loop", "foxglove_live"]
+EXECUTABLES = ["qarm_sim", "qarm_hil", "ehgo_controller", "trajectory", "recorder", "closed_loop", "foxglove_live"]
 
 setup(
     name=PACKAGE,

@@ -22,6 +22,9 @@ WITH_GRIPPER: tuple[str, ...] = (*ARM_JOINTS, GRIPPER_JOINT)
 
 # Who publishes a topic (a node name), or `any` for the commands a user's program may send.
 ARM, CONTROLLER, TRAJECTORY, RECORDER, ANY = "qarm_sim", "ehgo_controller", "trajectory", "recorder", "any"
+# The arm's node is the twin's (qarm_sim) or the real arm's over its HIL board (qarm_hil): one interface.
+HIL_ARM = "qarm_hil"
+ARM_NODES = (ARM, HIL_ARM)
 
 # Field layouts: where a meaning sits in a message of that layout.
 JOINT_STATE = "joint_state"  # sensor_msgs/JointState: name, position, velocity, effort
@@ -122,8 +125,10 @@ def joint_status(joint: str) -> str:
     return f"qarm_sim: {joint}"
 
 
-# The arm's services (std_srvs): reset (to reset_pose, time 0), pause (SetBool), step (step_count periods).
-SERVICES = {"reset": "std_srvs/srv/Trigger", "pause": "std_srvs/srv/SetBool", "step": "std_srvs/srv/Trigger"}
+# The arm's services (std_srvs): reset (to reset_pose, time 0), pause (SetBool), step (step_count periods),
+# the twin's only (a real arm refuses them, saying why); estop (every PWM 0, latched) and rearm, both arms'.
+SERVICES = {"reset": "std_srvs/srv/Trigger", "pause": "std_srvs/srv/SetBool", "step": "std_srvs/srv/Trigger",
+            "estop": "std_srvs/srv/Trigger", "rearm": "std_srvs/srv/Trigger"}
 
 # The recorder's progress protocol (lockstep backpressure): the recorder publishes, on PROGRESS_TOPIC,
 # how many of each of progress_topics() it has taken, every PROGRESS_EVERY messages; the arm holds

@@ -40,6 +40,7 @@ class ArmBackend(Protocol):
 
     kind: str  # "twin", or the real arm's board
     has_ground_truth: bool  # the true state is known (a twin)
+    pausable: bool  # time can stop (a twin); a real arm's cannot
     time_ns: int  # the backend's clock: sim time, or the board's since start
     torque_enabled: bool
     position_mask: NDArray[np.bool_]  # joints in position mode
@@ -60,6 +61,10 @@ class ArmBackend(Protocol):
     def torque_off(self) -> None: ...
     def pwm_off(self) -> None: ...
     def reset(self, pose: Vec | None = None) -> None: ...
+    def set_gripper(self, closed: float) -> None: ...
+    def set_led(self, rgb: list[float]) -> None: ...
+    def take_fault(self) -> str | None: ...
+    def close(self) -> None: ...
 
 
 class ProblemLog(Protocol):
@@ -71,6 +76,7 @@ class ProblemLog(Protocol):
 @dataclass
 class LoopCounters:
     commands: int = 0  # valid commands taken
+    estops: int = 0  # the arm stopped (estop service, a speed trip, a board error) until re-armed
     watchdog_trips: int = 0
     duty_clipped_steps: int = 0
     torque_off_steps: int = 0
@@ -95,6 +101,7 @@ class ArmLoop:
         self.got_first_command = False
         self.watchdog = Watchdog()
         self.torque_off_reported = False
+        self.stopped: str | None = None  # why the arm is stopped until re-armed (estop), or None
         self.gripper = 0.0
         self.gripper_goal = 0.0
         self.led = [0.0, 0.0, 0.0]
@@ -125,6 +132,7 @@ class ArmLoop:
         """A joint_effort_cmd (u_k by joint name); True when it answers the latest state in lockstep."""
         try:
             u = effort_command(names, efforts, ~self.backend.position_mask)
+            self._check_running("joint_effort_cmd")
         except CommandRejected as exc:
             self._reject(exc)
             return False
@@ -147,6 +155,7 @@ class ArmLoop:
         """A joint_position_cmd (4 angles); True when, in lockstep with every joint in position mode, it steps."""
         try:
             goal, clipped = position_command(data)
+            self._check_running("joint_position_cmd")
         except CommandRejected as exc:
             self._reject(exc)
             return False
@@ -155,6 +164,11 @@ class ArmLoop:
         self._accept(self.backend.time_ns)
         self.backend.set_position_goal(goal)
         return self.settings.lockstep and all(m == "position" for m in self.backend.modes)
+
+    def _check_running(self, topic: str) -> None:
+        if self.stopped is not None:
+            raise CommandRejected("while_stopped", f"{topic} ignored: the arm is stopped ({self.stopped}); "
+                                                   "call the rearm service")
 
     def _accept(self, stamp: int) -> None:
         self.counters.commands += 1
@@ -170,12 +184,16 @@ class ArmLoop:
             self.gripper_goal = gripper_goal(value)
         except CommandRejected as exc:
             self._reject(exc)
+            return
+        self.backend.set_gripper(float(value))
 
     def set_led(self, data: Sequence[float]) -> None:
         try:
             self.led = led_rgb(data)
         except CommandRejected as exc:
             self._reject(exc)
+            return
+        self.backend.set_led(list(self.led))
 
     # -- one control period ----------------------------------------------------------------
     def _watch(self) -> None:
@@ -187,7 +205,9 @@ class ArmLoop:
         watchdog zeroes only the PWM joints' u.
         """
         arm = self.backend
-        if arm.position_mask.all() or not arm.torque_enabled or self.watchdog.tripped:
+        if arm.position_mask.all() or not arm.torque_enabled or self.watchdog.tripped or self.stopped:
+            return
+        if not arm.pausable and not self.got_first_command:  # a real arm's start-up hold: position mode
             return
         if not self.watchdog.expired(arm.time_ns, self.settings.command_timeout_ns):
             return
@@ -207,6 +227,9 @@ class ArmLoop:
         """One control period: the watchdog, the backend's step, the counters, the gripper's motion."""
         self._watch()
         self.last_truth = truth = self.backend.step()
+        fault = self.backend.take_fault()
+        if fault is not None and self.stopped is None:
+            self.estop(fault)
         c = self.counters
         c.steps += 1
         c.torque_off_steps += int(not self.backend.torque_enabled)
@@ -219,6 +242,28 @@ class ArmLoop:
         """No command for the latest state within lockstep_timeout_s: the next period steps torque-off."""
         self.problems("lockstep_timeout", "no command for the last state within lockstep_timeout_s")
         self.backend.torque_off()
+
+    def estop(self, reason: str) -> None:
+        """Every PWM to zero now; commands are refused until `rearm` (libfranka's reflex, latched)."""
+        self.backend.torque_off()
+        if self.stopped is None:
+            self.counters.estops += 1
+            self.log("error", f"arm stopped: {reason}; torque off until the rearm service is called")
+        self.stopped = reason
+
+    def rearm(self) -> str:
+        """Take commands again; the torque comes on with the next valid one. Returns what was cleared."""
+        was, self.stopped = self.stopped, None
+        self.watchdog.fed(self.backend.time_ns)
+        self.watchdog.tripped = False
+        if was is not None:
+            self.log("info", f"re-armed after: {was}; the torque comes on with the next valid command")
+        return was or "nothing (the arm was running)"
+
+    def finish(self) -> None:
+        """At the end of a run (max_sim_time): a real arm, whose time does not stop, goes torque off."""
+        if not self.backend.pausable:
+            self.backend.torque_off()
 
     def reset(self, pose: Vec) -> None:
         """Back to `pose` at rest, time 0 (the twin only)."""

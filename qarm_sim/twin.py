@@ -144,6 +144,7 @@ class QArmTwin:
 
     kind = "twin"
     has_ground_truth = True
+    pausable = True
 
     def __init__(self, config: TwinConfig | None = None, xml_path: Path | None = None) -> None:
         self.config = config or TwinConfig()
@@ -253,6 +254,19 @@ class QArmTwin:
         self.u = np.zeros(N_ARM)
 
     _last_duty: Vec = np.zeros(N_ARM)
+
+    def set_gripper(self, closed: float) -> None:
+        """The gripper moves in the arm loop's emulation (qarm_sim.loop), not in MuJoCo."""
+
+    def set_led(self, rgb: list[float]) -> None:
+        """The LED has no physics."""
+
+    def take_fault(self) -> str | None:
+        """A twin has no faults of its own."""
+        return None
+
+    def close(self) -> None:
+        """Nothing to release."""
 
     def delay_command(self, u: Vec) -> Vec:
         """The command the servos apply this period: u, or the one sent command_delay_steps ago."""

@@ -14,7 +14,7 @@ from scipy.signal import periodogram
 from ehgo_control.analysis.measure import Measured
 from ehgo_control.analysis.metrics import HIGH_FREQUENCY_HZ
 from ehgo_control.analysis.run import Run
-from ehgo_control.recording.run_data import RunData
+from ehgo_control.recording.run_data import MEASURED_ONLY, RunData
 from qarm_sim.kinematics import tool_points
 
 
@@ -46,10 +46,14 @@ def draw_all(loaded: Run, measured: Measured, out: Path, title: str) -> dict[str
     t = run.t - run.t[0]
     n = min(3, len(run.joints))
     files: dict[str, str] = {}
+    measured_only = run.angles == MEASURED_ONLY  # a real arm's run: no ground truth
+    arm, q_name = ("arm (measured)", "y (measured)") if measured_only else ("twin", "q")
+    if measured_only:
+        title = f"{title} - errors from the measured angles"
 
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
     ax[0].plot(pr[:, 0], pr[:, 1], "k--", label="desired")
-    ax[0].plot(p[:, 0], p[:, 1], "C0", label="twin")
+    ax[0].plot(p[:, 0], p[:, 1], "C0", label=arm)
     ax[0].set(xlabel="x (m)", ylabel="y (m)", title="Fig. 3a: tool path", aspect="equal")
     ax[0].legend()
     ax[1].plot(t, ee * 1000.0)
@@ -60,11 +64,11 @@ def draw_all(loaded: Run, measured: Measured, out: Path, title: str) -> dict[str
     fig, ax = plt.subplots(n + 1, 1, figsize=(9, 2.2 * (n + 1)), sharex=True)
     for k in range(n):
         ax[k].plot(t, run.r[:, k], "k--", label="r")
-        ax[k].plot(t, run.q[:, k], "C0", label="q")
+        ax[k].plot(t, run.q[:, k], "C0", label=q_name)
         ax[k].set(ylabel=f"{run.joints[k]} (rad)")
         ax[k].legend(loc="upper right")
         ax[n].plot(t, run.q[:, k] - run.r[:, k], label=run.joints[k])
-    ax[n].set(xlabel="t (s)", ylabel="q - r (rad)")
+    ax[n].set(xlabel="t (s)", ylabel=f"{q_name.split()[0]} - r (rad)")
     ax[n].legend(loc="upper right")
     ax[0].set_title(f"Fig. 4: joint tracking - {title}")
     _mark_parameter_changes(list(ax), run)
@@ -72,10 +76,11 @@ def draw_all(loaded: Run, measured: Measured, out: Path, title: str) -> dict[str
 
     fig, ax = plt.subplots(2, n, figsize=(4 * n, 6), sharex=True, squeeze=False)
     for k in range(n):
-        ax[0][k].plot(t, run.qd[:, k], "k", lw=1, label="true")
+        ax[0][k].plot(t, run.qd[:, k], "k", lw=1, label="speed reading" if measured_only else "true")
         ax[0][k].plot(t, run.eta2[:, k], "C1--", lw=1, label="eta2_hat")
         ax[0][k].set(title=run.joints[k], ylabel="velocity (rad/s)")
-        ax[1][k].plot(t, sigma[:, k], "k", lw=0.8, label="true sigma")
+        if not measured_only:
+            ax[1][k].plot(t, sigma[:, k], "k", lw=0.8, label="true sigma")
         ax[1][k].plot(t, run.sigma_hat[:, k], "C3--", lw=1, label="sigma_hat")
         ax[1][k].set(xlabel="t (s)", ylabel="sigma (rad/s^2)")
     ax[0][0].legend()
@@ -86,7 +91,7 @@ def draw_all(loaded: Run, measured: Measured, out: Path, title: str) -> dict[str
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for i, name in enumerate(("x", "y")):
         ax[i].plot(t, pr[:, i], "k--", label="desired")
-        ax[i].plot(t, p[:, i], "C0", label="twin")
+        ax[i].plot(t, p[:, i], "C0", label=arm)
         ax[i].set(ylabel=f"{name} (m)")
         ax[i].legend(loc="upper right")
         ax[2].plot(t, (p[:, i] - pr[:, i]) * 1000.0, label=f"{name} error")

@@ -21,9 +21,10 @@ from ehgo_control.analysis.metrics import (
     true_sigma,
 )
 from ehgo_control.analysis.run import Run
+from ehgo_control.recording.run_data import TRUTH
 
 COUNTERS = ("late_commands", "ticks_before_first_command", "missed_commands", "watchdog_trips",
-            "duty_clipped_steps", "torque_off_steps")
+            "duty_clipped_steps", "torque_off_steps", "skipped_periods", "estops", "speed_trips", "board_errors")
 
 
 @dataclass
@@ -44,23 +45,32 @@ def measure(run: Run) -> Measured:
     t = d.t - d.t[0]
     args = (d.joints, t, d.q, d.r, d.qd, d.eta2, sigma, d.sigma_hat, d.u, d.u_raw, run.saturation)
     after = tracking_metrics(*args, from_t=run.transient_s, radius=run.radius)
+    seen = tracking_metrics(d.joints, t, d.y, *args[3:], from_t=run.transient_s, radius=run.radius)
     whole = tracking_metrics(*args, from_t=0.0, radius=run.radius)
     effort = (None if run.controller == "position" else
               effort_metrics(d.joints, t, d.u, d.u_raw, run.saturation, run.xi, d.period_s, run.transient_s))
     counted = {k: int(d.diagnostics.get(k, 0)) for k in COUNTERS}
+    gaps = missing_samples(d.t, d.period_s) - counted["skipped_periods"]
+    unanswered = max(gaps, d.unaligned + (d.unaligned_before if run.clock_mode == "lockstep" else 0))
     m: dict[str, Any] = {
         "scenario": run.scenario,
         "gains": run.gains_name,
         "controller": run.controller,
         "gain_values": run.gain_values,
         "transient_s": run.transient_s,
+        # A twin's errors are of its true angles; a real arm's (no ground truth) of the measured ones.
+        "errors_from": "true angles" if d.angles == TRUTH else "measured angles (no ground truth)",
         **after,
+        # The same from the encoders' angles: what a real arm's run can say, to set a twin's run beside it.
+        "measured_angles": {k: seen[k] for k in ("joint_error_max_rad", "ee_error_max_m", "ee_error_rms_m")},
         "effort": effort,
         "whole_run": whole,
-        # In lockstep every step answers a command, so a step without one in the bag was lost;
-        # on the wall clock the sim steps before the controller is up (counted by the sim apart).
-        "missing_samples": max(missing_samples(d.t, d.period_s), d.unaligned + (
-            d.unaligned_before if run.clock_mode == "lockstep" else 0)),
+        # In lockstep every step answers a command, so a step without one in the bag was lost. On the wall
+        # clock a state may go unanswered (the controller late or not yet up, a lossy link): counted as
+        # `unanswered_states`, not as lost from the recording (the arm's counts say what the recorder lost).
+        # A real arm's late host skips periods (`skipped_periods`): never published, neither lost nor unanswered.
+        "missing_samples": unanswered if run.clock_mode == "lockstep" else 0,
+        "unanswered_states": unanswered,
         **counted,
         "messages": d.counts,
         "missing_topics": sorted(d.missing),

@@ -7,15 +7,18 @@ from typing import Any
 
 
 def claims_table(metrics: dict[str, Any]) -> str:
+    measured = metrics.get("errors_from", "true angles") != "true angles"
+    source = "; errors from the MEASURED angles: no ground truth" if measured else ""
     lines = [f"Paper's claims vs this run ({metrics['scenario']}, gains {metrics['gains']}, after "
-             f"{metrics['transient_s']:g} s):",
+             f"{metrics['transient_s']:g} s{source}):",
              f"  {'claim':<24} {'paper':>10} {'measured':>12}  result"]
     for row in metrics["claims"]:
         verdict = "INCOMPLETE" if row["pass"] is None else "PASS" if row["pass"] else "FAIL"
         lines.append(f"  {row['claim']:<24} {'< ' + format(row['bound'], 'g'):>10} "
                      f"{row['measured']:>12.5f}  {verdict}")
     per = metrics["joint_error_max_rad"]
-    lines.append("  per joint max |q - r| (rad): " + ", ".join(f"{k} {v:.5f}" for k, v in per.items()))
+    lines.append(f"  per joint max |{'y' if measured else 'q'} - r| (rad): "
+                 + ", ".join(f"{k} {v:.5f}" for k, v in per.items()))
     lines.append(f"  tool error max {metrics['ee_error_max_m'] * 1000:.3f} mm "
                  f"({metrics['ee_error_max_pct']:.2f} % of the radius), rms {metrics['ee_error_rms_m'] * 1000:.3f} mm")
     eff = metrics.get("effort")

@@ -93,16 +93,16 @@ class Run:
         if transient >= span:
             transient = 0.5 * span  # a run shorter than the transient: score its second half
         ctl = controller_params(data)
-        disturbed = any(bool(v) for v in data.param("qarm_sim", "disturbance_enabled", [False]))
+        disturbed = any(bool(v) for v in data.arm_param("disturbance_enabled", [False]))
         claims = scen.claims if scen and scen.claims else (PAPER_DISTURBED if disturbed else PAPER_NOMINAL)
         return cls(
             data=data, scenario=name, transient_s=transient, claims=dict(claims),
             controller=info.get("controller", "ehgo"), gains_name=info.get("gains") or recorded_gains_name(ctl),
             controller_params=ctl, mu=mu_of(ctl, data.joints),
             saturation=np.array([float(ctl.get(f"{j}.saturation", math.inf)) for j in data.joints]),
-            xi=np.array([float(v) for v in data.param("qarm_sim", "xi", [1.0] * len(data.joints))]),
+            xi=np.array([float(v) for v in data.arm_param("xi", [1.0] * len(data.joints))]),
             radius=float(data.param("trajectory", "circle_radius", 0.1)), disturbed=disturbed,
-            clock_mode=str(data.param("qarm_sim", "clock_mode", "lockstep")),
+            clock_mode=str(data.arm_param("clock_mode", "lockstep")),
             gain_values={j: {g: ctl.get(f"{j}.{g}") for g in GAIN_NAMES} for j in data.joints})
 
 

@@ -16,7 +16,7 @@ from ehgo_control.analysis.analyze import add_video_options, video_options
 from ehgo_control.analysis.report import claims_table
 from ehgo_control.experiment.reports.matrix import run_matrix
 from ehgo_control.experiment.run.procs import ExperimentError
-from ehgo_control.experiment.run.runner import CONTROLLERS, RunSpec, run_one
+from ehgo_control.experiment.run.runner import ARMS, CONTROLLERS, RunSpec, run_one
 from ehgo_control.experiment.studies import recovery
 from ehgo_control.recording.mcap_files import RunReadError
 from ehgo_control.scenarios import ScenarioError
@@ -54,7 +54,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--graph-timeout", type=float, default=60.0,
                     help="wall seconds for the nodes to come up and match (default 60)")
     ap.add_argument("--duration", type=float, default=None, help="sim seconds (default: the scenario's, 16)")
-    ap.add_argument("--clock", choices=("lockstep", "wall"), default="lockstep")
+    ap.add_argument("--clock", choices=("lockstep", "wall"), default=None,
+                    help="lockstep (default with --arm sim) or wall (the only one with --arm hil-twin)")
+    ap.add_argument("--arm", choices=ARMS, default="sim",
+                    help="sim (default): the twin's node qarm_sim; hil-twin: the real arm's node qarm_hil on the twin "
+                    "board, in place of the sim (on the wall clock)")
     ap.add_argument("--real-time-factor", type=float, default=1.0, help="wall clock only")
     ap.add_argument("--composed", action="store_true",
                     help="run sim, controller and trajectory in one process (closed_loop) instead of three")
@@ -74,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--alpha", type=float, default=10.0, help="with --recovery: alpha1 = alpha2")
     add_video_options(ap)
     args = ap.parse_args(argv)
+    args.clock = args.clock or ("wall" if args.arm == "hil-twin" else "lockstep")
     try:
         video = video_options(args, progress=not args.no_progress)  # checked before the run
         if args.recovery:
@@ -85,9 +90,10 @@ def main(argv: list[str] | None = None) -> int:
         spec = RunSpec(scen, args.gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,
                        args.out, controller=args.controller, progress=not args.no_progress, composed=args.composed,
                        namespace=args.namespace, publish_clock=not args.no_clock, controller_exe=args.controller_exe,
-                       name=args.controller_name, graph_timeout_s=args.graph_timeout, video=video)
+                       name=args.controller_name, graph_timeout_s=args.graph_timeout, video=video, arm=args.arm)
         print(f"run_experiment: {scen.name} ({scen.description}), {spec.label} with {args.gains} gains, "
-              f"{spec.duration:g} s, {args.clock} clock{', composed' if args.composed else ''}")
+              f"{spec.duration:g} s, {args.clock} clock{', composed' if args.composed else ''}"
+              f"{', on qarm_hil with the twin board' if args.arm == 'hil-twin' else ''}")
         folder, metrics = run_one(spec)
         print_result(folder, metrics)
         if "video_error" in metrics:

@@ -1,7 +1,7 @@
 """ROS 2 node `trajectory`: streams joint references r_k1, r_k1_dot, r_k1_ddot in sim time.
 
 Subscribes joint_states (the first one fixes the start pose and time) and publishes on
-`reference` a trajectory_msgs/JointTrajectory window every `publish_every` states:
+`reference` a trajectory_msgs/JointTrajectory window every `publish_every` states (sooner when stamps skip):
 header.stamp = that state's stamp, points[i] at time_from_start = i / control_rate_hz
 (`horizon` points, so consecutive windows overlap), with positions, velocities and
 accelerations from the analytic reference (see ehgo_control/reference.py).
@@ -82,6 +82,7 @@ class TrajectoryNode(Node):
         self.since = 0
         self.ref: JointReference | None = None
         self.t0 = 0
+        self.window_end = -1  # the stamp of the last window's last point
         self.last_stamp = -1
         self.cache: dict[int, Reference] = {}
         self.pub = publisher(self, "reference")
@@ -158,8 +159,11 @@ class TrajectoryNode(Node):
             self._start(stamp, q0)
             self.since = 0
         self.last_stamp = stamp
-        if self.since % self.every == 0:
+        # Every `every` states, and sooner when the states' stamps skip periods (a real arm's late host):
+        # the last window must cover this state and the next `every - 1` periods.
+        if self.since % self.every == 0 or stamp + (self.every - 1) * self.period_ns > self.window_end:
             self._publish(stamp)
+            self.since = 0
         self.since += 1
 
     def _point(self, t_ns: int) -> Reference:
@@ -174,6 +178,7 @@ class TrajectoryNode(Node):
         return ref
 
     def _publish(self, stamp: int) -> None:
+        self.window_end = stamp + (self.horizon - 1) * self.period_ns
         msg = self._msg
         set_stamp(msg.header.stamp, stamp)
         for i, pt in enumerate(msg.points):

@@ -72,8 +72,11 @@ def load_run(path: Path | str) -> RunData:
         raise
     except Exception as exc:
         raise RunReadError(f"{file}: cannot read the bag ({type(exc).__name__}: {exc})".splitlines()[0]) from None
-    missing = sorted(t for t in used if t not in series)
+    measured_only = "ground_truth" not in series and "joint_states" in series  # a real arm's run
+    missing = sorted(t for t in used if t not in series and not (measured_only and t == "ground_truth"))
     needed = {*NEEDED, "joint_effort_cmd" if "joint_effort_cmd" in used else "controller_state"}
+    if measured_only:
+        needed = needed - {"ground_truth"} | {"joint_states"}
     if needed & set(missing):
         raise RunReadError(f"{file}: missing topic(s) {sorted(needed & set(missing))} needed for analysis")
     run = align_series(Path(path), series, counts, run_info, params, diag, recovered, missing)

@@ -31,6 +31,9 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "eta2": ("observer_state", "eta2"), "sigma_hat": ("observer_state", "sigma_hat"),
 }
 NEEDED = ("ground_truth", "reference")  # with the command: controller_state, or a user's joint_effort_cmd
+# A real arm's run has no ground truth: its samples are its states, its errors from the measured angles.
+MEASURED = {"q": ("joint_states", "y"), "qd": ("joint_states", "speed")}
+TRUTH, MEASURED_ONLY = "true", "measured"
 
 
 @dataclass
@@ -63,12 +66,22 @@ class RunData:
     unaligned_before: int = 0  # those before the first sample (the wall clock steps before the controller is up)
     parameter_changes: list[dict[str, Any]] = field(default_factory=list)  # runtime changes, with sim time
     signals: dict[str, dict[str, Vec]] = field(default_factory=dict)  # topic -> meaning -> (samples, joints)
+    angles: str = TRUTH  # q and qd are the true state (a twin), or the measured angles and speeds (a real arm)
 
     def param(self, node: str, name: str, default: Any) -> Any:
         """A recorded parameter of the node named `node` (in any namespace), else `default`."""
         for fqn, params in self.parameters.items():
             if fqn.endswith(f"/{node}") and name in params:
                 return params[name]
+        return default
+
+    def arm_param(self, name: str, default: Any) -> Any:
+        """A recorded parameter of the arm's node, the twin's or the real arm's (interface.ARM_NODES)."""
+        missing = object()
+        for node in interface.ARM_NODES:
+            value = self.param(node, name, missing)
+            if value is not missing:
+                return value
         return default
 
     def node_parameters(self, node: str) -> dict[str, Any] | None:
@@ -78,7 +91,7 @@ class RunData:
     @property
     def period_s(self) -> float:
         """The sim's control period T."""
-        return 1.0 / float(self.param("qarm_sim", "control_rate_hz", 500.0))
+        return 1.0 / float(self.arm_param("control_rate_hz", 500.0))
 
 
 @dataclass
@@ -115,10 +128,14 @@ def align_series(path: Path, series: Mapping[str, Mapping[int, Any]], counts: di
     command = "controller_state" if "controller_state" in series else "joint_effort_cmd"
     if command not in series:
         raise RunReadError(f"{path}: neither controller_state nor joint_effort_cmd was recorded")
-    stamps = sorted(set(series[command]).intersection(*(series[n] for n in NEEDED)))
+    truth = "ground_truth" if series.get("ground_truth") else "joint_states"
+    needed = (truth, "reference")
+    if truth not in series:
+        raise RunReadError(f"{path}: neither ground_truth nor joint_states was recorded")
+    stamps = sorted(set(series[command]).intersection(*(series[n] for n in needed)))
     if not stamps:
-        raise RunReadError(f"{path}: no sample has a command, ground truth and reference together")
-    joints = list(series["ground_truth"][stamps[0]].joint_names)
+        raise RunReadError(f"{path}: no sample has a command, {truth} and reference together")
+    joints = list(_joint_names(series[truth][stamps[0]]))
     nan = [np.nan] * len(joints)
     signals: dict[str, dict[str, Vec]] = {}
     for spec in aligned_topics():
@@ -138,12 +155,19 @@ def align_series(path: Path, series: Mapping[str, Mapping[int, Any]], counts: di
         signals["controller_state"] = {"e1": np.full_like(u, np.nan), "e2": np.full_like(u, np.nan),
                                        "u_raw": u, "u": u}
     empty = np.full((len(stamps), len(joints)), np.nan)
-    arrays = {col: signals.get(topic, {}).get(meaning, empty) for col, (topic, meaning) in COLUMNS.items()}
+    columns = COLUMNS if truth == "ground_truth" else {**COLUMNS, **MEASURED}
+    arrays = {col: signals.get(topic, {}).get(meaning, empty) for col, (topic, meaning) in columns.items()}
     t = np.asarray((np.asarray(stamps, dtype=np.int64) - stamps[0]) * 1e-9 + stamps[0] * 1e-9, dtype=np.float64)
     aligned = set(stamps)
-    lacking = [s for s in series["ground_truth"] if s <= stamps[-1] and s not in aligned]
+    lacking = [s for s in series[truth] if s <= stamps[-1] and s not in aligned]
     before = sum(1 for s in lacking if s < stamps[0])
     return RunData(path=path, joints=joints, t=t, counts=counts, run_info=run_info, parameters=params,
                    diagnostics=diag or {}, recovered=recovered, missing=missing or [],
                    unaligned=len(lacking) - before, unaligned_before=before, signals=signals,
-                   **cast("dict[str, Any]", arrays))
+                   angles=TRUTH if truth == "ground_truth" else MEASURED_ONLY, **cast("dict[str, Any]", arrays))
+
+
+def _joint_names(msg: Any) -> list[str]:
+    """The arm joints a state message names: a trajectory's joint_names, a JointState's names less the gripper."""
+    names = getattr(msg, "joint_names", None)
+    return list(names) if names is not None else [n for n in msg.name if n != interface.GRIPPER_JOINT]

@@ -81,7 +81,8 @@ class StatePublisher:
         self.hardware_id = f"qarm_{arm.kind}"
         self.diag_every = max(1, round(self.settings.control_rate_hz / max(self.settings.diagnostics_rate_hz, 1e-9)))
         info = {"backend": arm.kind, "clock_mode": self.settings.clock_mode,
-                "control_rate_hz": self.settings.control_rate_hz, "ground_truth": arm.has_ground_truth}
+                "control_rate_hz": self.settings.control_rate_hz, "ground_truth": arm.has_ground_truth,
+                "modes": list(arm.modes), "xi": [float(v) for v in getattr(arm, "xi", [])]}
         outbox.publisher("arm_info").publish(String(data=json.dumps(info)))
 
     def publish_state(self, republish: bool = False) -> None:
@@ -126,10 +127,14 @@ class StatePublisher:
                 KeyValue(key="disturbance", value=f"{tr.disturbance[k] if tr else 0.0:.6f}"),
                 KeyValue(key="duty_clipped_steps", value=str(int(loop.clip_steps[k]))),
             ]
+            temperature = getattr(arm, "temperature", None)  # a real arm's servos report theirs
+            if temperature is not None:
+                st.values.append(KeyValue(key="temperature_C", value=f"{temperature[k]:.1f}"))
             arr.status.append(st)
         self.counts["diagnostics"] += 1  # counted before it is built: its own counts include it
         summary = DiagnosticStatus(name=SIM_STATUS, hardware_id=self.hardware_id, level=DiagnosticStatus.OK)
-        summary.message = "torque on" if arm.torque_enabled else "torque off (watchdog)"
+        summary.message = ("torque on" if arm.torque_enabled else
+                           f"torque off ({'stopped: ' + loop.stopped if loop.stopped else 'watchdog'})")
         values: dict[str, Any] = {**self.counters(), **{f"published_{k}": v for k, v in self.counts.items()}}
         values.update({f"rejected_{k}": v for k, v in self.rejected().items()})
         values["sim_time"] = f"{loop.time:.6f}"

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from conftest import REPO
 
-EXES = ["qarm_sim", "ehgo_controller", "trajectory", "recorder", "closed_loop", "foxglove_live"]
+EXES = ["qarm_sim", "qarm_hil", "ehgo_controller", "trajectory", "recorder", "closed_loop", "foxglove_live"]
 
 
 def resolve(exe: str) -> Path:

@@ -19,8 +19,8 @@ ROS = ("rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "sensor_msgs
        "diagnostic_msgs", "rosgraph_msgs", "std_srvs", "visualization_msgs", "geometry_msgs")
 # The ROS-free cores: no rclpy and no message package, not even through what they import.
 PURE = ("ehgo_control.control", "qarm_sim.twin", "qarm_sim.loop", "qarm_sim.settings", "qarm_sim.kinematics",
-        "qarm_sim.validation", "qarm_sim.node.clock", "qarm_ros.interface", "qarm_ros.files", "qarm_ros.provenance",
-        "ehgo_control.analysis.metrics", "ehgo_control.scenarios")
+        "qarm_sim.hil", "qarm_sim.validation", "qarm_sim.node.clock", "qarm_ros.interface", "qarm_ros.files",
+        "qarm_ros.provenance", "ehgo_control.analysis.metrics", "ehgo_control.scenarios")
 MAX_LINES = 350
 
 

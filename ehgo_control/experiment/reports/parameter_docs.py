@@ -11,6 +11,7 @@ from ehgo_control.nodes.trajectory_node import PARAMS as TRAJECTORY
 from ehgo_control.recording.recorder_node import PARAMS as RECORDER
 from ehgo_control.viewing.foxglove_live import PARAMS as LIVE
 from qarm_ros.provenance import docs_dir
+from qarm_sim.hil.settings import PARAMS as HIL
 from qarm_sim.settings import PARAMS as SIM
 
 PARAMS_BEGIN, PARAMS_END = "<!-- params:begin -->", "<!-- params:end -->"
@@ -18,8 +19,8 @@ PARAMS_BEGIN, PARAMS_END = "<!-- params:begin -->", "<!-- params:end -->"
 
 def parameter_tables() -> str:
     out = []
-    for exe, params in (("qarm_sim", SIM), ("ehgo_controller", CONTROLLER), ("trajectory", TRAJECTORY),
-                        ("recorder", RECORDER), ("foxglove_live", LIVE)):
+    for exe, params in (("qarm_sim", SIM), ("qarm_hil", HIL), ("ehgo_controller", CONTROLLER),
+                        ("trajectory", TRAJECTORY), ("recorder", RECORDER), ("foxglove_live", LIVE)):
         out += [f"#### `{exe}`", "", "| parameter | default | meaning |", "|---|---|---|"]
         for name, (default, desc) in params.items():
             out.append(f"| `{name}` | `{default!r}` | {desc.replace('|', '/')} |")

@@ -40,11 +40,14 @@ from ehgo_control.experiment.run.procs import ExperimentError, NodeProc, cpu_by_
 from ehgo_control.scenarios import Scenario
 from ehgo_control.viewing.video import VideoOptions
 from qarm_ros.files import config_dir, params_file, params_file_values
+from qarm_ros.interface import HIL_ARM
 from qarm_ros.provenance import git_commit, utc_stamp
 from qarm_ros.transport import isolated_env
+from qarm_sim.hil.settings import PARAMS as HIL_PARAMS
 
-__all__ = ["ExperimentError", "RunSpec", "find_executable", "run_one"]
+__all__ = ["ARMS", "ExperimentError", "RunSpec", "find_executable", "run_one"]
 CONTROLLERS = MODES
+ARMS = ("sim", "hil-twin")  # the twin's node, or the real arm's node on the twin board
 
 
 def controller_overrides(controller: str, sim: dict[str, Any]) -> dict[str, Any]:
@@ -81,6 +84,7 @@ class RunSpec:
     name: str | None = None  # its name in tables (default: from the command)
     graph_timeout_s: float = 60.0  # wall seconds for every node to come up and match
     video: VideoOptions | None = None  # render the run after it (analyze_run --video)
+    arm: str = "sim"  # ARMS: hil-twin runs qarm_hil on the twin board in place of qarm_sim (wall clock)
 
     @property
     def label(self) -> str:
@@ -125,6 +129,21 @@ def own_command(command: str) -> list[str]:
     return [program, *words[1:]]
 
 
+def hil_twin_params(sim_over: dict[str, Any], twin_file: Path) -> dict[str, Any]:
+    """qarm_hil's parameters for a run on the twin board: the twin's that a real arm shares (the
+    disturbance is injected by the node, as on the arm), the twin itself in `twin_file`, and max_duty 1
+    (the board is the twin: the run compares the path through the HIL node, not the safety margins)."""
+    shared = {k: v for k, v in sim_over.items() if k in HIL_PARAMS}
+    return {**shared, "clock_mode": "wall", "start_paused": False, "real_time_factor": 1.0, "board": "twin",
+            "twin_params_file": str(twin_file), "start_on_loop": True, "max_duty": 1.0}
+
+
+def twin_only(sim_over: dict[str, Any]) -> dict[str, Any]:
+    """The twin behind the board: its physics, without the disturbance (the HIL node injects it)."""
+    return {**{k: v for k, v in sim_over.items() if not k.startswith("disturbance_")},
+            "disturbance_enabled": [False] * 4}
+
+
 def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
     """Run one experiment; return its folder and metrics. Raises ExperimentError."""
     folder = run_folder(spec).resolve()
@@ -138,7 +157,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
         "controller": spec.label, "controller_exe": spec.controller_exe or "", "clock": spec.clock,
         "duration_s": spec.duration,
         "layout": "composed" if spec.composed else "processes", "namespace": spec.namespace,
-        "transient_s": scen.transient_s, "git_commit": git_commit(),
+        "transient_s": scen.transient_s, "git_commit": git_commit(), "arm": spec.arm,
         "runner": " ".join(sys.argv),
     }
     sim_over = {**scen.sim, **spec.extra_sim, "clock_mode": spec.clock, "real_time_factor": spec.real_time_factor,
@@ -146,13 +165,18 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
                 "scenario": scen.name, "publish_clock": spec.publish_clock}
     if spec.controller == "position":
         sim_over["joint_modes"] = ["position"] * 4
+    arm = check_arm(spec)
+    twin = sim_over if arm == "qarm_sim" else twin_only(sim_over)
     files = {
-        "qarm_sim": node_params(cfg / "qarm_sim.yaml", "qarm_sim", sim_over),
+        "qarm_sim": node_params(cfg / "qarm_sim.yaml", "qarm_sim", twin),
         NODE: node_params(gains_file(spec.gains), NODE,
                                        {**scen.controller, **controller_overrides(spec.controller, sim_over),
                                         **spec.extra_controller, "wait_for_reference": True}),
         "trajectory": node_params(cfg / "trajectory.yaml", "trajectory", dict(scen.trajectory)),
     }
+    if arm != "qarm_sim":
+        twin_file = folder / "params" / "qarm_sim.yaml"
+        files[arm] = node_params(cfg / "qarm_hil.yaml", arm, hil_twin_params(sim_over, twin_file))
     env = dict(isolated_env(os.environ.copy()))
     env["QARM_EHGO_RUN_INFO"] = json.dumps(run_info)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
@@ -165,7 +189,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
     if spec.controller_exe is not None and spec.composed:
         raise ExperimentError("--controller-exe runs the controller in its own process: drop --composed")
     layout = {"closed_loop": list(files)} if spec.composed else {n: [n] for n in ("ehgo_controller", "trajectory",
-                                                                                    "qarm_sim")}
+                                                                                    arm)}
     try:
         for exe, nodes in layout.items():
             log = folder / "logs" / f"{exe}.log"
@@ -200,3 +224,18 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
                              f"(exit code {p.proc.returncode}); its log: {p.log}\n")
     metrics = analyze(folder, figures=True, quiet=True, video=spec.video)
     return folder, metrics
+
+
+def check_arm(spec: RunSpec) -> str:
+    """The arm's executable for spec.arm; ExperimentError for a combination a real arm's node cannot run."""
+    if spec.arm not in ARMS:
+        raise ExperimentError(f"--arm must be one of {ARMS}, got {spec.arm!r}")
+    if spec.arm == "sim":
+        return "qarm_sim"
+    if spec.clock != "wall":
+        raise ExperimentError("--arm hil-twin runs on the wall clock, as a real arm: drop --clock lockstep")
+    if spec.composed:
+        raise ExperimentError("--arm hil-twin runs the arm's node in its own process: drop --composed")
+    if spec.controller == "computed_torque":
+        raise ExperimentError("--arm hil-twin: computed_torque reads the twin's ground truth, which a real arm has not")
+    return HIL_ARM

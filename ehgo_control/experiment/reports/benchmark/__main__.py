@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ehgo_control.experiment.reports.benchmark.cores import bench_cores
+from ehgo_control.experiment.reports.benchmark.hil import bench_hil_twin
 from ehgo_control.experiment.reports.benchmark.loops import bench_loops, bench_viewing
 from ehgo_control.experiment.reports.benchmark.studies import bench_monte_carlo, bench_reading
 from ehgo_control.experiment.reports.benchmark.transport import bench_echo, bench_recorder
@@ -40,13 +41,14 @@ def main(argv: list[str] | None = None) -> int:
         res["viewing"] = bench_viewing(args.out, 1e6 / res["loops"]["processes_lockstep"]["steps_per_s"])
         res["recorder"] = bench_recorder()
         res["reading"] = bench_reading(args.out / "processes_lockstep")
+        res["hil"] = bench_hil_twin(args.out)
     (args.out / "benchmark.json").write_text(json.dumps(res, indent=2))
     print("| figure | value |\n|---|---|")
     for group, values in res.items():
         for key, val in values.items():
             if isinstance(val, dict):
                 for k2, v2 in val.items():
-                    print(f"| {group}.{key}.{k2} | {v2:.4g} |")
+                    print(f"| {group}.{key}.{k2} | {float(v2):.4g} |")
             else:
                 print(f"| {group}.{key} | {val:.4g} |")
     print(f"written: {args.out / 'benchmark.json'}")

@@ -1,0 +1,147 @@
+"""`ros2 run qarm_ehgo qarm_hil -p board:=twin` as a user runs it: zero PWM on every way out (SIGINT,
+SIGTERM, the controller killed), secure and clear refusals at start-up, and a run_experiment on the twin
+board that tracks as the sim's own wall-clock run does."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import pytest
+from conftest import RUN, RunWatch
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from qarm_ros import interface
+from qarm_ros.launch import package_executable
+
+PWM = [11000, 11001, 11002, 11003]
+
+
+def exe(name: str) -> str:
+    path = package_executable(name)
+    assert path is not None, f"{name} is not installed"
+    return str(path)
+
+
+def start_hil(tmp_path: Path, *extra: str) -> tuple[subprocess.Popen[str], Path]:
+    log = tmp_path / "board.json"
+    cmd = [exe("qarm_hil"), "--ros-args", "-p", "board:=twin", "-p", "record:=false", "-p", f"twin_board_log:={log}",
+           *extra]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True), log
+
+
+def last_writes(log: Path) -> list[dict[int, float]]:
+    return [dict(zip(w["channels"], w["values"], strict=True)) for w in json.loads(log.read_text())]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_ends_with_zero_pwm_on_every_joint_before_the_card_closes(ros, tmp_path, sig):
+    proc, log = start_hil(tmp_path)
+    probe = ros.add(Node("probe", namespace="/qarm"))
+    cmd = probe.create_publisher(JointState, "joint_effort_cmd", 50)
+    duty: list[list[float]] = []
+    probe.create_subscription(JointState, "pwm_duty", lambda m: duty.append(list(m.effort)), 50)
+    probe.create_subscription(JointState, "joint_states", lambda m: cmd.publish(JointState(
+        header=m.header, name=list(interface.ARM_JOINTS), effort=[1.0, 1.0, -1.0, 1.0])), 50)
+    try:
+        ros.spin_until(lambda: len(duty) > 20 and all(abs(d) > 0.05 for d in duty[-1]), 60.0, "the motors driven")
+    finally:
+        proc.send_signal(sig)
+        _out, err = proc.communicate(timeout=30)
+    assert proc.returncode in (0, -sig), err[-2000:]
+    writes = last_writes(log)
+    assert [writes[-1][c] for c in PWM] == [0.0] * 4, writes
+    assert any(abs(w[c]) > 0.05 for w in writes[:-1] for c in PWM)  # it was driving until then
+
+
+def test_the_controller_killed_leaves_zero_pwm_by_the_watchdog(ros, tmp_path):
+    proc, _log = start_hil(tmp_path)
+    ctl = subprocess.Popen([exe("ehgo_controller"), "--ros-args", "-p", "wait_for_reference:=false"],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    watch = RunWatch(ros)
+    probe = ros.add(Node("probe", namespace="/qarm"))
+    duty: list[list[float]] = []
+    probe.create_subscription(JointState, "pwm_duty", lambda m: duty.append(list(m.effort)), 50)
+    try:
+        ros.spin_until(lambda: int(watch.sim.get("commands", 0)) > 200, 60.0, "the controller's commands")
+        assert int(watch.sim.get("watchdog_trips", 0)) == 0
+        ctl.send_signal(signal.SIGKILL)
+        ctl.wait(timeout=10)
+        ros.spin_until(lambda: int(watch.sim.get("watchdog_trips", 0)) >= 1, 30.0, "the watchdog")
+        n = len(duty)
+        ros.spin_until(lambda: len(duty) > n + 20, 30.0, "duty after the trip")
+        assert all(d == [0.0] * 4 for d in duty[n:])
+    finally:
+        ctl.kill()
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=30)
+
+
+def one_line_error(cmd: list[str], env: dict[str, str] | None = None) -> str:
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=60, env=env)
+    assert out.returncode == 2, (out.returncode, out.stderr)
+    lines = [ln for ln in out.stderr.splitlines() if "error:" in ln]
+    assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr
+    return lines[0]
+
+
+def test_without_quanser_s_sdk_the_node_says_what_to_install():
+    line = one_line_error([exe("qarm_hil")])
+    assert "Quanser" in line and "quanser.hardware" in line and "board:=twin" in line
+
+
+def test_a_discovery_range_wider_than_localhost_is_refused_unless_asked_for():
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+    line = one_line_error([exe("qarm_hil"), "--ros-args", "-p", "board:=twin", "-p", "record:=false"], env)
+    assert "allow_network_discovery" in line and "ROS_AUTOMATIC_DISCOVERY_RANGE" in line
+    for bad, name in (("clock_mode:=lockstep", "clock_mode"), ("max_duty:=1.5", "max_duty"),
+                      ("start_paused:=true", "start_paused")):
+        assert name in one_line_error([exe("qarm_hil"), "--ros-args", "-p", "board:=twin", "-p", bad])
+
+
+def metrics(folder: Path) -> dict[str, Any]:
+    return json.loads((folder / "metrics.json").read_text())
+
+
+def test_run_experiment_puts_qarm_hil_on_the_twin_board_in_place_of_the_sim(tmp_path):
+    """The unchanged controller through qarm_hil on the twin board, on the wall clock, recorded and analysed
+    without ground truth. What holds on a busy machine is asserted; how it compares with the sim's own
+    wall-clock run (within 20 % on a quiet one) is the benchmark's (benchmark/hil.py, docs/real_arm.md)."""
+    out = tmp_path / "hil"
+    res = subprocess.run([RUN, "--arm", "hil-twin", "--duration", "6", "--out", str(out),
+                          "--no-progress"], capture_output=True, text=True, timeout=400)
+    assert res.returncode in (0, 3), res.stderr[-3000:]  # 3: a loaded host made the recorder lose messages
+    m = metrics(out)
+    assert "MEASURED angles" in res.stdout and m["errors_from"].startswith("measured")
+    assert "ground_truth" not in m["sim_published"] and m["messages"].get("/qarm/ground_truth", 0) == 0
+    assert m["run_info"]["arm"] == "hil-twin" and m["samples"] > 1000
+    assert m["ee_error_rms_m"] < 0.01 and m["measured_angles"]["ee_error_rms_m"] == m["ee_error_rms_m"]
+    assert m["missing_samples"] == 0  # wall clock: unanswered states and skipped periods are counted apart
+    assert {"unanswered_states", "skipped_periods", "speed_trips", "estops"} <= set(m)
+    assert (out / "figures" / "fig4_joints.png").is_file()
+    with pytest.raises(subprocess.CalledProcessError):
+        subprocess.run([RUN, "--arm", "hil-twin", "--clock", "lockstep", "--out", str(tmp_path / "x")], check=True,
+                       capture_output=True, timeout=60)
+
+
+def test_duty_step_sets_the_arm_s_response_beside_the_twin_s(tmp_path):
+    """The bring-up tool on the twin board (the base in PWM, the rest held in position mode): the arm's
+    response and the twin's to the same applied duty agree, and the duty stays within max_duty."""
+    proc, _log = start_hil(tmp_path, "-p", "joint_modes:=[pwm, position, position, position]", "-p", "max_duty:=0.1")
+    try:
+        res = subprocess.run([RUN.replace("run_experiment", "duty_step"), "--duty", "0.2", "--seconds", "0.6",
+                              "--out", str(tmp_path / "step")], capture_output=True, text=True, timeout=120)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=30)
+    assert res.returncode == 0, res.stderr[-2000:]
+    got = json.loads((tmp_path / "step" / "duty_step.json").read_text())
+    assert (tmp_path / "step" / "duty_step.png").stat().st_size > 10_000
+    assert got["backend"] == "hil_twin" and got["moved_rad"] > 0.05
+    assert abs(got["moved_rad"] - got["twin_moved_rad"]) < 0.1 * got["twin_moved_rad"]
+    assert got["peak_speed"] < 0.35  # a 0.2 step bounded to max_duty 0.1: 0.27 rad/s, not twice that
