@@ -8,6 +8,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -57,6 +58,38 @@ def test_a_signal_ends_with_zero_pwm_on_every_joint_before_the_card_closes(ros, 
     writes = last_writes(log)
     assert [writes[-1][c] for c in PWM] == [0.0] * 4, writes
     assert any(abs(w[c]) > 0.05 for w in writes[:-1] for c in PWM)  # it was driving until then
+
+
+BUG = """
+import sys
+from qarm_sim.node import hil_node
+made = hil_node.QArmHILNode.counters
+calls = [0]
+def counters(self):
+    calls[0] += 1
+    if calls[0] > 150:  # the 150th diagnostics, 3 s in: a bug in a callback
+        raise RuntimeError("a bug")
+    return made(self)
+hil_node.QArmHILNode.counters = counters
+sys.exit(hil_node.main(["qarm_hil", "--ros-args", "-p", "board:=twin", "-p", "record:=false",
+                        "-p", "twin_board_log:=" + sys.argv[1]]))
+"""
+
+
+def test_an_exception_in_the_node_ends_with_zero_pwm_before_the_card_closes(ros, tmp_path):
+    log = tmp_path / "board.json"
+    proc = subprocess.Popen([sys.executable, "-c", BUG, str(log)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    probe = ros.add(Node("probe", namespace="/qarm"))
+    cmd = probe.create_publisher(JointState, "joint_effort_cmd", 50)
+    probe.create_subscription(JointState, "joint_states", lambda m: cmd.publish(JointState(
+        header=m.header, name=list(interface.ARM_JOINTS), effort=[1.0, 1.0, -1.0, 1.0])), 50)
+    ros.spin_until(lambda: proc.poll() is not None, 60.0, "the node to fail")
+    _out, err = proc.communicate(timeout=30)
+    assert proc.returncode != 0 and "a bug" in err
+    writes = last_writes(log)
+    assert [writes[-1][c] for c in PWM] == [0.0] * 4, writes
+    assert any(abs(w[c]) > 0.05 for w in writes[:-1] for c in PWM)
 
 
 def test_the_controller_killed_leaves_zero_pwm_by_the_watchdog(ros, tmp_path):
