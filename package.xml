@@ -28,6 +28,7 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-pandas</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -23,12 +24,19 @@ from ehgo_control.viewing.video import BACKENDS, VideoError, VideoOptions, parse
 
 
 def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoOptions | None = None,
-            run: Run | None = None) -> dict[str, Any]:
-    """The whole pipeline for one run (read from `path` unless given): its metrics, with the paths written."""
+            run: Run | None = None, export: Sequence[str] = ()) -> dict[str, Any]:
+    """The whole pipeline for one run (read from `path` unless given): its metrics, with the paths written;
+    `export`: formats of analysis.export to write the run's frame in (RUN/export/)."""
     run = run or load(path)
     measured = measure(run)
     metrics = measured.values
     folder = run.folder
+    if export:
+        from ehgo_control.analysis.export import export_run  # pandas and pyarrow: only for exports
+        from ehgo_control.analysis.runs import RecordedRun  # pandas: only for exports
+
+        rec = RecordedRun(run, measured)
+        metrics["exports"] = [str(export_run(rec, fmt)) for fmt in export]
     if figures:
         from ehgo_control.analysis.figures import draw_all  # matplotlib: loaded only when figures are drawn
 
@@ -46,6 +54,8 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
             print(f"note: at sim time {c['sim_time']:.3f} s {c['node']} set {c['name']} = {c['value']}")
         print(claims_table(metrics))
         print(f"metrics: {out}")
+        for written in metrics.get("exports", []):
+            print(f"export:  {written}")
     if video is not None:  # last, from the run read above: a failed video loses nothing else
         try:
             metrics["video"] = str(write_video(data, folder, video))
@@ -73,11 +83,27 @@ def video_options(args: argparse.Namespace, progress: bool = True) -> VideoOptio
                         progress)
 
 
+def export_results(path: Path, formats: Sequence[str]) -> bool:
+    """Export `path` as a results table when it is one (analysis.export.results_file); False otherwise."""
+    from ehgo_control.analysis import export  # pandas and pyarrow: only for exports
+
+    results = export.results_file(path)
+    if results is None:
+        return False
+    kind, rows, info = export.results_rows(results)
+    for fmt in formats:
+        print(f"export:  {export.export_table(rows, kind, fmt, results.parent / 'export', info)}")
+    return True
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="analyze_run", description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="+", type=Path, help="run folders or .mcap files")
+    ap.add_argument("runs", nargs="+", type=Path, help="run folders or .mcap files; with --export also results "
+                    "(robustness.json, summary.json of --all, verdict.json of tune --compare, or their folders)")
     ap.add_argument("--no-figures", action="store_true")
     ap.add_argument("--out", type=Path, default=None, help="where a comparison of several runs goes")
+    ap.add_argument("--export", nargs="+", default=[], choices=("parquet", "csv", "mat"), metavar="FORMAT",
+                    help="also write the run's samples as parquet (pandas), csv and/or mat (MATLAB) in RUN/export/")
     add_video_options(ap)
     args = ap.parse_args(argv)
     results: list[tuple[Run, dict[str, Any]]] = []
@@ -88,9 +114,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"analyze_run: error: {exc}", file=sys.stderr)
         return 1
     for p in args.runs:
+        if args.export and export_results(p, args.export):  # a table of results: exported, nothing to analyse
+            continue
         try:
             run = load(p)
-            metrics = analyze(p, figures=not args.no_figures, video=video, run=run)
+            metrics = analyze(p, figures=not args.no_figures, video=video, run=run, export=args.export)
             results.append((run, metrics))
             if "video_error" in metrics:
                 raise VideoError(metrics["video_error"])

@@ -19,6 +19,7 @@ import yaml
 from conftest import RUN, RunWatch
 
 from ehgo_control.testing.harness import ros_session
+from qarm_ros.qos import LOOP_DEPTH
 
 
 def _recorder_pid(folder: Path, timeout: float = 60.0) -> int:
@@ -48,8 +49,13 @@ def _stalled_run(tmp_path: Path, backpressure: bool, stalls: int = 1, stall_s: f
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     pid = _recorder_pid(out)
     with ros_session() as ros:
-        RunWatch(ros).until_sim_time(1.0, proc)
-    for _ in range(stalls):  # a page-fault storm or a slow disk
+        watch = RunWatch(ros)
+        watch.until_sim_time(1.0, proc)
+        if not backpressure:  # held until the sim has stepped 3 histories on: a loss whatever the machine's speed
+            os.kill(pid, signal.SIGSTOP)
+            watch.until_sim_time(watch.sim_time + 3 * LOOP_DEPTH / 500.0, proc)
+            os.kill(pid, signal.SIGCONT)
+    for _ in range(stalls if backpressure else 0):  # a page-fault storm or a slow disk
         os.kill(pid, signal.SIGSTOP)
         time.sleep(stall_s)
         os.kill(pid, signal.SIGCONT)

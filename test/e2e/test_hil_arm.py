@@ -61,13 +61,11 @@ def test_a_signal_ends_with_zero_pwm_on_every_joint_before_the_card_closes(ros, 
 
 
 BUG = """
-import sys
+import os, sys
 from qarm_sim.node import hil_node
 made = hil_node.QArmHILNode.counters
-calls = [0]
 def counters(self):
-    calls[0] += 1
-    if calls[0] > 150:  # the 150th diagnostics, 3 s in: a bug in a callback
+    if os.path.exists(sys.argv[2]):  # the test says when: a bug in a callback
         raise RuntimeError("a bug")
     return made(self)
 hil_node.QArmHILNode.counters = counters
@@ -77,19 +75,25 @@ sys.exit(hil_node.main(["qarm_hil", "--ros-args", "-p", "board:=twin", "-p", "re
 
 
 def test_an_exception_in_the_node_ends_with_zero_pwm_before_the_card_closes(ros, tmp_path):
-    log = tmp_path / "board.json"
-    proc = subprocess.Popen([sys.executable, "-c", BUG, str(log)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    log, trigger = tmp_path / "board.json", tmp_path / "fail_now"
+    proc = subprocess.Popen([sys.executable, "-c", BUG, str(log), str(trigger)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
     probe = ros.add(Node("probe", namespace="/qarm"))
     cmd = probe.create_publisher(JointState, "joint_effort_cmd", 50)
+    duty: list[list[float]] = []
+    probe.create_subscription(JointState, "pwm_duty", lambda m: duty.append(list(m.effort)), 50)
     probe.create_subscription(JointState, "joint_states", lambda m: cmd.publish(JointState(
         header=m.header, name=list(interface.ARM_JOINTS), effort=[1.0, 1.0, -1.0, 1.0])), 50)
-    ros.spin_until(lambda: proc.poll() is not None, 60.0, "the node to fail")
+    try:
+        ros.spin_until(lambda: len(duty) > 20 and all(abs(d) > 0.05 for d in duty[-1]), 60.0, "the motors driven")
+        trigger.touch()
+        ros.spin_until(lambda: proc.poll() is not None, 60.0, "the node to fail")
+    finally:
+        proc.kill()
     _out, err = proc.communicate(timeout=30)
     assert proc.returncode != 0 and "a bug" in err
     writes = last_writes(log)
     assert [writes[-1][c] for c in PWM] == [0.0] * 4, writes
-    assert any(abs(w[c]) > 0.05 for w in writes[:-1] for c in PWM)
 
 
 def test_the_controller_killed_leaves_zero_pwm_by_the_watchdog(ros, tmp_path):

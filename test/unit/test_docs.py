@@ -9,13 +9,22 @@ import pytest
 from conftest import REPO
 
 from ehgo_control.experiment.reports import matrix
-from ehgo_control.experiment.reports.parameter_docs import PARAMS_BEGIN, PARAMS_END, parameter_tables
+from ehgo_control.experiment.reports.parameter_docs import (
+    COLUMNS_BEGIN,
+    COLUMNS_END,
+    PARAMS_BEGIN,
+    PARAMS_END,
+    columns_table,
+    parameter_tables,
+)
 
 
 def test_the_reference_lists_every_parameter_as_the_nodes_declare_it():
     text = (REPO / "docs" / "reference.md").read_text()
     block = text.split(PARAMS_BEGIN, 1)[1].split(PARAMS_END, 1)[0].strip()
     assert block == parameter_tables().strip(), "run: python -m ehgo_control.experiment.reports.parameter_docs"
+    block = text.split(COLUMNS_BEGIN, 1)[1].split(COLUMNS_END, 1)[0].strip()
+    assert block == columns_table().strip(), "run: python -m ehgo_control.experiment.reports.parameter_docs"
 
 
 def test_the_readme_is_a_front_page_that_links_the_docs():
