@@ -19,7 +19,10 @@ from qarm_sim.kinematics import tool_points
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
-    fig.tight_layout()
+    """A fixed layout (no tight-layout pass: it cost a third of the drawing), then the file."""
+    w, h = fig.get_size_inches()  # margins in inches: the labels' room whatever the figure's size
+    fig.subplots_adjust(left=0.85 / w, right=1.0 - 0.25 / w, bottom=0.6 / h, top=1.0 - 0.7 / h, hspace=0.35,
+                        wspace=0.35)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -1,9 +1,12 @@
-"""Read a recorded run into aligned numpy arrays, with rosbags (independent of the writer).
+"""Read a recorded run into aligned numpy arrays.
 
 Messages are aligned on their header stamps (sim time), read by the wire interface's field
-meanings (run_data). A bag left without its summary by a SIGKILL is first recovered: its
-complete records are streamed into a new, indexed bag under `<run>/recovered/`, which is then
-read. A sim reset (sim time going back) starts a new segment; the last one is kept.
+meanings (run_data). Two ways to the same arrays: fixed-offset views of the payloads
+(fast_read: no message deserialised), and, where a bag has no fixed layout, every message
+deserialised with rosbags (independent of the writer; the tests hold the two equal). A bag left
+without its summary by a SIGKILL is first recovered: its complete records are streamed into a
+new, indexed bag under `<run>/recovered/`, which is then read. A sim reset (sim time going back)
+starts a new segment; the last one is kept.
 """
 
 from __future__ import annotations
@@ -11,20 +14,99 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
+from ehgo_control.recording.cdr_views import Bag, channel_messages
+from ehgo_control.recording.fast_read import NoFastPath, few_messages, read_topics, sim_time_order
 from ehgo_control.recording.mcap_files import RunReadError, read_metadata, readable_bag
-from ehgo_control.recording.run_data import COLUMNS, NEEDED, RefPoint, RunData, align_series, aligned_topics
+from ehgo_control.recording.run_data import (
+    COLUMNS,
+    NEEDED,
+    RefPoint,
+    RunData,
+    align_arrays,
+    align_series,
+    aligned_topics,
+)
 from qarm_ros.interface import SIM_STATUS, window_points
 from qarm_ros.stamps import stamp_to_ns
 
 IN_FLIGHT_NS = 500_000_000  # after a reset, a message stamped this far past the newest state is from before it
+STORE = get_typestore(Stores.ROS2_JAZZY)
 
 
 def load_run(path: Path | str) -> RunData:
     """Read `path` (a run folder or an .mcap file) into arrays aligned on sim time."""
     file, recovered = readable_bag(Path(path))
+    if not recovered:
+        try:
+            return load_fast(Path(path), file)
+        except NoFastPath:
+            pass
+    return load_messages(Path(path), file, recovered)
+
+
+def _needed(file: Path, present: set[str], used: set[str]) -> list[str]:
+    """The topics the analysis uses that the bag lacks; RunReadError when one it needs is among them."""
+    measured_only = "ground_truth" not in present and "joint_states" in present  # a real arm's run
+    missing = sorted(t for t in used if t not in present and not (measured_only and t == "ground_truth"))
+    needed = {*NEEDED, "joint_effort_cmd" if "joint_effort_cmd" in used else "controller_state"}
+    if measured_only:
+        needed = needed - {"ground_truth"} | {"joint_states"}
+    if needed & set(missing):
+        raise RunReadError(f"{file}: missing topic(s) {sorted(needed & set(missing))} needed for analysis")
+    return missing
+
+
+def _sim_status(msg: Any) -> dict[str, str] | None:
+    for st in msg.status:
+        if st.name == SIM_STATUS:
+            return {kv.key: kv.value for kv in st.values}
+    return None
+
+
+def load_fast(path: Path, file: Path) -> RunData:
+    """load_run through fixed-offset views (fast_read); NoFastPath where the bag has no fixed layout."""
+    run_info, params = read_metadata(file)
+    try:
+        bag = Bag(file, cached=True)
+    except RunReadError as exc:
+        raise NoFastPath(str(exc)) from None
+    topics, counts = read_topics(bag)
+    used = {topic for topic, _m in COLUMNS.values()}
+    if "controller_state" not in topics:
+        used.add("joint_effort_cmd")
+    missing = _needed(file, set(topics), used)
+    gt = [t for t in counts if t.rsplit("/", 1)[-1] == "ground_truth" and counts[t]]
+    gt_log = gt_stamp = np.zeros(0, dtype=np.int64)
+    if gt:
+        gt_log, gt_stamp = sim_time_order(bag, gt[0])
+        if np.any(np.diff(gt_stamp) < 0):
+            raise NoFastPath("the sim was reset: segments")
+    diag: dict[str, str] = {}
+    changes: list[dict[str, Any]] = []
+    for full in counts:
+        name = full.rsplit("/", 1)[-1]
+        if name == "diagnostics" and counts[full]:
+            for _log, data in reversed(channel_messages(bag, full)):  # the newest with the sim's counts
+                found = _sim_status(STORE.deserialize_cdr(data, "diagnostic_msgs/msg/DiagnosticArray"))
+                if found is not None:
+                    diag = found
+                    break
+        elif name == "parameter_events" and counts[full]:
+            for log, msg in few_messages(bag, full, "rcl_interfaces/msg/ParameterEvent"):
+                k = int(np.searchsorted(gt_log, log, side="right")) - 1
+                newest = int(gt_stamp[k]) if k >= 0 else 0
+                changes += [{**c, "sim_time": max(newest, 0) * 1e-9, "segment": 1} for c in parameter_changes(msg)]
+    run = align_arrays(path, topics, counts, run_info, params, diag, False, missing)
+    run.segments, run.parameter_changes = 1, changes
+    return run
+
+
+def load_messages(path: Path, file: Path, recovered: bool) -> RunData:
+    """load_run message by message, with rosbags: any bag, resets and recovered copies included."""
     run_info, params = read_metadata(file)
     series: dict[str, dict[int, Any]] = {}
     wanted = {t.name for t in aligned_topics()}
@@ -46,9 +128,7 @@ def load_run(path: Path | str) -> RunData:
                 name = con.topic.rsplit("/", 1)[-1]
                 msg: Any = reader.deserialize(raw, con.msgtype)
                 if name == "diagnostics":
-                    for st in msg.status:
-                        if st.name == SIM_STATUS:
-                            diag = {kv.key: kv.value for kv in st.values}
+                    diag = _sim_status(msg) or diag
                     continue
                 if name == "parameter_events":  # timed by the sim's newest state when it was recorded
                     changes += [{**c, "sim_time": max(newest, 0) * 1e-9, "segment": segments}
@@ -72,14 +152,8 @@ def load_run(path: Path | str) -> RunData:
         raise
     except Exception as exc:
         raise RunReadError(f"{file}: cannot read the bag ({type(exc).__name__}: {exc})".splitlines()[0]) from None
-    measured_only = "ground_truth" not in series and "joint_states" in series  # a real arm's run
-    missing = sorted(t for t in used if t not in series and not (measured_only and t == "ground_truth"))
-    needed = {*NEEDED, "joint_effort_cmd" if "joint_effort_cmd" in used else "controller_state"}
-    if measured_only:
-        needed = needed - {"ground_truth"} | {"joint_states"}
-    if needed & set(missing):
-        raise RunReadError(f"{file}: missing topic(s) {sorted(needed & set(missing))} needed for analysis")
-    run = align_series(Path(path), series, counts, run_info, params, diag, recovered, missing)
+    missing = _needed(file, set(series), used)
+    run = align_series(path, series, counts, run_info, params, diag, recovered, missing)
     run.segments, run.parameter_changes = segments, changes
     return run
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import zstandard
@@ -35,54 +37,104 @@ def _joint_state_layout(payload: bytes) -> tuple[int, int, int]:
     return names_end, _cdr_align(off + 4, 8), count
 
 
-def channel_payloads(file: Path, topic: str) -> np.ndarray:
-    """Every payload of `topic` as rows of a (messages, size) uint8 array, when all have one size.
+def channel_payloads(file: Path | Bag, topic: str) -> np.ndarray:
+    """Every payload of `topic` as rows of a (messages, size) uint8 array, when all have one size."""
+    return channel_records(file, topic)[0]
 
-    Vectorised through the MCAP index: for each chunk, the channel's MessageIndex gives the
-    offsets of its messages in the decompressed chunk, and numpy gathers them in one go, so
-    no Python code runs per message. Raises RunReadError when sizes differ or the file has
-    no index (use load_run, which recovers such files).
-    """
-    with open(file, "rb") as f:
-        summary = make_reader(f).get_summary()
-        if summary is None:
+
+class Bag:
+    """An indexed MCAP file's summary, read once, and its chunks, each decompressed once (`cached`)."""
+
+    def __init__(self, file: Path, cached: bool = False) -> None:
+        self.file = file
+        with open(file, "rb") as f:
+            self.summary = make_reader(f).get_summary()
+        if self.summary is None:
             raise RunReadError(f"{file}: no summary (unfinished file); use load_run")
-        ids = [c.id for c in summary.channels.values() if c.topic == topic]
-        if not ids:
-            return np.zeros((0, 0), dtype=np.uint8)
-        cid = ids[0]
-        rows: list[np.ndarray] = []
-        size = -1
-        dctx = zstandard.ZstdDecompressor()
-        for ci in summary.chunk_indexes:
-            if cid not in ci.message_index_offsets:
-                continue
-            f.seek(ci.message_index_offsets[cid])
-            head = f.read(1 + 8 + 2 + 4)
-            n_bytes = int.from_bytes(head[11:15], "little")
-            pairs = np.frombuffer(f.read(n_bytes), dtype="<u8").reshape(-1, 2)
-            f.seek(ci.chunk_start_offset)
-            rec = f.read(ci.chunk_length)
-            comp_len = int.from_bytes(rec[37:41], "little")
-            comp = rec[41:41 + comp_len].decode()
-            body = rec[41 + comp_len + 8:]
-            if comp == "zstd":
-                data = dctx.decompress(body, max_output_size=ci.uncompressed_size)
-            elif comp == "":
-                data = body
-            else:
-                raise RunReadError(f"{file}: chunk compression {comp!r} has no fast path; use load_run")
-            buf = np.frombuffer(data, dtype=np.uint8)
-            offs = pairs[:, 1].astype(np.int64)
-            lengths = buf[offs[:, None] + 1 + np.arange(8)].copy().view("<u8")[:, 0].astype(np.int64)
-            sizes = lengths - 22  # channel id, sequence, log time, publish time
-            if len(sizes) and (size < 0):
-                size = int(sizes[0])
-            if np.any(sizes != size):
-                raise RunReadError(f"{file}: {topic} messages differ in size; use load_run")
-            start = offs + 1 + 8 + 22
-            rows.append(buf[start[:, None] + np.arange(size)])
-    return np.concatenate(rows) if rows else np.zeros((0, 0), dtype=np.uint8)
+        self.cached = cached
+        self._chunks: dict[int, np.ndarray] = {}
+        self._dctx = zstandard.ZstdDecompressor()
+
+    def channel_id(self, topic: str) -> int | None:
+        assert self.summary is not None
+        return next((c.id for c in self.summary.channels.values() if c.topic == topic), None)
+
+    def chunks(self, topic: str) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """Per chunk holding `topic`'s messages: the decompressed chunk and the offsets of its messages
+        (from the channel's MessageIndex, in log-time order); chunks in the file's order."""
+        assert self.summary is not None
+        cid = self.channel_id(topic)
+        if cid is None:
+            return
+        with open(self.file, "rb") as f:
+            for ci in self.summary.chunk_indexes:
+                if cid not in ci.message_index_offsets:
+                    continue
+                f.seek(ci.message_index_offsets[cid])
+                head = f.read(1 + 8 + 2 + 4)
+                n_bytes = int.from_bytes(head[11:15], "little")
+                pairs = np.frombuffer(f.read(n_bytes), dtype="<u8").reshape(-1, 2)
+                buf = self._chunks.get(ci.chunk_start_offset)
+                if buf is None:
+                    buf = self._decompress(f, ci)
+                    if self.cached:
+                        self._chunks[ci.chunk_start_offset] = buf
+                yield buf, pairs[:, 1].astype(np.int64)
+
+    def _decompress(self, f: Any, ci: Any) -> np.ndarray:
+        f.seek(ci.chunk_start_offset)
+        rec = f.read(ci.chunk_length)
+        comp_len = int.from_bytes(rec[37:41], "little")
+        comp = rec[41:41 + comp_len].decode()
+        body = rec[41 + comp_len + 8:]
+        if comp == "zstd":
+            data = self._dctx.decompress(body, max_output_size=ci.uncompressed_size)
+        elif comp == "":
+            data = body
+        else:
+            raise RunReadError(f"{self.file}: chunk compression {comp!r} has no fast path; use load_run")
+        return np.frombuffer(data, dtype=np.uint8)
+
+
+def _bag(file: Path | Bag) -> Bag:
+    return file if isinstance(file, Bag) else Bag(file)
+
+
+def channel_records(file: Path | Bag, topic: str) -> tuple[np.ndarray, np.ndarray]:
+    """Every payload of `topic` as rows of a (messages, size) uint8 array, when all have one size, and
+    each message's log time (ns), in the file's order (chunks in order, by log time within each).
+
+    Vectorised through the MCAP index: numpy gathers each chunk's messages in one go, so no
+    Python code runs per message. Raises RunReadError when sizes differ or the file has no
+    index (use load_run, which recovers such files).
+    """
+    rows: list[np.ndarray] = []
+    logs: list[np.ndarray] = []
+    size = -1
+    bag = _bag(file)
+    for buf, offs in bag.chunks(topic):
+        lengths = buf[offs[:, None] + 1 + np.arange(8)].copy().view("<u8")[:, 0].astype(np.int64)
+        sizes = lengths - 22  # channel id, sequence, log time, publish time
+        if len(sizes) and (size < 0):
+            size = int(sizes[0])
+        if np.any(sizes != size):
+            raise RunReadError(f"{bag.file}: {topic} messages differ in size; use load_run")
+        logs.append(buf[offs[:, None] + 1 + 8 + 6 + np.arange(8)].copy().view("<u8")[:, 0].astype(np.int64))
+        rows.append(buf[(offs + 1 + 8 + 22)[:, None] + np.arange(size)])
+    if not rows:
+        return np.zeros((0, 0), dtype=np.uint8), np.zeros(0, dtype=np.int64)
+    return np.concatenate(rows), np.concatenate(logs)
+
+
+def channel_messages(file: Path | Bag, topic: str) -> list[tuple[int, bytes]]:
+    """(log time, payload) of every message of `topic`, any sizes, in the file's order."""
+    out = []
+    for buf, offs in _bag(file).chunks(topic):
+        for off in offs.tolist():
+            length = int.from_bytes(buf[off + 1:off + 9].tobytes(), "little")
+            log = int.from_bytes(buf[off + 15:off + 23].tobytes(), "little")
+            out.append((log, buf[off + 31:off + 9 + length].tobytes()))
+    return out
 
 
 def joint_state_arrays(file: Path, topic: str = "/qarm/joint_states") -> tuple[np.ndarray, np.ndarray]:

@@ -9,6 +9,7 @@ harness on messages held in memory.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -116,40 +117,89 @@ def _as_read(spec: interface.Topic) -> interface.Topic:
     return replace(spec, layout=interface.POINT) if spec.layout == interface.WINDOW else spec
 
 
+@dataclass
+class TopicArrays:
+    """One topic's messages as arrays: the last message of each stamp, stamps ascending (a reference's
+    windows as their points, each at its own time)."""
+
+    stamps: NDArray[np.int64]
+    names: list[str]  # the joints its per-joint fields are in, in order
+    fields: dict[str, Vec]  # message field -> (len(stamps), len(names)); NaN where the message's field was empty
+
+    def at(self, field_name: str, joints: list[str], stamps: NDArray[np.int64]) -> Vec:
+        """The field for `joints` at `stamps`; NaN where the topic has no message. KeyError for a joint it lacks."""
+        index = {n: i for i, n in enumerate(self.names)}
+        cols = [index[j] for j in joints]
+        pos = np.searchsorted(self.stamps, stamps)
+        found = pos < len(self.stamps)
+        found[found] = self.stamps[pos[found]] == stamps[found]
+        out = np.full((len(stamps), len(joints)), np.nan)
+        out[found] = self.fields[field_name][pos[found]][:, cols]
+        return out
+
+
+def last_per_stamp(stamps: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Indices of the last message of each stamp (in the given order), ordered by stamp."""
+    _uniq, first = np.unique(stamps[::-1], return_index=True)
+    return np.asarray(len(stamps) - 1 - first, dtype=np.int64)
+
+
+def _names(spec: interface.Topic, msg: Any) -> list[str]:
+    return list(msg.joint_names if spec.layout in (interface.POINT, interface.WINDOW) else msg.name)
+
+
+def arrays_of_messages(spec: interface.Topic, msgs: Mapping[int, Any]) -> TopicArrays:
+    """Held messages by stamp (a reference's as RefPoints) as the topic's arrays, in the first one's joint order."""
+    stamps = sorted(msgs)
+    read = _as_read(spec)
+    names = _names(read, msgs[stamps[0]])
+    fields: dict[str, list[list[float]]] = {f: [] for f in spec.fields.values()}
+    for s in stamps:
+        msg = msgs[s]
+        index = {n: i for i, n in enumerate(_names(read, msg))}
+        order = [index[n] for n in names]
+        target = msg.points[0] if read.layout == interface.POINT else msg
+        for f in fields:
+            values = getattr(target, f)
+            fields[f].append([float(values[i]) for i in order] if len(values) else [math.nan] * len(order))
+    return TopicArrays(np.asarray(stamps, dtype=np.int64), names,
+                       {f: np.asarray(v, dtype=float).reshape(len(stamps), len(names)) for f, v in fields.items()})
+
+
 def align_series(path: Path, series: Mapping[str, Mapping[int, Any]], counts: dict[str, int],
                  run_info: dict[str, str], params: dict[str, dict[str, Any]], diag: dict[str, str] | None = None,
                  recovered: bool = False, missing: list[str] | None = None) -> RunData:
-    """Messages by topic name and stamp -> RunData, the samples every needed topic has.
+    """Messages by topic name and stamp -> RunData (align_arrays on their arrays)."""
+    specs = {t.name: t for t in aligned_topics()}
+    topics = {name: arrays_of_messages(specs[name], msgs) for name, msgs in series.items() if name in specs and msgs}
+    return align_arrays(path, topics, counts, run_info, params, diag, recovered, missing)
+
+
+def align_arrays(path: Path, topics: Mapping[str, TopicArrays], counts: dict[str, int],
+                 run_info: dict[str, str], params: dict[str, dict[str, Any]], diag: dict[str, str] | None = None,
+                 recovered: bool = False, missing: list[str] | None = None) -> RunData:
+    """Each aligned topic's arrays -> RunData, the samples every needed topic has.
 
     The command side is controller_state (the shipped controllers: e1, e2, Gamma and u) or,
     for a controller that publishes only joint_effort_cmd, its effort as u (Gamma = u, e1 and e2
     NaN). Any other aligned topic missing at a sample gives NaN there.
     """
-    command = "controller_state" if "controller_state" in series else "joint_effort_cmd"
-    if command not in series:
+    command = "controller_state" if "controller_state" in topics else "joint_effort_cmd"
+    if command not in topics:
         raise RunReadError(f"{path}: neither controller_state nor joint_effort_cmd was recorded")
-    truth = "ground_truth" if series.get("ground_truth") else "joint_states"
-    needed = (truth, "reference")
-    if truth not in series:
+    truth = "ground_truth" if "ground_truth" in topics else "joint_states"
+    if truth not in topics:
         raise RunReadError(f"{path}: neither ground_truth nor joint_states was recorded")
-    stamps = sorted(set(series[command]).intersection(*(series[n] for n in needed)))
-    if not stamps:
+    if "reference" not in topics:
         raise RunReadError(f"{path}: no sample has a command, {truth} and reference together")
-    joints = list(_joint_names(series[truth][stamps[0]]))
-    nan = [np.nan] * len(joints)
+    stamps = np.intersect1d(np.intersect1d(topics[command].stamps, topics[truth].stamps), topics["reference"].stamps)
+    if not len(stamps):
+        raise RunReadError(f"{path}: no sample has a command, {truth} and reference together")
+    joints = [n for n in topics[truth].names if n != interface.GRIPPER_JOINT]
     signals: dict[str, dict[str, Vec]] = {}
     for spec in aligned_topics():
-        msgs = series.get(spec.name)
-        if not msgs:
-            continue
-        rows: dict[str, list[list[float]]] = {m: [] for m in spec.fields}
-        read = _as_read(spec)
-        for s in stamps:
-            msg = msgs.get(s)
-            values = interface.decode(read, msg, joints) if msg is not None else {}
-            for m in spec.fields:
-                rows[m].append(values.get(m, nan))
-        signals[spec.name] = {m: np.asarray(v, dtype=float) for m, v in rows.items()}
+        if spec.name in topics:
+            signals[spec.name] = {m: topics[spec.name].at(f, joints, stamps) for m, f in spec.fields.items()}
     if command == "joint_effort_cmd":  # a user's controller: its commands are all it tells
         u = signals["joint_effort_cmd"]["u"]
         signals["controller_state"] = {"e1": np.full_like(u, np.nan), "e2": np.full_like(u, np.nan),
@@ -157,17 +207,11 @@ def align_series(path: Path, series: Mapping[str, Mapping[int, Any]], counts: di
     empty = np.full((len(stamps), len(joints)), np.nan)
     columns = COLUMNS if truth == "ground_truth" else {**COLUMNS, **MEASURED}
     arrays = {col: signals.get(topic, {}).get(meaning, empty) for col, (topic, meaning) in columns.items()}
-    t = np.asarray((np.asarray(stamps, dtype=np.int64) - stamps[0]) * 1e-9 + stamps[0] * 1e-9, dtype=np.float64)
-    aligned = set(stamps)
-    lacking = [s for s in series[truth] if s <= stamps[-1] and s not in aligned]
-    before = sum(1 for s in lacking if s < stamps[0])
+    t = np.asarray((stamps - stamps[0]) * 1e-9 + stamps[0] * 1e-9, dtype=np.float64)
+    every = topics[truth].stamps
+    lacking = every[(every <= stamps[-1]) & ~np.isin(every, stamps)]
+    before = int((lacking < stamps[0]).sum())
     return RunData(path=path, joints=joints, t=t, counts=counts, run_info=run_info, parameters=params,
                    diagnostics=diag or {}, recovered=recovered, missing=missing or [],
                    unaligned=len(lacking) - before, unaligned_before=before, signals=signals,
                    angles=TRUTH if truth == "ground_truth" else MEASURED_ONLY, **cast("dict[str, Any]", arrays))
-
-
-def _joint_names(msg: Any) -> list[str]:
-    """The arm joints a state message names: a trajectory's joint_names, a JointState's names less the gripper."""
-    names = getattr(msg, "joint_names", None)
-    return list(names) if names is not None else [n for n in msg.name if n != interface.GRIPPER_JOINT]

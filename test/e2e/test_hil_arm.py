@@ -40,17 +40,22 @@ def last_writes(log: Path) -> list[dict[int, float]]:
     return [dict(zip(w["channels"], w["values"], strict=True)) for w in json.loads(log.read_text())]
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_ends_with_zero_pwm_on_every_joint_before_the_card_closes(ros, tmp_path, sig):
-    proc, log = start_hil(tmp_path)
+def drive(ros: Any) -> None:
+    """Answer the arm's states with u on every joint until its duty says the motors are driven."""
     probe = ros.add(Node("probe", namespace="/qarm"))
     cmd = probe.create_publisher(JointState, "joint_effort_cmd", 50)
     duty: list[list[float]] = []
     probe.create_subscription(JointState, "pwm_duty", lambda m: duty.append(list(m.effort)), 50)
     probe.create_subscription(JointState, "joint_states", lambda m: cmd.publish(JointState(
         header=m.header, name=list(interface.ARM_JOINTS), effort=[1.0, 1.0, -1.0, 1.0])), 50)
+    ros.spin_until(lambda: len(duty) > 20 and all(abs(d) > 0.05 for d in duty[-1]), 60.0, "the motors driven")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_ends_with_zero_pwm_on_every_joint_before_the_card_closes(ros, tmp_path, sig):
+    proc, log = start_hil(tmp_path)
     try:
-        ros.spin_until(lambda: len(duty) > 20 and all(abs(d) > 0.05 for d in duty[-1]), 60.0, "the motors driven")
+        drive(ros)
     finally:
         proc.send_signal(sig)
         _out, err = proc.communicate(timeout=30)
@@ -78,14 +83,8 @@ def test_an_exception_in_the_node_ends_with_zero_pwm_before_the_card_closes(ros,
     log, trigger = tmp_path / "board.json", tmp_path / "fail_now"
     proc = subprocess.Popen([sys.executable, "-c", BUG, str(log), str(trigger)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    probe = ros.add(Node("probe", namespace="/qarm"))
-    cmd = probe.create_publisher(JointState, "joint_effort_cmd", 50)
-    duty: list[list[float]] = []
-    probe.create_subscription(JointState, "pwm_duty", lambda m: duty.append(list(m.effort)), 50)
-    probe.create_subscription(JointState, "joint_states", lambda m: cmd.publish(JointState(
-        header=m.header, name=list(interface.ARM_JOINTS), effort=[1.0, 1.0, -1.0, 1.0])), 50)
     try:
-        ros.spin_until(lambda: len(duty) > 20 and all(abs(d) > 0.05 for d in duty[-1]), 60.0, "the motors driven")
+        drive(ros)
         trigger.touch()
         ros.spin_until(lambda: proc.poll() is not None, 60.0, "the node to fail")
     finally:

@@ -160,3 +160,26 @@ def test_a_policy_runs_through_run_experiment_as_batch_mode_runs_it(tmp_path):
     _run([ROBUSTNESS, "--twins", "2", "--duration", "0.5", "--controller-class", factory, "--controllers",
           "ehgo/tuned", "--out", str(tmp_path / "mc"), "--no-progress"])
     assert "own/make_controller" in json.loads((tmp_path / "mc" / "robustness.json").read_text())["scores"]
+
+
+def test_the_fast_reader_gives_what_rosbags_message_by_message_gives(runs):
+    """load_run's fixed-offset views (fast_read) against every message deserialised by rosbags, field by field."""
+    import dataclasses
+
+    from ehgo_control.recording.bag_reader import load_fast, load_messages
+    from ehgo_control.recording.mcap_files import readable_bag
+
+    for run in (runs["ehgo"], runs["real"]):
+        file, recovered = readable_bag(run)
+        fast, slow = load_fast(run, file), load_messages(run, file, recovered)
+        for f in dataclasses.fields(fast):
+            a, b = getattr(fast, f.name), getattr(slow, f.name)
+            if f.name == "signals":
+                assert set(a) == set(b)
+                for topic in a:
+                    for meaning in a[topic]:
+                        np.testing.assert_array_equal(a[topic][meaning], b[topic][meaning], err_msg=topic)
+            elif isinstance(a, np.ndarray):
+                np.testing.assert_array_equal(a, b, err_msg=f.name)
+            else:
+                assert a == b, f.name

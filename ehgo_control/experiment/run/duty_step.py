@@ -106,7 +106,9 @@ def twin_response(plan: StepPlan, got: Response, modes: list[str], period_s: flo
         duty = got.duty.get(got.stamps[k], zero)  # applied over the period ending at state k
         twin.set_u(np.where(twin.position_mask, 0.0, np.asarray(duty, dtype=float)))
         twin.set_position_goal(np.asarray(got.angle[0], dtype=float))
-        twin.step()
+        # a real arm's late host skips periods (its stamps say so): the arm moved on through them
+        for _ in range(max(1, round((got.stamps[k] - got.stamps[k - 1]) * 1e-9 / period_s))):
+            twin.step()
         angle.append(twin.q[plan.joint])
         speed.append(twin.qd[plan.joint])
     return np.asarray(angle), np.asarray(speed)

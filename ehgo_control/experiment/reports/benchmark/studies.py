@@ -1,4 +1,4 @@
-"""Benchmark: reading a bag into numpy (rosbags against the raw views), and the Monte-Carlo's
+"""Benchmark: reading a bag into numpy (rosbags against the raw views; load_run's two paths), and the Monte-Carlo's
 layouts (one process, a plain pool, Dask) on the same chunks."""
 
 from __future__ import annotations
@@ -16,7 +16,9 @@ from ehgo_control.control.gain_files import controller_values
 from ehgo_control.experiment.studies import monte_carlo as mc
 from ehgo_control.experiment.studies import robustness
 from ehgo_control.experiment.studies.cluster import dask_client
+from ehgo_control.recording.bag_reader import load_fast, load_messages
 from ehgo_control.recording.cdr_views import joint_state_arrays
+from ehgo_control.recording.mcap_files import readable_bag
 from qarm_ros.files import config_dir
 
 
@@ -43,7 +45,18 @@ def bench_reading(folder: Path) -> dict[str, float]:
     _stamps, pos = joint_state_arrays(file)
     raw = len(pos) / (time.perf_counter() - t0)
     assert np.array_equal(pos[:, :4], np.array([list(r)[:4] for r in rows]))
-    return {"rosbags_msgs_per_s": deser, "raw_view_msgs_per_s": raw}
+    file_, _rec = readable_bag(folder)
+    load_fast(folder, file_)
+    t0 = time.perf_counter()
+    fast = load_fast(folder, file_)
+    fast_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    load_messages(folder, file_, False)
+    slow_s = time.perf_counter() - t0
+    messages = sum(fast.counts.values())
+    return {"rosbags_msgs_per_s": deser, "raw_view_msgs_per_s": raw,
+            "load_run_msgs_per_s": messages / fast_s, "load_run_by_message_msgs_per_s": messages / slow_s,
+            "load_run_speedup": slow_s / fast_s}
 
 
 def _warm(_: int) -> int:
