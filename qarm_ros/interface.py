@@ -47,6 +47,8 @@ class Topic:
     fields: meaning -> message field, read and written by `encode` / `decode`.
     twin_only: published by the twin, not by a real arm (ground truth).
     republished: sent again with a lockstep state nobody answered.
+    every_state: a per-step topic with a message for every state, the first included (sigma_true
+    starts at the second: it needs the command of the state before).
     """
 
     name: str
@@ -64,6 +66,7 @@ class Topic:
     twin_only: bool = False
     republished: bool = False
     skip: bool = False
+    every_state: bool = True
 
 
 TOPICS: tuple[Topic, ...] = (
@@ -101,7 +104,8 @@ TOPICS: tuple[Topic, ...] = (
           "saturation, u sent (eq. 19)", qos="answer", per_step=True, stamped=True, layout=POINT,
           fields={"e1": "positions", "e2": "velocities", "u_raw": "accelerations", "u": "effort"}),
     Topic("sigma_true", "sensor_msgs/msg/JointState", CONTROLLER, "the true sigma (eq. 3), on the twin only",
-          qos="answer", per_step=True, stamped=True, layout=JOINT_STATE, fields={"sigma": "effort"}, twin_only=True),
+          qos="answer", per_step=True, stamped=True, layout=JOINT_STATE, fields={"sigma": "effort"}, twin_only=True,
+          every_state=False),
     Topic("controller_status", "diagnostic_msgs/msg/DiagnosticArray", CONTROLLER, "mode, samples, max abs(e1), "
           "rejected inputs", stamped=True),
     Topic("reference", "trajectory_msgs/msg/JointTrajectory", TRAJECTORY, "windows of r1, r1_dot, r1_ddot",
@@ -139,6 +143,7 @@ BACKLOG = 75
 # The recorder's counts on recorder_status: the topic's full name, and "stamp:" + it for the newest stamp.
 STAMP_KEY = "stamp:"
 MATCHED_KEY = "matched:"
+STAMPS_KEY = "stamps:"  # + the topic's full name: how many distinct stamps of it the recorder holds
 
 
 def topic(name: str) -> Topic:

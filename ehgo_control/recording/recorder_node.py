@@ -31,7 +31,7 @@ from std_msgs.msg import UInt64MultiArray
 
 from ehgo_control.recording.bag_writer import BagWriter
 from qarm_ros import interface
-from qarm_ros.interface import MATCHED_KEY, PROGRESS_EVERY, PROGRESS_TOPIC, RECORDER_STATUS, STAMP_KEY
+from qarm_ros.interface import MATCHED_KEY, PROGRESS_EVERY, PROGRESS_TOPIC, RECORDER_STATUS, STAMP_KEY, STAMPS_KEY
 from qarm_ros.launch import DEFAULT_NAMESPACE, run_node
 from qarm_ros.params import declare_all
 from qarm_ros.provenance import git_commit, utc_stamp
@@ -52,6 +52,29 @@ SUMMARY = "Records the namespace's topics to a rosbag2-compatible MCAP bag."
 
 def default_output_dir(scenario: str) -> Path:
     return Path("runs") / f"{utc_stamp()}_{scenario}"
+
+
+class DistinctStamps:
+    """How many distinct header stamps a topic's messages carried: a state sent again, or a sample DDS
+    delivers twice, counts once. Stamps come nearly in order (repairs are recent), so only the last
+    WINDOW_NS of them are remembered: bounded memory for a run of hours."""
+
+    WINDOW_NS = 10_000_000_000
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.newest = -1
+        self.recent: set[int] = set()
+
+    def add(self, stamp: int) -> None:
+        if stamp in self.recent or stamp < self.newest - self.WINDOW_NS:
+            return
+        self.recent.add(stamp)
+        self.count += 1
+        if stamp > self.newest:
+            self.newest = stamp
+            if len(self.recent) > 8192:
+                self.recent = {s for s in self.recent if s >= stamp - self.WINDOW_NS}
 
 
 def header_stamp(data: bytes) -> int:
@@ -76,6 +99,7 @@ class RecorderNode(Node):
         self.progress_slots = {self.resolve_topic_name(t): i for i, t in enumerate(interface.progress_topics())}
         self.taken = [0] * len(self.progress_slots)
         self.newest: dict[str, int] = {}  # the newest header stamp of each stamped topic
+        self.distinct: dict[str, DistinctStamps] = {}  # how many stamps of each stamped topic
         self.pub_progress = publisher(self, PROGRESS_TOPIC)
         self.pub_status = publisher(self, "recorder_status")
         self.mirror = RawMirror(self, self._open)
@@ -121,7 +145,9 @@ class RecorderNode(Node):
             self._guard(lambda w: w.write(topic, data, int(info["received_timestamp"]),
                                           int(info["source_timestamp"])))
             if stamped:
-                self.newest[topic] = max(self.newest.get(topic, -1), header_stamp(data))
+                stamp = header_stamp(data)
+                self.newest[topic] = max(self.newest.get(topic, -1), stamp)
+                self.distinct.setdefault(topic, DistinctStamps()).add(stamp)
             if slot is not None:
                 self._taken(slot)
 
@@ -186,6 +212,7 @@ class RecorderNode(Node):
             st.level, st.message = DiagnosticStatus.OK, str(self.writer.path)
             st.values = [KeyValue(key=k, value=str(v)) for k, v in self.writer.counts().items()]
             st.values += [KeyValue(key=f"{STAMP_KEY}{t}", value=str(s)) for t, s in self.newest.items()]
+            st.values += [KeyValue(key=f"{STAMPS_KEY}{t}", value=str(d.count)) for t, d in self.distinct.items()]
             # Publishers matched from this side: a sample sent before that can be lost.
             st.values += [KeyValue(key=f"{MATCHED_KEY}{t}", value=str(n)) for t, n in self.mirror.matched().items()]
         arr = DiagnosticArray(status=[st])

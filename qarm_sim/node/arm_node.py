@@ -56,11 +56,12 @@ class ArmNode(Node):
         self.outbox = Outbox(self)
         s = self.settings
         self.recorder = RecorderSupervisor(self, s.scenario, s.record_dir, s.recorder_nice,
-                                           on_progress=lambda: self.clock.on_recorder_progress())
+                                           on_progress=lambda: self.clock.on_recorder_progress(),
+                                           when=lambda: self.loop.time)
         self.visuals = RobotVisuals(self, self.outbox.publisher, s.markers_rate_hz, s.markers_trail_s,
                                     s.control_rate_hz)
         self.publisher = StatePublisher(self.outbox, self.loop, self.counters, lambda: self.problems.counts,
-                                        self.visuals.after_state)
+                                        self.visuals.after_state, lambda: self.recorder.state)
         self.clock = SimClock(self.loop, self.publisher.publish_state, self._final,
                               lambda: self.commands.take_waiting(), lambda: self.recorder.backlog(self.outbox.counts),
                               self.recorder.alive, lambda period, cb: self.create_timer(period, cb, clock=steady),
@@ -69,6 +70,7 @@ class ArmNode(Node):
         self.arm_services = SimServices(self, self.loop, self.publisher.publish_state, self.clock.resumed)
         self._recorder_due = s.record  # started by the first timer tick, once the node is accepted
         self.create_timer(0.05, self._wait_ready, clock=steady)
+        self.create_timer(0.5, self._say_recorder_died, clock=steady)
         set_realtime_priority(s.realtime_priority)
 
     def make_backend(self, values: dict[str, Any], say: Any) -> tuple[SimSettings, ArmBackend]:
@@ -123,6 +125,13 @@ class ArmNode(Node):
             self.loop.ready = True
             self.publisher.publish_state()
             self.clock.started()
+
+    def _say_recorder_died(self) -> None:
+        """While the arm does not step (before its first state, or paused), its diagnostics say at once that
+        the recorder died, and when (run_experiment stops on it); stepping, they say it anyway."""
+        self.recorder.alive()
+        if self.recorder.state.startswith("died") and (not self.loop.ready or self.loop.paused):
+            self.publisher.publish_diagnostics()
 
     def _loop_matched(self) -> bool:
         js = self.outbox.pubs["joint_states"]

@@ -62,13 +62,15 @@ class StatePublisher:
     """Publishes `loop`'s state every period; `counters()` and `rejected()` go into diagnostics."""
 
     def __init__(self, outbox: Outbox, loop: ArmLoop, counters: Callable[[], Mapping[str, int]],
-                 rejected: Callable[[], Mapping[str, int]], after_state: Callable[[int, int, Any], None]) -> None:
+                 rejected: Callable[[], Mapping[str, int]], after_state: Callable[[int, int, Any], None],
+                 recorder: Callable[[], str] = lambda: "off") -> None:
         self.loop = loop
         self.settings = loop.settings
         self.counts = outbox.counts
         self.counters = counters
         self.rejected = rejected
         self.after_state = after_state
+        self.recorder = recorder
         arm = loop.backend
         self.step_topics = []
         for spec in interface.published_by(ARM):
@@ -139,6 +141,7 @@ class StatePublisher:
         values.update({f"rejected_{k}": v for k, v in self.rejected().items()})
         values["sim_time"] = f"{loop.time:.6f}"
         values["led_rgb"] = ",".join(f"{v:.3f}" for v in loop.led)
+        values["recorder"] = self.recorder()
         summary.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         arr.status.append(summary)
         self.pub_diag.pub.publish(arr)

@@ -35,13 +35,15 @@ class RecorderSupervisor:
     """Starts the recorder, says when it matched, and follows its progress (`on_progress` on news)."""
 
     def __init__(self, node: Any, scenario: str, record_dir: str, nice: int,
-                 on_progress: Callable[[], None] = lambda: None) -> None:
+                 on_progress: Callable[[], None] = lambda: None, when: Callable[[], float] = lambda: 0.0) -> None:
         self.node = node
         self.log = node.get_logger()
         self.scenario = scenario
         self.record_dir = record_dir
         self.nice = nice
         self.on_progress = on_progress
+        self.when = when  # the arm's time, for saying when the recorder died
+        self.state = "off"  # off, running, or how and when it died (the arm's diagnostics say it)
         self.process: subprocess.Popen[bytes] | None = None
         self.slots = interface.progress_topics()
         self.taken: list[int] = [0] * len(self.slots)  # what the recorder says it has taken
@@ -70,6 +72,7 @@ class RecorderSupervisor:
         nice = self.nice
         lower = (lambda: os.nice(nice)) if nice else None  # runs in the child, before exec
         self.process = subprocess.Popen(cmd, start_new_session=False, preexec_fn=lower)
+        self.state = "running"
         self.log.info(f"recorder started (pid {self.process.pid})")
 
     def ready(self) -> bool:
@@ -88,7 +91,8 @@ class RecorderSupervisor:
     def alive(self) -> bool:
         """False (once said) when the recorder has died: the loop then runs unrecorded."""
         if self.process is not None and self.process.poll() is not None:
-            self.log.error(f"recorder exited with code {self.process.returncode}; running unrecorded")
+            self.state = f"died (exit code {self.process.returncode}) at sim time {self.when():.3f} s"
+            self.log.error(f"recorder {self.state}; running unrecorded")
             self.process = None
         return self.process is not None
 

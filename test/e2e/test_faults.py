@@ -14,10 +14,13 @@ import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from conftest import RUN, RunWatch
 
+from ehgo_control.recording.cdr_views import Bag
+from ehgo_control.recording.fast_read import read_topics
 from ehgo_control.testing.harness import ros_session
 from qarm_ros.qos import LOOP_DEPTH
 
@@ -71,10 +74,14 @@ def test_a_stalled_recorder_slows_lockstep_and_loses_nothing(tmp_path):
     res, m = _stalled_run(tmp_path, backpressure=True, stalls=6, stall_s=1.0, duration_s=12.0)
     assert res.returncode == 0, res.stderr[-2000:]
     assert m["recording_complete"] and m["lost_messages"] == {} and m["missing_samples"] == 0
-    assert m["messages"]["/qarm/joint_states"] >= m["sim_published"]["joint_states"] >= 6000
-    n = m["messages"]["/qarm/joint_states"]
-    for topic in ("joint_effort_cmd", "controller_state", "observer_state"):
-        assert m["messages"][f"/qarm/{topic}"] == n, topic
+    assert m["messages"]["/qarm/joint_states"] >= m["sim_published"]["joint_states"] >= 6001
+    # What the run holds, by stamp: every state of the 12 s, each with its answers. (Message counts are not
+    # it: a state the sim sent again while an answer was held up is one state, and may get one answer.)
+    topics, _counts = read_topics(Bag(next((tmp_path / "run").glob("*.mcap"))))
+    states = topics["joint_states"].stamps
+    assert len(states) == 6001 and states[-1] == 12_000_000_000
+    for topic in ("joint_effort_cmd", "controller_state", "observer_state", "ground_truth", "pwm_duty"):
+        np.testing.assert_array_equal(topics[topic].stamps, states, err_msg=topic)
     assert "PASS" in res.stdout or "claims" in res.stdout
 
 
@@ -103,6 +110,19 @@ def test_a_killed_recorder_leaves_an_incomplete_run_with_its_metadata(tmp_path):
     assert m["scenario"] == "disturbance" and m["gains"] == "tuned"  # written at the start, kept
     assert m["duration_s"] > 0.5
     assert (out / "recovered").is_dir()
+
+
+def test_a_recorder_killed_during_start_up_is_named_at_once(tmp_path):
+    """Killed as soon as the sim starts it: the run says the recorder died, and when, without waiting for the
+    graph's timeout (ten minutes here: a wait for it would end the test's own timeout first)."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen([RUN, "--duration", "2", "--graph-timeout", "600", "--out", str(out), "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    os.kill(_recorder_pid(out), signal.SIGKILL)
+    _stdout, stderr = proc.communicate(timeout=240)
+    assert proc.returncode == 1, stderr[-2000:]
+    lines = [ln for ln in stderr.splitlines() if "error:" in ln]
+    assert len(lines) == 1 and "the recorder died (exit code -9) at sim time 0.000 s" in lines[0], stderr[-2000:]
 
 
 @pytest.mark.parametrize("bad", [{"record_backpressure": "yes"}])

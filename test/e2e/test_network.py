@@ -46,10 +46,12 @@ def test_an_outage_ends_in_a_torque_off_and_the_torque_on_again(tmp_path):
     while no datagram gets through (a blocking send had froze it there, watchdog and all); once the
     link is back the commands come again and the torque is on. The states DDS resends then are
     answered late: on a busy machine the controller can fall 0.1 s behind again, a trip more, also
-    ended. How well it tracks afterwards is docs/network.md's outage row (a quiet machine's)."""
+    ended. How well it tracks afterwards is docs/network.md's outage row (a quiet machine's). The
+    outage is 1 s of wall time; in sim time it lasts as long as the sim stepped through it, less on a
+    busy host (0.55 s of torque off seen under CI's load, 0.9 s quiet)."""
     _need()
     row = network.run(network.Setting(outage_s=1.0), tmp_path / "outage", duration=8.0, outage_at_s=3.0)
-    assert row["watchdog_trips"] >= 1 and row["torque_off_s"] > 0.6
+    assert row["watchdog_trips"] >= 1 and row["torque_off_s"] > 0.25
     _torque_back_after_every_trip(tmp_path / "outage", row["watchdog_trips"])
 
 

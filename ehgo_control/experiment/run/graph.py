@@ -28,6 +28,7 @@ from qarm_ros.interface import (
     RECORDER_STATUS,
     SIM_STATUS,
     STAMP_KEY,
+    STAMPS_KEY,
     TRAJECTORY,
     full_name,
 )
@@ -113,6 +114,11 @@ class GraphWatcher:
         missing += [f"service {s}" for s in ("pause",) if full_name(s, self.ns) not in services]
         return missing
 
+    def recorder_died(self) -> str | None:
+        """How and when the recorder died, as the arm's diagnostics say (the sim supervises it), or None."""
+        state = self.sim.get("recorder", "")
+        return state if state.startswith("died") else None
+
     def unpause(self) -> None:
         set_paused(self.node, self.spin_until, paused=False, timeout=10.0)
 
@@ -128,6 +134,8 @@ def wait_graph(watcher: GraphWatcher, procs: list[NodeProc], controller: str, ti
     while time.monotonic() < end:
         check_alive(procs)
         watcher.spin(0.1)
+        if (died := watcher.recorder_died()) is not None:
+            raise ExperimentError(f"the recorder {died}, before the run began: nothing was recorded")
         missing = watcher.matched(controller, own)
         if not missing:
             return
@@ -165,26 +173,40 @@ def wait_first_answer(watcher: GraphWatcher, topic: str, timeout: float = 10.0) 
     end = time.monotonic() + timeout
     while time.monotonic() < end and int(watcher.recorder.get(full_name(topic, watcher.ns), "0")) < 1:
         watcher.spin(0.1)
+        if (died := watcher.recorder_died()) is not None:
+            raise ExperimentError(f"the recorder {died}, before the run began: nothing was recorded")
 
 
-def recorder_holds_the_end(sim: dict[str, str], rec: dict[str, str], ns: str) -> bool:
+def recorder_holds_the_end(sim: dict[str, str], rec: dict[str, str], ns: str, lockstep: bool = False) -> bool:
     """The recorder holds every message the sim says it published, and, of every stamped per-step
-    topic it records, the message of the sim's last state (the last state's answer included)."""
+    topic it records, the message of the sim's last state (the last state's answer included). In
+    lockstep, where every state has its answers, also every state's: each stamped per-step topic holds
+    as many distinct stamps as joint_states does (an answer still being repaired by DDS is waited for)."""
     want = {full_name(k[len("published_"):], ns): int(v) for k, v in sim.items() if k.startswith("published_")}
     if not rec or not want or any(int(rec.get(t, 0)) != n for t, n in want.items()):
         return False
     last = round(float(sim.get("sim_time", "0")) * 1e9)
     per_step = {full_name(t.name, ns) for t in interface.TOPICS if t.per_step and t.stamped}
     newest = {k[len(STAMP_KEY):]: int(v) for k, v in rec.items() if k.startswith(STAMP_KEY)}
-    return all(stamp >= last for topic, stamp in newest.items() if topic in per_step)
+    if not all(stamp >= last for topic, stamp in newest.items() if topic in per_step):
+        return False
+    if not lockstep:
+        return True
+    distinct = {k[len(STAMPS_KEY):]: int(v) for k, v in rec.items() if k.startswith(STAMPS_KEY)}
+    states = distinct.get(full_name("joint_states", ns), 0)
+    every = {full_name(t.name, ns) for t in interface.TOPICS if t.per_step and t.stamped and t.every_state}
+    return all(n >= states for topic, n in distinct.items() if topic in every)
 
 
-def wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float = 20.0) -> None:
+def wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float = 20.0, lockstep: bool = False) -> None:
     """Wait until the recorder holds the whole run (recorder_holds_the_end)."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         check_alive(procs)
         watcher.spin(0.2)
-        if recorder_holds_the_end(watcher.sim, watcher.recorder, watcher.ns):
+        if recorder_holds_the_end(watcher.sim, watcher.recorder, watcher.ns, lockstep):
+            return
+        if (died := watcher.recorder_died()) is not None:  # known: no wait for the timeout
+            sys.stderr.write(f"warning: the recorder {died}: the recording ends there\n")
             return
     sys.stderr.write("warning: the recorder's counts did not reach the sim's before the timeout\n")

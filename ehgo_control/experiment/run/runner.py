@@ -212,7 +212,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
         cpu1 = cpu_by_node(procs)
         share = {k: (cpu1[k] - cpu0.get(k, 0.0)) / stepping for k in cpu1} if stepping > 0 else {}
         (folder / "cpu.json").write_text(json.dumps({"stepping_wall_s": stepping, "cpu_share": share}, indent=2))
-        wait_recorder(watcher, procs)
+        wait_recorder(watcher, procs, lockstep=spec.clock == "lockstep")
     finally:
         stop(procs)
         if watcher is not None:
