@@ -30,6 +30,11 @@ def config_dir() -> Path:
         return Path(sys.prefix) / "share" / PACKAGE / "config"
 
 
+def key_text(key: Any) -> str:
+    """A YAML key as an error message shows it: as written when it is a plain name, else quoted (one line)."""
+    return str(key) if str(key).isidentifier() else repr(str(key))
+
+
 def yaml_mapping(path: Any, error: type[Exception], expected: str, known: Collection[str] | None = None
                  ) -> dict[Any, Any]:
     """The YAML mapping in file `path` ({} when the file is empty), or `error` with a one-line

@@ -141,3 +141,14 @@ def test_a_params_file_of_any_text_is_read_or_refused_in_one_line(text, tmp_path
         file_values(path)
     except GainError as exc:
         _one_line(exc, str(path))
+
+
+@pytest.mark.parametrize("kind", sorted(LOADERS))
+def test_a_key_with_a_newline_is_named_on_one_line(kind, tmp_path):
+    """Found by the fuzzing above: a key "\\n" under draw made a two-line error."""
+    load, error = LOADERS[kind]
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump({"draw": {"\n": None}} if kind == "robustness" else {"\n": [1, 2, 3]}))
+    with pytest.raises(error) as info:
+        load(path)
+    assert "\n" not in str(info.value) and str(path) in str(info.value)

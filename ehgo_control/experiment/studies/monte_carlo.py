@@ -25,7 +25,7 @@ from ehgo_control.control.batch import BatchResult, run_batch, run_sweep, sample
 from ehgo_control.control.controllers import make_controller
 from ehgo_control.control.gains import gains_from
 from ehgo_control.control.reference import SampledReference
-from qarm_ros.files import yaml_mapping
+from qarm_ros.files import key_text, yaml_mapping
 from qarm_sim.kinematics import tool_points
 from qarm_sim.specs import ARM_JOINTS, N_ARM
 from qarm_sim.twin import QArmTwin, TwinConfig
@@ -91,7 +91,7 @@ class Distributions:
 
 
 def _spec(path: str, name: str, raw: Any) -> Spec:
-    where = f"{path}: draw.{name}"
+    where = f"{path}: draw.{key_text(name)}"
     if name not in SIM_NAMES:
         raise DistributionError(f"{where}: not a twin parameter; known: {sorted(SIM_NAMES)}")
     if not isinstance(raw, dict):

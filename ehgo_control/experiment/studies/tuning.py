@@ -26,7 +26,7 @@ from typing import Any
 
 from ehgo_control import scenarios
 from ehgo_control.experiment.studies import monte_carlo as mc
-from qarm_ros.files import yaml_mapping
+from qarm_ros.files import key_text, yaml_mapping
 from qarm_sim.specs import ARM_JOINTS
 
 ARM = ARM_JOINTS[:3]
@@ -66,7 +66,7 @@ def load_space(path: Path | str) -> dict[str, tuple[float, float]]:
         ok = (isinstance(bounds, list) and len(bounds) == 2
               and all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in bounds))
         if not ok or not 0 < bounds[0] < bounds[1] or not all(math.isfinite(b) for b in bounds):
-            raise TrainingError(f"{path}: {name}: expected [low, high] with 0 < low < high, got {bounds!r}")
+            raise TrainingError(f"{path}: {key_text(name)}: expected [low, high] with 0 < low < high, got {bounds!r}")
         out[str(name)] = (float(bounds[0]), float(bounds[1]))
     return out
 
