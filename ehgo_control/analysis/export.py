@@ -70,6 +70,13 @@ def mat_struct(df: pd.DataFrame, info: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _parquet(df: pd.DataFrame, path: Path, info: Mapping[str, Any]) -> None:
+    """The frame as Parquet, `info` as JSON in the schema's metadata."""
+    table = pa.Table.from_pandas(df)
+    meta = {**(table.schema.metadata or {}), META_KEY: json.dumps(dict(info)).encode()}
+    pq.write_table(table.replace_schema_metadata(meta), path)
+
+
 def export_run(rec: RecordedRun, fmt: str, out: Path | None = None) -> Path:
     """Write the run's frame in `fmt` under `out` (default RUN/export/); return the file."""
     if fmt not in FORMATS:
@@ -79,9 +86,7 @@ def export_run(rec: RecordedRun, fmt: str, out: Path | None = None) -> Path:
     df, info = rec.frame(), rec.info
     path = folder / f"{rec.path.name}.{fmt}"
     if fmt == "parquet":
-        table = pa.Table.from_pandas(df)
-        meta = {**(table.schema.metadata or {}), META_KEY: json.dumps(info).encode()}
-        pq.write_table(table.replace_schema_metadata(meta), path)
+        _parquet(df, path, info)
     elif fmt == "csv":
         df.to_csv(path)
         path.with_suffix(".info.json").write_text(json.dumps(info, indent=2))
@@ -105,9 +110,7 @@ def export_table(rows: Sequence[Mapping[str, Any]], name: str, fmt: str, out: Pa
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{name}.{fmt}"
     if fmt == "parquet":
-        table = pa.Table.from_pandas(df)
-        meta = {**(table.schema.metadata or {}), META_KEY: json.dumps(dict(info or {})).encode()}
-        pq.write_table(table.replace_schema_metadata(meta), path)
+        _parquet(df, path, info or {})
     elif fmt == "csv":
         df.to_csv(path, index=False)
     else:

@@ -16,10 +16,9 @@ from typing import Any
 
 import numpy as np
 from rosbags.highlevel import AnyReader
-from rosbags.typesys import Stores, get_typestore
 
 from ehgo_control.recording.cdr_views import Bag, channel_messages
-from ehgo_control.recording.fast_read import NoFastPath, few_messages, read_topics, sim_time_order
+from ehgo_control.recording.fast_read import STORE, NoFastPath, few_messages, read_topics, sim_time_order
 from ehgo_control.recording.mcap_files import RunReadError, read_metadata, readable_bag
 from ehgo_control.recording.run_data import (
     COLUMNS,
@@ -34,7 +33,6 @@ from qarm_ros.interface import SIM_STATUS, window_points
 from qarm_ros.stamps import stamp_to_ns
 
 IN_FLIGHT_NS = 500_000_000  # after a reset, a message stamped this far past the newest state is from before it
-STORE = get_typestore(Stores.ROS2_JAZZY)
 
 
 def load_run(path: Path | str) -> RunData:
@@ -116,7 +114,7 @@ def load_messages(path: Path, file: Path, recovered: bool) -> RunData:
     segments, newest = 1, -1  # the sim's newest ground_truth stamp in the present segment
     changes: list[dict[str, Any]] = []
     try:
-        with AnyReader([file.parent], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        with AnyReader([file.parent], default_typestore=STORE) as reader:
             for c in reader.connections:
                 counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
             names = {c.topic.rsplit("/", 1)[-1] for c in reader.connections if c.msgcount}

@@ -74,7 +74,7 @@ class HILArm:
         self._fault: str | None = None
         self._said_zone = [False] * N_ARM
         self._pwm_on = False  # the PWM joints are in PWM mode (after the first effort command)
-        self._guarded = Guarded(np.zeros(N_ARM), *(np.zeros(N_ARM, dtype=bool),) * 3)
+        self._guarded = Guarded.off()
         self._written: Vec | None = None
         self._other = np.zeros(len(READ_OTHER))
         self._analog = np.zeros(len(READ_ANALOG))
@@ -142,7 +142,7 @@ class HILArm:
     def _duty(self) -> Vec:
         """v = xi (u + delta) on the PWM joints, through the safety rules; 0 with the torque off."""
         if not self.torque_enabled or not self._pwm_on:
-            self._guarded = Guarded(np.zeros(N_ARM), *(np.zeros(N_ARM, dtype=bool),) * 3)
+            self._guarded = Guarded.off()
             return self._guarded.duty
         wanted = np.where(self.position_mask, 0.0, self.xi * (self.u + self.disturbance(self.time_ns / NS_PER_S)))
         g = self._guarded = guard(self.limits, wanted, self.reading.position, self.reading.velocity)

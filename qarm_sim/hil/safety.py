@@ -72,6 +72,12 @@ class Guarded:
     zoned: Mask  # per joint: zeroed in the limit zone
     too_fast: Mask  # per joint: over the speed limit
 
+    @classmethod
+    def off(cls) -> Guarded:
+        """Zero duty, nothing cut, zoned or too fast (the torque off)."""
+        no = np.zeros(N_ARM, dtype=bool)
+        return cls(np.zeros(N_ARM), no, no, no)
+
 
 def guard(limits: SafetyLimits, duty: Vec, q: Vec, qd: Vec) -> Guarded:
     """The duty that may reach the motors for a wanted `duty` at angles q and speeds qd."""

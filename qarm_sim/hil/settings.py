@@ -38,8 +38,8 @@ OWN: dict[str, tuple[Any, str]] = {
     "twin_board_log": ("", "board twin: a file where the board's last writes are kept at close (for tests)"),
 }
 PARAMS: dict[str, tuple[Any, str]] = {**{n: SIM_PARAMS[n] for n in SHARED}, **OWN}
-RESTART_ONLY = (SIM_RESTART_ONLY & set(SHARED)) | set(OWN) - {"max_duty", "speed_limit", "limit_margin_rad",
-                                                               "limit_zone_rad"}
+SAFETY = frozenset({"max_duty", "speed_limit", "limit_margin_rad", "limit_zone_rad"})  # live, checked together
+RESTART_ONLY = (SIM_RESTART_ONLY & set(SHARED)) | set(OWN) - SAFETY
 # SimSettings fields a real arm does not have, at the twin's defaults (never used: no lockstep, no reset).
 NOT_APPLICABLE = {n: SIM_PARAMS[n][0] for n in ("lockstep_timeout_s", "step_count", "reset_pose")}
 LOCAL_RANGES = ("LOCALHOST", "OFF")
@@ -102,7 +102,7 @@ def change_problem(p: Mapping[str, Any]) -> str | None:
     problem = sim_change_problem(p)
     if problem:
         return problem
-    if {"max_duty", "speed_limit", "limit_margin_rad", "limit_zone_rad"} <= set(p):
+    if set(p) >= SAFETY:
         return limits_problem(float(p["max_duty"]), float(p["speed_limit"]), float(p["limit_margin_rad"]),
                               float(p["limit_zone_rad"]))
     return None

@@ -27,7 +27,15 @@ from qarm_sim.disturbance import Disturbance
 from qarm_sim.hil import twin_board
 from qarm_sim.hil.backend import HILArm
 from qarm_sim.hil.board import BoardError, open_board
-from qarm_sim.hil.settings import NOT_APPLICABLE, PARAMS, RESTART_ONLY, BoardSettings, limits_of, start_problem
+from qarm_sim.hil.settings import (
+    NOT_APPLICABLE,
+    PARAMS,
+    RESTART_ONLY,
+    SAFETY,
+    BoardSettings,
+    limits_of,
+    start_problem,
+)
 from qarm_sim.hil.settings import change_problem as hil_change_problem
 from qarm_sim.loop import ArmBackend
 from qarm_sim.node.arm_node import ArmNode
@@ -97,7 +105,7 @@ class QArmHILNode(ArmNode):
             self.arm.disturbance = Disturbance.from_params(merged)
         if "xi" in new:
             self.arm.xi = np.asarray(new["xi"], dtype=float)
-        if {"max_duty", "speed_limit", "limit_margin_rad", "limit_zone_rad"} & set(new):
+        if SAFETY & set(new):
             self.arm.limits = limits_of(merged)
 
     def close(self) -> None:
