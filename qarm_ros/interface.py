@@ -49,6 +49,8 @@ class Topic:
     republished: sent again with a lockstep state nobody answered.
     every_state: a per-step topic with a message for every state, the first included (sigma_true
     starts at the second: it needs the command of the state before).
+    stream: one of the loop's streams though not per step (the reference windows); per-step topics
+    are streams too (`streamed`): the ones the loop_qos choice applies to (qarm_ros.qos).
     """
 
     name: str
@@ -67,6 +69,11 @@ class Topic:
     republished: bool = False
     skip: bool = False
     every_state: bool = True
+    stream: bool = False
+
+    @property
+    def streamed(self) -> bool:
+        return self.per_step or self.stream
 
 
 TOPICS: tuple[Topic, ...] = (
@@ -109,7 +116,7 @@ TOPICS: tuple[Topic, ...] = (
     Topic("controller_status", "diagnostic_msgs/msg/DiagnosticArray", CONTROLLER, "mode, samples, max abs(e1), "
           "rejected inputs", stamped=True),
     Topic("reference", "trajectory_msgs/msg/JointTrajectory", TRAJECTORY, "windows of r1, r1_dot, r1_ddot",
-          qos="answer", stamped=True, readers=(CONTROLLER,), layout=WINDOW,
+          qos="answer", stamped=True, stream=True, readers=(CONTROLLER,), layout=WINDOW,
           fields={"r": "positions", "r_dot": "velocities", "r_ddot": "accelerations"}),
     Topic("recorder_status", "diagnostic_msgs/msg/DiagnosticArray", RECORDER, "bag path, messages per topic",
           qos="status", recorded=False, skip=True),
@@ -118,6 +125,20 @@ TOPICS: tuple[Topic, ...] = (
     Topic("/parameter_events", "rcl_interfaces/msg/ParameterEvent", ANY, "parameter changes", qos="status"),
     Topic("/rosout", "rcl_interfaces/msg/Log", ANY, "log lines", qos="status"),
 )
+
+# The loop's streams (Topic.streamed) are RELIABLE as the table says, or, by every loop node's
+# loop_qos parameter, ROS 2's sensor-data profile (BEST_EFFORT, KEEP_LAST 5; qarm_ros.qos): a sample
+# lost on a link is gone and holds back none after it. Lockstep needs every state answered: reliable.
+LOOP_QOS = ("reliable", "sensor_data")
+LOOP_QOS_PARAM = ("reliable", "QoS of the loop's streams (per-step topics and reference): reliable (lossless; "
+                              "lockstep needs it) or sensor_data (BEST_EFFORT, KEEP_LAST 5, for a wall-clock "
+                              "loop over a lossy link); the same on every node of the loop")
+
+
+def loop_qos_problem(value: Any) -> str | None:
+    """Why `value` is no loop_qos, or None."""
+    return None if value in LOOP_QOS else f"loop_qos must be one of {LOOP_QOS}, got {value!r}"
+
 
 # Status names in diagnostics and controller_status.
 SIM_STATUS = "qarm_sim: interface"
@@ -144,6 +165,7 @@ BACKLOG = 75
 STAMP_KEY = "stamp:"
 MATCHED_KEY = "matched:"
 STAMPS_KEY = "stamps:"  # + the topic's full name: how many distinct stamps of it the recorder holds
+STOPPED_KEY = "stopped"  # why the recorder stopped recording (a full disk), once it has
 
 
 def topic(name: str) -> Topic:

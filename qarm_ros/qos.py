@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+
+from qarm_ros import interface
 
 LOOP_DEPTH = 100  # the sim's topics and every node's readers of them
 STATUS_DEPTH = 10
@@ -38,10 +40,33 @@ def profile(name: str) -> QoSProfile:
     return PROFILES[name]()
 
 
-def subscription_qos(latched: bool, offered: list[Any] | None) -> QoSProfile:
-    """KEEP_ALL reliable (best effort if every publisher is); transient local for a latched topic."""
+def node_loop_qos(node: Any) -> str:
+    """The loop QoS a node chose (its loop_qos parameter), reliable if it has none."""
+    if node.has_parameter("loop_qos"):
+        return str(node.get_parameter("loop_qos").value)
+    return "reliable"
+
+
+def topic_qos(name: str, loop_qos: str = "reliable") -> QoSProfile:
+    """The publisher's profile of an interface topic under a loop QoS choice."""
+    t = interface.topic(name)
+    if loop_qos == "sensor_data" and t.streamed:
+        return qos_profile_sensor_data
+    return profile(t.qos)
+
+
+def reader_qos(name: str, loop_qos: str = "reliable") -> QoSProfile:
+    """A reader's profile of an interface topic: latched ones transient local, the rest as the loop's."""
+    t = interface.topic(name)
+    if loop_qos == "sensor_data" and t.streamed:
+        return qos_profile_sensor_data
+    return profile("latched") if t.qos == "latched" else profile("loop")
+
+
+def subscription_qos(latched: bool, offered: list[Any] | None, best_effort: bool = False) -> QoSProfile:
+    """KEEP_ALL reliable (best effort if every publisher is, or if asked); transient local for a latched topic."""
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
-    if offered and all(q.reliability == ReliabilityPolicy.BEST_EFFORT for q in offered):
+    if best_effort or (offered and all(q.reliability == ReliabilityPolicy.BEST_EFFORT for q in offered)):
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
     if latched:
         qos.durability = DurabilityPolicy.TRANSIENT_LOCAL

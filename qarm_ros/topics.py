@@ -15,7 +15,7 @@ from typing import Any, cast
 from rclpy.node import Node
 
 from qarm_ros import interface
-from qarm_ros.qos import is_transient_local, profile, subscription_qos
+from qarm_ros.qos import is_transient_local, node_loop_qos, profile, reader_qos, subscription_qos, topic_qos
 
 Sink = Callable[..., None]  # (bytes) or (bytes, message info)
 # open(topic, type name, latched, offered QoS or None) -> what takes its messages, or None to leave it out
@@ -50,10 +50,10 @@ def new_topics(node: Node, seen: Container[str], skip: Container[str]) -> Iterat
         yield topic, types[0], [i.qos_profile for i in node.get_publishers_info_by_topic(topic)]
 
 
-def offered_default(relative: str) -> Any:
+def offered_default(relative: str, loop_qos: str = "reliable") -> Any:
     """The QoS the interface's publisher of `relative` offers (what a bag records before it is seen)."""
     try:
-        return profile(interface.topic(relative).qos)
+        return topic_qos(relative, loop_qos)
     except KeyError:
         return profile("loop")
 
@@ -66,6 +66,7 @@ class RawMirror:
         self.open_topic = open_topic
         self.skip = interface.skipped() if skip is None else skip
         self.subs: dict[str, Any] = {}
+        self.loop_qos = node_loop_qos(node)  # the loop's streams taken best effort under sensor_data
         for t in interface.recorded():
             self.add(node.resolve_topic_name(t.name), t.type, None)
 
@@ -86,8 +87,8 @@ class RawMirror:
         if sink is None:
             self.subs[topic] = None
             return
-        self.subs[topic] = self.node.create_subscription(cls, topic, cast(Any, sink),
-                                                         subscription_qos(latched, offered), raw=True)
+        qos = subscription_qos(latched, offered, best_effort=self.loop_qos == "sensor_data" and _streamed(rel))
+        self.subs[topic] = self.node.create_subscription(cls, topic, cast(Any, sink), qos, raw=True)
 
     def discover(self) -> None:
         """Take every topic that appeared since the last call."""
@@ -99,17 +100,27 @@ class RawMirror:
         return {t: s.get_publisher_count() for t, s in self.subs.items() if s is not None}
 
 
+def _streamed(relative: str) -> bool:
+    try:
+        return interface.topic(relative).streamed
+    except KeyError:
+        return False
+
+
 def publisher(node: Node, name: str, qos: Any = None) -> Any:
-    """A publisher of the interface's topic `name`, with the profile the table gives it."""
+    """A publisher of the interface's topic `name`, with the profile the table gives it (the loop's
+    streams as the node's loop_qos parameter says, qarm_ros.qos.topic_qos)."""
     t = interface.topic(name)
-    return node.create_publisher(msg_class(t.type), t.name, qos if qos is not None else profile(t.qos))
+    return node.create_publisher(msg_class(t.type), t.name, qos if qos is not None else
+                                 topic_qos(name, node_loop_qos(node)))
 
 
 def subscription(node: Node, name: str, callback: Callable[..., None], qos: Any = None) -> Any:
-    """A reader of the interface's topic `name`: latched topics transient local, the rest as the loop's."""
+    """A reader of the interface's topic `name`: latched topics transient local, the rest as the loop's
+    (its streams as the node's loop_qos parameter says, qarm_ros.qos.reader_qos)."""
     t = interface.topic(name)
-    default = profile("latched") if t.qos == "latched" else profile("loop")
-    return node.create_subscription(msg_class(t.type), t.name, callback, qos if qos is not None else default)
+    return node.create_subscription(msg_class(t.type), t.name, callback, qos if qos is not None else
+                                    reader_qos(name, node_loop_qos(node)))
 
 
 def recorder_unmatched(node: Node, status: dict[str, str], skip: Container[str] | None = None) -> list[str]:

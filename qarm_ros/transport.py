@@ -30,6 +30,14 @@ def random_domain(low: int, high: int) -> int:
     return random.Random(os.getpid() ^ time.time_ns() ^ int.from_bytes(os.urandom(4), "little")).randint(low, high)
 
 
+def worker_domain(base: int, worker: str, low: int, high: int) -> int:
+    """The ROS_DOMAIN_ID of pytest-xdist worker `worker` (gw<k>): the session's `base` shifted by k + 1
+    within [low, high], so the workers of one session never share a graph (nor the session's own)."""
+    k = int(worker.removeprefix("gw") or 0)
+    span = high - low + 1
+    return low + (base - low + k + 1) % span
+
+
 def isolated_env(env: MutableMapping[str, str], low: int = 110, high: int = 200, keep_domain: bool = True,
                  discovery: str = "LOCALHOST") -> MutableMapping[str, str]:
     """`env` for a private DDS graph: a random ROS_DOMAIN_ID in [low, high] (unless one is set and

@@ -10,6 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
+from qarm_ros.interface import LOOP_QOS_PARAM, loop_qos_problem
 from qarm_ros.realtime import REALTIME_HELP
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.specs import N_ARM, PAPER_XI
@@ -24,7 +25,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
                            "command for the last state arrives; deterministic)"),
     "real_time_factor": (1.0, "wall mode: sim seconds per wall second"),
     "lockstep_timeout_s": (1.0, "lockstep: wall seconds to wait for a command before stepping torque-off"),
-    "command_timeout_s": (0.1, "sim seconds without a valid command before the torque goes off"),
+    "command_timeout_s": (0.1, "sim seconds without a valid command before the torque goes off: until then the "
+                               "last command is held (50 periods at 500 Hz; each held period is a late command)"),
     "xi": (list(PAPER_XI), "PWM scaling v_k = xi_k u_k per joint"),
     "joint_modes": (["pwm"] * N_ARM, "per joint: pwm or position"),
     "mass_scale": (1.0, "scale of every link's mass and inertia (model mismatch)"),
@@ -54,12 +56,13 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "scenario": ("manual", "scenario name, recorded with the run"),
     "step_count": (1, "periods the step service advances"),
     "realtime_priority": (0, REALTIME_HELP),
+    "loop_qos": LOOP_QOS_PARAM,
 }
 RESTART_ONLY = {
     "control_rate_hz", "physics_rate_hz", "clock_mode", "mass_scale", "payload_mass", "encoder_noise_std",
     "coulomb_scale", "viscous_scale",
     "seed", "command_delay_steps", "initial_pose", "record", "record_dir", "recorder_nice", "scenario", "joint_modes",
-    "publish_clock", "realtime_priority", "markers_rate_hz", "markers_trail_s",
+    "publish_clock", "realtime_priority", "markers_rate_hz", "markers_trail_s", "loop_qos",
 }
 
 
@@ -86,6 +89,7 @@ class SimSettings:
     step_count: int
     realtime_priority: int
     reset_pose: list[float]
+    loop_qos: str
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any]) -> SimSettings:
@@ -120,6 +124,12 @@ def start_problem(p: Mapping[str, Any]) -> str | None:
         return f"recorder_nice must be within 0..19, got {p['recorder_nice']}"
     if p["clock_mode"] not in CLOCK_MODES:
         return f"clock_mode must be lockstep or wall, got {p['clock_mode']!r}"
+    problem = loop_qos_problem(p["loop_qos"])
+    if problem:
+        return problem
+    if p["loop_qos"] != "reliable" and p["clock_mode"] == "lockstep":
+        return (f"loop_qos {p['loop_qos']} is for a wall-clock loop over a link; lockstep steps on every answer, "
+                "so its streams stay reliable")
     if not float(p["markers_rate_hz"]) >= 0.0 or not float(p["markers_trail_s"]) > 0.0:
         return (f"markers_rate_hz must be >= 0 and markers_trail_s > 0, got {p['markers_rate_hz']} and "
                 f"{p['markers_trail_s']}")

@@ -52,6 +52,9 @@ def measure(run: Run) -> Measured:
     counted = {k: int(d.diagnostics.get(k, 0)) for k in COUNTERS}
     gaps = missing_samples(d.t, d.period_s) - counted["skipped_periods"]
     unanswered = max(gaps, d.unaligned + (d.unaligned_before if run.clock_mode == "lockstep" else 0))
+    # A recording that stops before the run's end (max_sim_time; a full disk, a recorder gone): its tail.
+    end = float(d.arm_param("max_sim_time", 0.0) or 0.0)
+    tail = max(0, round((end - d.last_state_s) / d.period_s)) if end > 0 and d.segments == 1 else 0
     m: dict[str, Any] = {
         "scenario": run.scenario,
         "gains": run.gains_name,
@@ -71,6 +74,7 @@ def measure(run: Run) -> Measured:
         # A real arm's late host skips periods (`skipped_periods`): never published, neither lost nor unanswered.
         "missing_samples": unanswered if run.clock_mode == "lockstep" else 0,
         "unanswered_states": unanswered,
+        "missing_tail_samples": tail,
         **counted,
         "messages": d.counts,
         "missing_topics": sorted(d.missing),
@@ -85,6 +89,6 @@ def measure(run: Run) -> Measured:
         "run_info": d.run_info,
     }
     m["lost_messages"] = lost_messages(m["sim_published"], d.counts)
-    m["recording_complete"] = not (m["lost_messages"] or m["missing_samples"] or d.recovered)
+    m["recording_complete"] = not (m["lost_messages"] or m["missing_samples"] or tail or d.recovered)
     m["claims"] = check_claims(after, run.claims, m["recording_complete"])
     return Measured(m, sigma)

@@ -28,8 +28,10 @@ def claims_table(metrics: dict[str, Any]) -> str:
             f"{100 * eff['u_power_above_20hz']['total']:.0f} %; at a limit {100 * eff['limit_fraction']['any']:.1f} %")
     if not metrics.get("recording_complete", True):
         lost = ", ".join(f"{k} {v}" for k, v in metrics.get("lost_messages", {}).items()) or "none counted"
+        tail = int(metrics.get("missing_tail_samples", 0))
         lines.append(f"  INCOMPLETE recording: messages lost per topic: {lost}; {metrics.get('missing_samples', 0)} "
-                     f"samples missing{'; recovered from an unfinished bag' if metrics.get('recovered') else ''}")
+                     f"samples missing{'; recovered from an unfinished bag' if metrics.get('recovered') else ''}"
+                     + (f"; it stops {tail} periods before the run's end" if tail else ""))
     return "\n".join(lines)
 
 

@@ -21,6 +21,15 @@ MODES = ("ehgo", "no_sigma")
 MAX_GAP_NS = 500_000_000  # a silence longer than this restarts the observer
 
 
+def bridged_states(h_ns: int, period_ns: int) -> int:
+    """States missing between two samples h_ns apart (lost on a link, or never sent), which the
+    observers bridge: they propagate their model over the whole interval (the exact discretisation
+    of eqs. 16-18 for h, the command held as the arm holds it) before taking the next measurement."""
+    if period_ns <= 0 or h_ns <= 0 or h_ns > MAX_GAP_NS:
+        return 0
+    return max(0, round(h_ns / period_ns) - 1)
+
+
 class EhgoController:
     """The decentralised controller; `mode='no_sigma'` forces sigma_hat to 0 in eq. (11)."""
 

@@ -21,6 +21,7 @@ from ehgo_control.experiment.studies import recovery
 from ehgo_control.recording.mcap_files import RunReadError
 from ehgo_control.scenarios import ScenarioError
 from ehgo_control.viewing.video import VideoError
+from qarm_ros.interface import LOOP_QOS
 
 INCOMPLETE = 3  # exit code of a run whose recording lacks messages: its claims are not judged
 
@@ -29,8 +30,10 @@ def print_result(folder: Path, metrics: dict[str, Any]) -> None:
     if not metrics["recording_complete"]:
         lost = ", ".join(f"{t}: {n}" for t, n in metrics["lost_messages"].items())
         lost = f"lost of the sim's messages: {lost}" if lost else "none of the sim's messages lost"
+        tail = int(metrics.get("missing_tail_samples", 0))
         sys.stderr.write(f"warning: the recording is incomplete ({lost}; {metrics['missing_samples']} steps lack a "
-                         f"command or reference{'; recovered bag' if metrics['recovered'] else ''}): "
+                         f"command or reference{'; recovered bag' if metrics['recovered'] else ''}"
+                         f"{f'; it stops {tail} periods before the end' if tail else ''}): "
                          "the claims read INCOMPLETE\n")
     print(claims_table(metrics))
     bag = next(folder.glob("*.mcap"), folder)
@@ -60,6 +63,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="sim (default): the twin's node qarm_sim; hil-twin: the real arm's node qarm_hil on the twin "
                     "board, in place of the sim (on the wall clock)")
     ap.add_argument("--real-time-factor", type=float, default=1.0, help="wall clock only")
+    ap.add_argument("--loop-qos", choices=LOOP_QOS, default="reliable",
+                    help="QoS of the loop's streams on every node: reliable (default; lockstep needs it) or "
+                    "sensor_data (BEST_EFFORT, for a wall-clock loop over a lossy link; docs/network.md)")
     ap.add_argument("--composed", action="store_true",
                     help="run sim, controller and trajectory in one process (closed_loop) instead of three")
     ap.add_argument("--namespace", default="/qarm",
@@ -90,7 +96,8 @@ def main(argv: list[str] | None = None) -> int:
         spec = RunSpec(scen, args.gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,
                        args.out, controller=args.controller, progress=not args.no_progress, composed=args.composed,
                        namespace=args.namespace, publish_clock=not args.no_clock, controller_exe=args.controller_exe,
-                       name=args.controller_name, graph_timeout_s=args.graph_timeout, video=video, arm=args.arm)
+                       name=args.controller_name, graph_timeout_s=args.graph_timeout, video=video, arm=args.arm,
+                       loop_qos=args.loop_qos)
         print(f"run_experiment: {scen.name} ({scen.description}), {spec.label} with {args.gains} gains, "
               f"{spec.duration:g} s, {args.clock} clock{', composed' if args.composed else ''}"
               f"{', on qarm_hil with the twin board' if args.arm == 'hil-twin' else ''}")
@@ -103,6 +110,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if metrics["recording_complete"] else INCOMPLETE
     except (ExperimentError, ScenarioError, RunReadError, VideoError) as exc:
         print(f"run_experiment: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # the run's own files on a full disk (the recorder stops before, keeping room)
+        print(f"run_experiment: error: cannot write {exc.filename or 'the run folder'}: {exc.strerror or exc}; "
+              "what was recorded is kept", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("run_experiment: interrupted; what was recorded is kept", file=sys.stderr)

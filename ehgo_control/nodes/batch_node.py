@@ -13,13 +13,14 @@ import sys
 from typing import Any
 
 import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ehgo_control.control.controllers import load_factory
 from ehgo_control.control.reference_buffer import ReferenceBuffer, window_from_msg
 from qarm_ros.errors import UserError
-from qarm_ros.interface import ARM_JOINTS
+from qarm_ros.interface import ARM_JOINTS, LOOP_QOS_PARAM, loop_qos_problem
 from qarm_ros.launch import DEFAULT_NAMESPACE, run_node
 from qarm_ros.params import set_sim_time_default
 from qarm_ros.stamps import stamp_to_ns
@@ -31,6 +32,11 @@ SUMMARY = "A controller of the batch protocol (MODULE:NAME or file.py:NAME) on t
 class BatchControllerNode(Node):
     def __init__(self, factory: str, namespace: str = DEFAULT_NAMESPACE) -> None:
         super().__init__("batch_controller", namespace=namespace)
+        loop_qos = self.declare_parameter("loop_qos", LOOP_QOS_PARAM[0],
+                                          ParameterDescriptor(description=LOOP_QOS_PARAM[1], read_only=True)).value
+        problem = loop_qos_problem(loop_qos)
+        if problem:
+            raise UserError(f"batch_controller: {problem}")
         set_sim_time_default(self)
         try:
             self.law = load_factory(factory)()

@@ -145,7 +145,7 @@ def silence_status(level: int, silent: float, samples: int) -> tuple[DiagnosticA
 
 
 def loop_status(mode: str, out: ControlStep, samples: int, waiting_first: bool, stale: bool, before_first: int,
-                rejected: dict[str, int], rejecting: bool) -> DiagnosticArray:
+                rejected: dict[str, int], rejecting: bool, bridged: int = 0) -> DiagnosticArray:
     """controller_status of one sample: for people and tools watching the loop (run_experiment's progress)."""
     st = DiagnosticStatus(name=CONTROLLER_STATUS, hardware_id=HARDWARE_ID, level=DiagnosticStatus.OK)
     st.message = f"mode {mode}" + ("; waiting for the first reference" if waiting_first else "")
@@ -156,6 +156,7 @@ def loop_status(mode: str, out: ControlStep, samples: int, waiting_first: bool, 
         st.message = f"mode {mode}; the trajectory is silent: holding the last reference point"
     values = {"samples": samples, "sim_time": f"{out.stamp_ns * 1e-9:.6f}",
               "samples_before_first_reference": before_first, "holding_last_reference": str(stale).lower(),
+              "bridged_states": bridged,
               "e1_max_abs_rad": f"{float(np.max(np.abs(out.e1[:3]))):.9f}",
               **{f"rejected_{k}": v for k, v in rejected.items()}}
     st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]

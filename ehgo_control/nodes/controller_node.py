@@ -23,6 +23,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from ehgo_control.control.controller import bridged_states
 from ehgo_control.control.controllers import make_controller, oracle_config
 from ehgo_control.control.gains import GainError, mu_of
 from ehgo_control.control.reference_gate import ReferenceGate
@@ -74,6 +75,8 @@ class EhgoControllerNode(Node):
                                   float(self.values["reference_wait_s"]), self.resolve_topic_name("reference"))
         self.watch = StatesWatch()
         self.samples = 0
+        self.bridged = 0  # states that never arrived between two samples (controller.bridged_states)
+        self.period_ns = round(1e9 / 500.0)  # until arm_info says the arm's control_rate_hz
         self.last_diag_slot = -1
         self._status_counts = 0
         self.last_out: ControlStep | None = None
@@ -117,10 +120,14 @@ class EhgoControllerNode(Node):
 
     def _on_arm_info(self, msg: Any) -> None:
         try:
-            mode = json.loads(msg.data)["clock_mode"]
-        except (ValueError, KeyError, TypeError):
+            info = json.loads(msg.data)
+            mode = info["clock_mode"]
+            rate = float(info.get("control_rate_hz", 1e9 / self.period_ns))
+        except (ValueError, KeyError, TypeError, AttributeError):
             self.problems("bad_arm_info", f"arm_info is not a JSON object with clock_mode: {msg.data[:80]!r}")
             return
+        if rate > 0:
+            self.period_ns = round(1e9 / rate)
         self.gate.learn_clock(str(mode))
 
     def _on_reference(self, msg: JointTrajectory) -> None:
@@ -187,6 +194,8 @@ class EhgoControllerNode(Node):
             out = ControlStep(stamp, zeros, zeros, y - ref.position, nan, y.copy(), nan, nan, False)
             self.last_goal = ref.position
         else:
+            if self.last_out is not None:
+                self.bridged += bridged_states(stamp - self.last_out.stamp_ns, self.period_ns)
             out = self.core.step(stamp, y, ref)
         if out.restarted and self.last_out is not None and stamp < self.last_out.stamp_ns:
             self.get_logger().info("time went backwards (sim reset): observer restarted")
@@ -200,7 +209,7 @@ class EhgoControllerNode(Node):
             rejected = self.problems.counts.total()
             arr = loop_status(self.mode, out, self.samples, self.gate.refs.empty, self.gate.stale_reference,
                               self.gate.samples_before_first_reference, dict(self.problems.counts),
-                              rejected > self._status_counts)
+                              rejected > self._status_counts, self.bridged)
             self._status_counts = rejected
             set_stamp(arr.header.stamp, stamp)
             self.pub_diag.publish(arr)

@@ -10,7 +10,7 @@ from ehgo_control.control.baselines import PID_NAMES, default_pid_values
 from ehgo_control.control.controllers import MODES, ORACLE_KEYS
 from ehgo_control.control.gains import GAIN_NAMES, changed_joints, default_values
 from ehgo_control.control.observer import HOLDS
-from qarm_ros.interface import ARM_JOINTS
+from qarm_ros.interface import ARM_JOINTS, LOOP_QOS_PARAM, loop_qos_problem
 from qarm_ros.realtime import REALTIME_HELP
 from qarm_sim.specs import N_ARM, PAPER_XI
 
@@ -49,11 +49,12 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "publish_sigma_true": (True, "on the twin, publish sigma_true from ground_truth next to sigma_hat "
                                  "(display only; nothing is published where ground_truth is absent)"),
     "realtime_priority": (0, REALTIME_HELP),
+    "loop_qos": LOOP_QOS_PARAM,
     **default_gain_params(),
     **default_pid_params(),
     **_oracle_params(),
 }
-READ_ONLY = ("mode", "observer_hold", "realtime_priority", "publish_sigma_true")
+READ_ONLY = ("mode", "observer_hold", "realtime_priority", "publish_sigma_true", "loop_qos")
 
 
 def start_problem(values: Mapping[str, Any]) -> str | None:
@@ -62,7 +63,7 @@ def start_problem(values: Mapping[str, Any]) -> str | None:
         return f"mode must be one of {MODES}, got {values['mode']!r}"
     if values["observer_hold"] not in HOLDS:
         return f"observer_hold must be one of {HOLDS}"
-    return None
+    return loop_qos_problem(values["loop_qos"])
 
 
 def change_problem(values: Mapping[str, Any], names: Sequence[str]) -> str | None:

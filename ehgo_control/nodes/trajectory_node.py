@@ -59,6 +59,7 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "control_rate_hz": (500.0, "spacing of the points in a window"),
     "horizon": (10, "points per window (covers late delivery)"),
     "publish_every": (5, "publish a window every this many joint states (< horizon, so windows overlap)"),
+    "loop_qos": interface.LOOP_QOS_PARAM,
 }
 SUMMARY = "Reference generator: the paper's tool-point circle through QArm IK, or joint-space tests."
 
@@ -79,6 +80,9 @@ class TrajectoryNode(Node):
         self.every = int(self.p["publish_every"])
         if not 1 <= self.every <= self.horizon:
             raise UserError("trajectory: horizon must be >= 1 and 1 <= publish_every <= horizon")
+        problem = interface.loop_qos_problem(self.p["loop_qos"])
+        if problem:
+            raise UserError(f"trajectory: {problem}")
         self.since = 0
         self.ref: JointReference | None = None
         self.t0 = 0

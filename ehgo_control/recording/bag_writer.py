@@ -9,6 +9,8 @@ and `topic_type_hash`, and at close a `rosbag2` metadata record and `metadata.ya
 from __future__ import annotations
 
 import contextlib
+import errno
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +22,19 @@ from mcap.writer import CompressionType, Writer
 from ehgo_control.recording.ros2_schema import message_definition, type_hash
 
 BAG_VERSION = 9
+# The room kept free on the bag's filesystem: the writer stops while the bag can still be finished
+# (its summary and metadata.yaml) and the run's own results (metrics, figures) still fit.
+RESERVE_BYTES = 64 * 1024 * 1024
+RESERVE_SHARE = 0.2  # of a small filesystem (a test's tmpfs): the reserve is the smaller of the two
+CHECK_EVERY = 128  # messages between two looks at the free space
+
+
+class DiskNearlyFull(OSError):
+    """The bag's filesystem has less free than the writer's reserve: stop and finish the bag."""
+
+    def __init__(self, free: int, reserve: int, path: Path) -> None:
+        super().__init__(errno.ENOSPC, f"the disk is nearly full ({free / 2**20:.1f} MiB free, under the reserve "
+                                       f"of {reserve / 2**20:.1f} MiB)", str(path))
 
 
 @dataclass
@@ -48,6 +63,8 @@ class BagWriter:
         self.first_ns: int | None = None
         self.last_ns = 0
         self.closed = False
+        self.reserve = min(RESERVE_BYTES, int(RESERVE_SHARE * shutil.disk_usage(self.directory).total))
+        self._written = 0
 
     def add_topic(
         self, topic: str, type_name: str, qos: list[dict[str, Any]], schema_text: str | None = None,
@@ -77,6 +94,11 @@ class BagWriter:
         self._writer.add_message(channel_id=t.channel_id, log_time=log_time_ns, data=data,
                                  publish_time=publish_time_ns, sequence=t.count)
         t.count += 1
+        self._written += 1
+        if self._written % CHECK_EVERY == 0:
+            free = shutil.disk_usage(self.directory).free
+            if free < self.reserve:
+                raise DiskNearlyFull(free, self.reserve, self.path)
         if self.first_ns is None:
             self.first_ns = log_time_ns
         self.first_ns = min(self.first_ns, log_time_ns)

@@ -29,13 +29,24 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from std_msgs.msg import UInt64MultiArray
 
-from ehgo_control.recording.bag_writer import BagWriter
+from ehgo_control.recording.bag_writer import BagWriter, DiskNearlyFull
 from qarm_ros import interface
-from qarm_ros.interface import MATCHED_KEY, PROGRESS_EVERY, PROGRESS_TOPIC, RECORDER_STATUS, STAMP_KEY, STAMPS_KEY
+from qarm_ros.errors import UserError
+from qarm_ros.interface import (
+    LOOP_QOS_PARAM,
+    MATCHED_KEY,
+    PROGRESS_EVERY,
+    PROGRESS_TOPIC,
+    RECORDER_STATUS,
+    STAMP_KEY,
+    STAMPS_KEY,
+    STOPPED_KEY,
+    loop_qos_problem,
+)
 from qarm_ros.launch import DEFAULT_NAMESPACE, run_node
 from qarm_ros.params import declare_all
 from qarm_ros.provenance import git_commit, utc_stamp
-from qarm_ros.qos import latched_qos, qos_dict
+from qarm_ros.qos import latched_qos, node_loop_qos, qos_dict
 from qarm_ros.topics import RawMirror, offered_default, publisher, relative_name
 from qarm_sim.models import model_hash
 
@@ -46,6 +57,7 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "parent_pid": (0, "finish the bag when this process dies (0: no watch)"),
     "chunk_size": (262144, "MCAP chunk size in bytes (bounds the loss on SIGKILL)"),
     "flush_period_s": (0.5, "wall seconds between file flushes"),
+    "loop_qos": LOOP_QOS_PARAM,
 }
 SUMMARY = "Records the namespace's topics to a rosbag2-compatible MCAP bag."
 
@@ -88,6 +100,9 @@ class RecorderNode(Node):
     def __init__(self, overrides: list[Parameter] | None = None, namespace: str = DEFAULT_NAMESPACE) -> None:
         super().__init__("recorder", namespace=namespace, parameter_overrides=overrides or [])
         p = declare_all(self, PARAMS, read_only=PARAMS)
+        problem = loop_qos_problem(p["loop_qos"])
+        if problem:
+            raise UserError(f"recorder: {problem}")
         out = Path(p["output_dir"]) if p["output_dir"] else default_output_dir(p["scenario"])
         self.writer: BagWriter | None = BagWriter(out, int(p["chunk_size"]), float(p["flush_period_s"]))
         self.get_logger().info(f"recording to {self.writer.path}")
@@ -131,7 +146,7 @@ class RecorderNode(Node):
         if self.writer is None:
             return None
         rel = relative_name(self, topic)
-        default = latched_qos() if latched else offered_default(rel)
+        default = latched_qos() if latched else offered_default(rel, node_loop_qos(self))
         qos_list = [qos_dict(q) for q in offered] if offered else [qos_dict(default)]
         if not self._guard(lambda w: w.add_topic(topic, type_name, qos_list)):
             return None
@@ -190,24 +205,40 @@ class RecorderNode(Node):
 
     # -- writing ---------------------------------------------------------------------------
     def _guard(self, action: Any) -> bool:
-        """Run a write; on a full disk (or any OS error) stop recording, loudly, once."""
+        """Run a write; when the disk is (nearly) full, or on any OS error, stop recording, loudly, once.
+
+        Nearly full (bag_writer.DiskNearlyFull: under the writer's reserve) the bag is finished, so every
+        reader opens it as it is; full, or another error, it is left as written (analysis recovers it).
+        """
         if self.writer is None:
             return False
         try:
             action(self.writer)
             return True
         except OSError as exc:
-            reason = "disk full" if exc.errno == errno.ENOSPC else exc.strerror or str(exc)
-            self.failed = f"recording stopped: {reason} ({self.writer.path})"
+            writer, self.writer = self.writer, None
+            finished = False
+            if isinstance(exc, DiskNearlyFull):
+                try:
+                    writer.close()
+                    finished = True
+                except OSError:
+                    writer.abort()
+            else:
+                writer.abort()
+            reason = exc.strerror if isinstance(exc, DiskNearlyFull) else (
+                "disk full" if exc.errno == errno.ENOSPC else exc.strerror or str(exc))
+            newest = max(self.newest.values(), default=0) * 1e-9
+            self.failed = (f"recording stopped at sim time {newest:.3f} s: {reason} ({writer.path}); the bag is "
+                           + ("finished up to there" if finished else "as written (analysis recovers it)"))
             self.get_logger().error(self.failed + "; the rest of the system keeps running")
-            self.writer.abort()
-            self.writer = None
             return False
 
     def _status(self) -> None:
         st = DiagnosticStatus(name=RECORDER_STATUS, hardware_id="qarm_ehgo")
         if self.writer is None:
             st.level, st.message = DiagnosticStatus.ERROR, self.failed or "not recording"
+            st.values = [KeyValue(key=STOPPED_KEY, value=self.failed or "not recording")]
         else:
             st.level, st.message = DiagnosticStatus.OK, str(self.writer.path)
             st.values = [KeyValue(key=k, value=str(v)) for k, v in self.writer.counts().items()]

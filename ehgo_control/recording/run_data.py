@@ -68,6 +68,7 @@ class RunData:
     parameter_changes: list[dict[str, Any]] = field(default_factory=list)  # runtime changes, with sim time
     signals: dict[str, dict[str, Vec]] = field(default_factory=dict)  # topic -> meaning -> (samples, joints)
     angles: str = TRUTH  # q and qd are the true state (a twin), or the measured angles and speeds (a real arm)
+    last_state_s: float = 0.0  # the stamp of the last state recorded (answered or not)
 
     def param(self, node: str, name: str, default: Any) -> Any:
         """A recorded parameter of the node named `node` (in any namespace), else `default`."""
@@ -214,4 +215,5 @@ def align_arrays(path: Path, topics: Mapping[str, TopicArrays], counts: dict[str
     return RunData(path=path, joints=joints, t=t, counts=counts, run_info=run_info, parameters=params,
                    diagnostics=diag or {}, recovered=recovered, missing=missing or [],
                    unaligned=len(lacking) - before, unaligned_before=before, signals=signals,
+                   last_state_s=float(every[-1] * 1e-9),
                    angles=TRUTH if truth == "ground_truth" else MEASURED_ONLY, **cast("dict[str, Any]", arrays))

@@ -2,7 +2,8 @@
 
 Installed with the package, so any project that installs qarm_ehgo gets, with no copying:
 - a private DDS graph for the session: a random ROS_DOMAIN_ID with localhost-only discovery,
-  set before rclpy starts (unless QARM_TEST_KEEP_DOMAIN=1 keeps the caller's);
+  set before rclpy starts (unless QARM_TEST_KEEP_DOMAIN=1 keeps the caller's); under pytest-xdist
+  each worker its own, the session's plus the worker's number (distinct, within 1..100);
 - `qarm_ros`: rclpy up with one executor (harness.Ros: add, spin_until, wait_matched);
 - `qarm_loop`: runs a scenario in lockstep around a controller and returns its samples and
   analyze_run's metrics: ``res = qarm_loop(MyController(), scenario="disturbance", seconds=3)``;
@@ -21,8 +22,13 @@ import pytest
 def pytest_configure(config: pytest.Config) -> None:
     if os.environ.get("QARM_TEST_KEEP_DOMAIN") == "1":
         return
-    from qarm_ros.transport import isolated_env  # loaded by every pytest run of the install: kept light
+    from qarm_ros.transport import isolated_env, worker_domain  # loaded by every pytest run: kept light
 
+    worker = os.environ.get("PYTEST_XDIST_WORKER")  # gw0, gw1, ...: the controller's domain was inherited
+    if worker is not None and "ROS_DOMAIN_ID" in os.environ:
+        os.environ["ROS_DOMAIN_ID"] = str(worker_domain(int(os.environ["ROS_DOMAIN_ID"]), worker, 1, 100))
+        isolated_env(os.environ, 1, 100)
+        return
     isolated_env(os.environ, 1, 100, keep_domain=False)
 
 

@@ -30,6 +30,7 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "port": (8765, "WebSocket port (0: any free port, said in the log)"),
     "exclude": ([""], "topics (relative or absolute) not served"),
     "latched_every_s": (2.0, "wall seconds between re-sends of latched topics (robot_description)"),
+    "loop_qos": interface.LOOP_QOS_PARAM,
 }
 SUMMARY = "Serves the namespace's topics to Foxglove over its WebSocket protocol (foxglove-sdk)."
 SKIP = {*interface.skipped(), interface.PROGRESS_TOPIC}
@@ -45,6 +46,9 @@ class FoxgloveLiveNode(Node):
         p = declare_all(self, PARAMS, read_only=PARAMS)
         if not 0 <= int(p["port"]) <= 65535:
             raise UserError(f"foxglove_live: port must be within 0..65535, got {p['port']}")
+        problem = interface.loop_qos_problem(p["loop_qos"])
+        if problem:
+            raise UserError(f"foxglove_live: {problem}")
         if not float(p["latched_every_s"]) > 0:
             raise UserError(f"foxglove_live: latched_every_s must be > 0, got {p['latched_every_s']}")
         self.foxglove = foxglove

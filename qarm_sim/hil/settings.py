@@ -19,7 +19,7 @@ from qarm_sim.settings import start_problem as sim_start_problem
 SHARED = ("control_rate_hz", "clock_mode", "real_time_factor", "command_timeout_s", "xi", "joint_modes",
           "disturbance_amplitude", "disturbance_frequency", "disturbance_phase", "disturbance_enabled", "max_sim_time",
           "start_paused", "diagnostics_rate_hz", "markers_rate_hz", "markers_trail_s", "publish_clock", "record",
-          "record_dir", "record_backpressure", "recorder_nice", "scenario", "realtime_priority")
+          "record_dir", "record_backpressure", "recorder_nice", "scenario", "realtime_priority", "loop_qos")
 OWN: dict[str, tuple[Any, str]] = {
     "board": (ch.CARD, f"{ch.CARD} (Quanser's HIL SDK) or twin (the twin board: the MuJoCo twin behind the same "
                        "channels, no SDK)"),

@@ -57,7 +57,7 @@ class ArmNode(Node):
         s = self.settings
         self.recorder = RecorderSupervisor(self, s.scenario, s.record_dir, s.recorder_nice,
                                            on_progress=lambda: self.clock.on_recorder_progress(),
-                                           when=lambda: self.loop.time)
+                                           when=lambda: self.loop.time, loop_qos=s.loop_qos)
         self.visuals = RobotVisuals(self, self.outbox.publisher, s.markers_rate_hz, s.markers_trail_s,
                                     s.control_rate_hz)
         self.publisher = StatePublisher(self.outbox, self.loop, self.counters, lambda: self.problems.counts,

@@ -35,8 +35,10 @@ class RecorderSupervisor:
     """Starts the recorder, says when it matched, and follows its progress (`on_progress` on news)."""
 
     def __init__(self, node: Any, scenario: str, record_dir: str, nice: int,
-                 on_progress: Callable[[], None] = lambda: None, when: Callable[[], float] = lambda: 0.0) -> None:
+                 on_progress: Callable[[], None] = lambda: None, when: Callable[[], float] = lambda: 0.0,
+                 loop_qos: str = "reliable") -> None:
         self.node = node
+        self.loop_qos = loop_qos  # the recorder takes the loop's streams as the arm offers them
         self.log = node.get_logger()
         self.scenario = scenario
         self.record_dir = record_dir
@@ -66,7 +68,8 @@ class RecorderSupervisor:
             self.log.error("the recorder executable of qarm_ehgo is not on AMENT_PREFIX_PATH; running unrecorded")
             return
         cmd = [str(exe), "--ros-args", "-r", f"__ns:={self.node.get_namespace()}",
-               "-p", f"scenario:={self.scenario}", "-p", f"parent_pid:={os.getpid()}"]
+               "-p", f"scenario:={self.scenario}", "-p", f"parent_pid:={os.getpid()}",
+               "-p", f"loop_qos:={self.loop_qos}"]
         if self.record_dir:
             cmd += ["-p", f"output_dir:={self.record_dir}"]
         nice = self.nice

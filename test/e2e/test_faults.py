@@ -132,3 +132,48 @@ def test_the_backpressure_switch_is_a_boolean(tmp_path, bad):
     res = subprocess.run([RUN, "--scenario", str(scen), "--out", str(tmp_path / "run"), "--no-progress"],
                          capture_output=True, text=True, timeout=300)
     assert res.returncode != 0
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 4 MiB tmpfs under tmp_path: about 8 s of a run's bag. Skips where it cannot be mounted."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    res = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m", "tmpfs", str(mount)], capture_output=True, text=True)
+    if res.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs here (needs root): {res.stderr.strip()[:120]}")
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], capture_output=True)
+
+
+def test_a_disk_that_fills_up_ends_the_recording_finished_and_the_run_incomplete(small_disk, tmp_path):
+    """The recorder stops while the bag can still be finished (bag_writer's reserve): one line says
+    when and why, the run goes on to its end (the sim and the controller never notice), the exit code
+    is INCOMPLETE's with INCOMPLETE claims, and the bag up to there opens in rosbags and analyze_run."""
+    from rosbags.highlevel import AnyReader
+
+    from ehgo_control.experiment.cli import INCOMPLETE
+    from ehgo_control.recording.fast_read import STORE
+
+    out = small_disk / "run"
+    res = subprocess.run([RUN, "--duration", "16", "--out", str(out), "--no-progress"], capture_output=True,
+                         text=True, timeout=600)
+    assert res.returncode == INCOMPLETE, res.stderr[-2000:]
+    said = [line for line in res.stderr.splitlines() if "recording stopped" in line]
+    assert len(said) == 1 and "the disk is nearly full" in said[0] and "finished up to there" in said[0]
+    assert "INCOMPLETE" in res.stdout and "Traceback" not in res.stderr
+    for log in (out / "logs").glob("*.log"):
+        assert "Traceback" not in log.read_text(errors="replace"), log
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert not metrics["recording_complete"] and metrics["missing_tail_samples"] > 0
+    assert metrics["sim_published"]["joint_states"] < 8001  # the recording ended before the run did
+    with AnyReader([out], default_typestore=STORE) as reader:  # finished: metadata.yaml and the summary
+        con = [c for c in reader.connections if c.topic == "/qarm/joint_states"]
+        assert sum(1 for _ in reader.messages(connections=con)) == metrics["messages"]["/qarm/joint_states"]
+    copy = tmp_path / "copy"
+    subprocess.run(["cp", "-r", str(out), str(copy)], check=True)
+    again = subprocess.run([str(Path(RUN).with_name("analyze_run")), str(copy)], capture_output=True, text=True,
+                           timeout=300)
+    assert again.returncode == 0 and "INCOMPLETE recording" in again.stdout, again.stderr[-2000:]

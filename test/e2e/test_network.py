@@ -13,6 +13,9 @@ import pytest
 
 from ehgo_control.experiment.run import network
 
+# One worker takes them all (pytest-xdist's loadgroup): they make and count network namespaces.
+pytestmark = pytest.mark.xdist_group("netns")
+
 
 def _need(**kw):
     reason = network.missing_tools(**kw)
@@ -39,6 +42,34 @@ def test_the_loop_runs_across_the_link_and_the_namespaces_are_removed(tmp_path):
     assert row["published_joint_states"] == 2501  # the run's 5 s at 500 Hz, to its end
     after = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
     assert after == before
+
+
+def _last_controller_status(folder: Path) -> dict[str, str]:
+    from rosbags.highlevel import AnyReader
+
+    from ehgo_control.recording.fast_read import STORE
+
+    with AnyReader([folder], default_typestore=STORE) as reader:
+        con = [c for c in reader.connections if c.topic == "/qarm/controller_status"]
+        last = None
+        for c, _t, raw in reader.messages(connections=con):
+            last = reader.deserialize(raw, c.msgtype)
+    assert last is not None
+    return {kv.key: kv.value for kv in last.status[0].values}
+
+
+def test_a_lossy_link_with_the_sensor_data_choice_holds_the_loop(tmp_path):
+    """1 % of the packets lost each way, the loop's streams BEST_EFFORT: a lost state or command is
+    one period on the last command (a late command), the observer bridges the states it never got,
+    and nothing waits for repairs. With RELIABLE streams the same link held 90 % of the periods late
+    and tripped the watchdog 13 times (docs/network.md); what is asserted holds on a busy machine too:
+    a share of late periods far below that (quiet: 2.6 %), losses seen and bridged, every trip ended."""
+    _need(loss=True)
+    row = network.run(network.Setting(loss_pct=1.0), tmp_path / "loss", duration=5.0)
+    assert row["published_joint_states"] == 2501
+    assert row["unanswered_states"] > 0 and row["late_share_pct"] < 50.0
+    _torque_back_after_every_trip(tmp_path / "loss", row["watchdog_trips"])
+    assert int(_last_controller_status(tmp_path / "loss")["bridged_states"]) > 0
 
 
 def test_an_outage_ends_in_a_torque_off_and_the_torque_on_again(tmp_path):

@@ -2,18 +2,14 @@
 
 from __future__ import annotations
 
-import json
-import struct
-import threading
-
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
-from websockets.sync.client import connect
 
 from ehgo_control.testing.harness import as_parameters, closed_loop
+from ehgo_control.viewing.foxglove_client import FoxgloveClient as Client
 from ehgo_control.viewing.foxglove_live import FoxgloveLiveNode
 from qarm_sim.specs import ARM_JOINTS, GRIPPER_JOINT
 
@@ -21,47 +17,6 @@ NS = "/qarm/"
 LOOP_TOPICS = {NS + t for t in ("joint_states", "ground_truth", "pwm_duty", "diagnostics", "joint_effort_cmd",
                                 "observer_state", "controller_state", "sigma_true", "reference", "robot_markers",
                                 "robot_description")} | {"/clock"}
-
-
-class Client(threading.Thread):
-    """A Foxglove WebSocket client: subscribes to every channel advertised, keeps the first payload of each."""
-
-    def __init__(self, port: int) -> None:
-        super().__init__(daemon=True)
-        self.port = port
-        self.channels: dict[int, dict] = {}
-        self.first: dict[str, bytes] = {}
-        self.server_info: dict = {}
-        self.stop = threading.Event()
-        self.error: BaseException | None = None
-
-    def run(self) -> None:
-        try:
-            with connect(f"ws://127.0.0.1:{self.port}", subprotocols=["foxglove.sdk.v1"], open_timeout=10) as ws:
-                subscribed: dict[int, str] = {}
-                while not self.stop.is_set():
-                    try:
-                        msg = ws.recv(timeout=0.2)
-                    except TimeoutError:
-                        continue
-                    if isinstance(msg, str):
-                        op = json.loads(msg)
-                        if op["op"] == "serverInfo":
-                            self.server_info = op
-                        elif op["op"] == "advertise":
-                            new = [c for c in op["channels"] if c["id"] not in self.channels]
-                            self.channels.update({c["id"]: c for c in new})
-                            subs = [{"id": c["id"], "channelId": c["id"]} for c in new]
-                            subscribed.update({c["id"]: c["topic"] for c in new})
-                            ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
-                    elif msg[0] == 1:  # message data: opcode, subscription id (u32), log time (u64), payload
-                        (sub,) = struct.unpack_from("<I", msg, 1)
-                        self.first.setdefault(subscribed[sub], bytes(msg[13:]))
-        except BaseException as exc:
-            self.error = exc
-
-    def topics(self) -> set[str]:
-        return {c["topic"] for c in self.channels.values()}
 
 
 def test_foxglove_live_serves_every_topic_of_a_run_as_ros2_cdr(qarm_ros):

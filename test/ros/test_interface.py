@@ -81,3 +81,45 @@ def test_the_interface_table_is_consistent():
     spec = replace(interface.topic("ground_truth"))
     assert interface.short_name("/qarm/ground_truth") == "ground_truth" and interface.short_name("/clock") == "/clock"
     assert spec.fields["qdd_mean"] == "accelerations"
+
+
+def test_the_sensor_data_choice_takes_every_node_of_the_loop_and_the_bag_says_so(ros, tmp_path):
+    """loop_qos sensor_data on every node: the loop's streams BEST_EFFORT (ROS 2's sensor-data profile)
+    and matched end to end, the latched and status topics as before, the recorder's channels offered
+    as the publishers offer them."""
+    from mcap.reader import make_reader
+
+    qos = [Parameter("loop_qos", value="sensor_data")]
+    rec = ros.add(RecorderNode([Parameter("output_dir", value=str(tmp_path / "bag")), *qos]))
+    sim = ros.add(QArmSimNode(params("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall",
+                                     start_paused=True, max_sim_time=0.5, loop_qos="sensor_data")))
+    ros.add(TrajectoryNode(params("trajectory.yaml", "trajectory", loop_qos="sensor_data")))
+    ctl = ros.add(EhgoControllerNode(params("ehgo_tuned.yaml", "ehgo_controller", loop_qos="sensor_data")))
+    offered = {t: [i.qos_profile.reliability.name for i in sim.get_publishers_info_by_topic(f"/qarm/{t}")]
+               for t in ("joint_states", "ground_truth", "joint_effort_cmd", "reference", "robot_description")}
+    assert offered["joint_states"] == offered["ground_truth"] == ["BEST_EFFORT"]
+    assert offered["robot_description"] == ["RELIABLE"]  # latched: late joiners still get it
+    ros.spin_until(lambda: rec.mirror.matched().get("/qarm/joint_states", 0) >= 1 and all(
+        sim.count_publishers(f"/qarm/{t}") for t in ("joint_effort_cmd", "reference")), 20, "the loop to match")
+    set_paused(ros.add(Node("starter", namespace="qarm")), ros.spin_until, paused=False)
+    ros.spin_until(lambda: sim.loop.at_end(), 60, "the end of the run")
+    assert sim.loop.counters.commands > 0 and ctl.samples > 0  # answered across best-effort readers
+    assert sim.get_publishers_info_by_topic("/qarm/joint_effort_cmd")[0].qos_profile.reliability.name == "BEST_EFFORT"
+    ros.spin_until(lambda: rec.writer is not None and rec.writer.counts().get("/qarm/joint_states", 0) > 0, 20,
+                   "the recorder to take joint_states")
+    rec.close()
+    with open(next((tmp_path / "bag").glob("*.mcap")), "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    channels = {c.topic: c.metadata["offered_qos_profiles"] for c in summary.channels.values()}
+    assert "reliability: best_effort" in channels["/qarm/joint_states"]
+    assert "reliability: reliable" in channels["/qarm/robot_description"]
+
+
+def test_a_lockstep_arm_refuses_the_sensor_data_choice_and_a_bad_choice_is_named():
+    from qarm_sim.settings import PARAMS, start_problem
+
+    values = {n: d for n, (d, _h) in PARAMS.items()}
+    assert start_problem({**values, "clock_mode": "wall", "loop_qos": "sensor_data"}) is None
+    assert "lockstep" in (start_problem({**values, "clock_mode": "lockstep", "loop_qos": "sensor_data"}) or "")
+    assert "loop_qos must be one of" in (start_problem({**values, "loop_qos": "fast"}) or "")

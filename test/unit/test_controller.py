@@ -183,3 +183,13 @@ def test_time_going_backwards_restarts_the_observer_and_a_gap_is_propagated():
     assert back.restarted
     assert back.eta1[0] == pytest.approx(0.2) and back.eta2[0] == 0.0 and back.sigma[0] == 0.0
     assert ctl.step(4_000_000, [0.3], Reference.hold([0.0])) is back  # a repeated stamp changes nothing
+
+
+def test_the_states_a_gap_bridged_are_counted_in_periods():
+    from ehgo_control.control.controller import MAX_GAP_NS, bridged_states
+
+    assert bridged_states(2_000_000, 2_000_000) == 0  # the next state: nothing missing
+    assert bridged_states(8_000_000, 2_000_000) == 3  # three lost between
+    assert bridged_states(8_100_000, 2_000_000) == 3  # a stamp a little off the grid (a real arm's)
+    assert bridged_states(0, 2_000_000) == 0 and bridged_states(-2_000_000, 2_000_000) == 0
+    assert bridged_states(MAX_GAP_NS + 1, 2_000_000) == 0  # a restart, not a bridge

@@ -70,3 +70,11 @@ def test_isolate_env_gives_a_private_domain_on_localhost_and_keeps_a_chosen_one(
     env = isolated_env({})
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert isolated_env({"ROS_DOMAIN_ID": "42"})["ROS_DOMAIN_ID"] == "42"
+
+
+def test_each_xdist_worker_gets_its_own_domain_apart_from_the_session_s():
+    from qarm_ros.transport import worker_domain
+
+    for base in (1, 50, 99, 100):
+        ids = [worker_domain(base, f"gw{k}", 1, 100) for k in range(8)]
+        assert len({base, *ids}) == 9 and all(1 <= d <= 100 for d in ids)

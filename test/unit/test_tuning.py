@@ -149,3 +149,24 @@ def test_the_shipped_robust_gains_are_valid_for_both_controllers():
     pid_gains_from(values)
     text = (REPO / "config" / "robust.yaml").read_text()
     assert "# ehgo: study" in text and "# pid: study" in text
+
+
+def test_a_drawn_front_and_its_star_share_units(tmp_path):
+    """The trials, the front and the star (the gains written) are all (TV of u, tool error): the star
+    sits on its trial's point, and the axes hold mm on y and 1/s on x (a regression: the trials were
+    drawn as (error, TV) beside a star at (TV, error))."""
+    from types import SimpleNamespace
+
+
+    points = [(2.5, 3000.0), (3.0, 2000.0), (4.0, 1500.0), (5.0, 2500.0)]  # (mm, 1/s)
+    trials = [SimpleNamespace(values=p, number=i) for i, p in enumerate(points)]
+    front = tuning.pareto(points)
+    fronts = {"ehgo": {"all": trials, "points": points, "front": front, "compromise": trials[1]}}
+    ax = tune.draw_fronts(fronts, tmp_path / "fronts.png")
+    assert (tmp_path / "fronts.png").stat().st_size > 0
+    cloud, star = (c.get_offsets() for c in ax.collections)
+    np.testing.assert_allclose(sorted(map(tuple, cloud)), sorted((tv, mm) for mm, tv in points))
+    assert tuple(star[0]) == (2000.0, 3.0) and tuple(star[0]) in set(map(tuple, cloud))
+    assert ax.get_ylabel().endswith("(mm)") and ax.get_xlabel().endswith("(1/s)")
+    x_lo, x_hi = ax.get_xlim()
+    assert x_lo < 1500.0 and x_hi > 3000.0  # the trials' TV on x

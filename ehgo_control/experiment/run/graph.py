@@ -29,6 +29,7 @@ from qarm_ros.interface import (
     SIM_STATUS,
     STAMP_KEY,
     STAMPS_KEY,
+    STOPPED_KEY,
     TRAJECTORY,
     full_name,
 )
@@ -119,6 +120,10 @@ class GraphWatcher:
         state = self.sim.get("recorder", "")
         return state if state.startswith("died") else None
 
+    def recorder_stopped(self) -> str | None:
+        """Why the recorder, still running, stopped recording (a full disk), as it says, or None."""
+        return self.recorder.get(STOPPED_KEY)
+
     def unpause(self) -> None:
         set_paused(self.node, self.spin_until, paused=False, timeout=10.0)
 
@@ -208,5 +213,8 @@ def wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float =
             return
         if (died := watcher.recorder_died()) is not None:  # known: no wait for the timeout
             sys.stderr.write(f"warning: the recorder {died}: the recording ends there\n")
+            return
+        if (stopped := watcher.recorder_stopped()) is not None:
+            sys.stderr.write(f"warning: the {stopped}\n")
             return
     sys.stderr.write("warning: the recorder's counts did not reach the sim's before the timeout\n")

@@ -140,12 +140,13 @@ class Setting:
     delay_ms: float = 0.0
     loss_pct: float = 0.0
     outage_s: float = 0.0
+    loop_qos: str = "sensor_data"  # interface.LOOP_QOS of every node
 
     @property
     def label(self) -> str:
-        if self.outage_s:
-            return f"{self.outage_s:g} s outage"
-        return f"delay {self.delay_ms:g} ms, loss {self.loss_pct:g} %"
+        link = (f"{self.outage_s:g} s outage" if self.outage_s else
+                f"delay {self.delay_ms:g} ms, loss {self.loss_pct:g} %")
+        return f"{self.loop_qos}: {link}"
 
 
 def run(setting: Setting, out: Path, duration: float = 8.0, outage_at_s: float = 4.0) -> dict[str, Any]:
@@ -159,8 +160,12 @@ def run(setting: Setting, out: Path, duration: float = 8.0, outage_at_s: float =
     sim_params = out / "qarm_sim.yaml"
     sim_params.write_text(yaml.safe_dump(params_file("qarm_sim", {
         "clock_mode": "wall", "max_sim_time": duration, "start_paused": True, "record": True,
-        "record_dir": str(out), "scenario": "disturbance",
+        "record_dir": str(out), "scenario": "disturbance", "loop_qos": setting.loop_qos,
         "disturbance_amplitude": [1.0, 1.0, 1.0, 0.0], "disturbance_enabled": [True, True, True, False]})))
+    qos_files = {}
+    for node in ("ehgo_controller", "trajectory"):
+        qos_files[node] = out / f"{node}.yaml"
+        qos_files[node].write_text(yaml.safe_dump(params_file(node, {"loop_qos": setting.loop_qos})))
     procs: list[subprocess.Popen[bytes]] = []
     with namespaces() as link:
         if setting.loss_pct:
@@ -177,8 +182,10 @@ def run(setting: Setting, out: Path, duration: float = 8.0, outage_at_s: float =
             procs.append(subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env))
 
         try:
-            start(link.ctl_ns, SIM_IP, "ehgo_controller", cfg / "ehgo_tuned.yaml", name="ehgo_controller")
-            start(link.ctl_ns, SIM_IP, "trajectory", cfg / "trajectory.yaml", name="trajectory")
+            start(link.ctl_ns, SIM_IP, "ehgo_controller", cfg / "ehgo_tuned.yaml", qos_files["ehgo_controller"],
+                  name="ehgo_controller")
+            start(link.ctl_ns, SIM_IP, "trajectory", cfg / "trajectory.yaml", qos_files["trajectory"],
+                  name="trajectory")
             start(link.sim_ns, CTL_IP, "qarm_sim", cfg / "qarm_sim.yaml", sim_params, name="qarm_sim")
             follower = subprocess.Popen(["ip", "netns", "exec", link.sim_ns, "env", f"ROS_STATIC_PEERS={CTL_IP}",
                                          sys.executable, "-m", "ehgo_control.experiment.run.network", "--follow",
@@ -207,7 +214,8 @@ def run(setting: Setting, out: Path, duration: float = 8.0, outage_at_s: float =
     metrics = measure(whole).values
     last = measure(replace(whole, transient_s=duration - 2.0)).values
     row = {"setting": setting.label, "delay_ms": setting.delay_ms, "loss_pct": setting.loss_pct,
-           "outage_s": setting.outage_s, "late_commands": metrics["late_commands"],
+           "outage_s": setting.outage_s, "loop_qos": setting.loop_qos, "late_commands": metrics["late_commands"],
+           "unanswered_states": metrics["unanswered_states"],
            "late_share_pct": 100.0 * metrics["late_commands"] / (duration * 500.0),
            "watchdog_trips": metrics["watchdog_trips"], "torque_off_s": metrics["torque_off_steps"] / 500.0,
            "ee_error_max_mm": 1000.0 * metrics["ee_error_max_m"],
@@ -252,13 +260,21 @@ def follow(duration: float, timeout: float = 60.0) -> int:
 
 
 def table(rows: list[dict[str, Any]]) -> str:
-    lines = ["| link | late commands (share of periods) | watchdog trips | torque off (s) | max tool error (mm) | "
-             "in the last 2 s (mm) | recording complete |", "|---|---|---|---|---|---|---|"]
+    lines = ["| loop QoS: link | late commands: periods held (share) | states unanswered | watchdog trips | "
+             "torque off (s) | max tool error (mm) | in the last 2 s (mm) | recording complete |",
+             "|---|---|---|---|---|---|---|---|"]
+    said: set[str] = set()
     for r in rows:
         if "unavailable" in r:
-            lines.append(f"| {r['setting']} | not measured: {r['unavailable']} | | | | | |")
+            if r["unavailable"] in said:
+                continue
+            said.add(r["unavailable"])
+            alike = [x["setting"] for x in rows if x.get("unavailable") == r["unavailable"]]
+            where = alike[0] if len(alike) == 1 else f"{len(alike)} settings ({alike[0]} ... {alike[-1]})"
+            lines.append(f"| {where} | not measured: {r['unavailable']} | | | | | | |")
             continue
-        lines.append(f"| {r['setting']} | {r['late_commands']} ({r['late_share_pct']:.1f} %) | {r['watchdog_trips']} | "
+        lines.append(f"| {r['setting']} | {r['late_commands']} ({r['late_share_pct']:.1f} %) | "
+                     f"{r.get('unanswered_states', '')} | {r['watchdog_trips']} | "
                      f"{r['torque_off_s']:.2f} | {r['ee_error_max_mm']:.2f} | {r['ee_error_last_2s_mm']:.2f} | "
                      f"{'yes' if r['recording_complete'] else 'no'} |")
     return "\n".join(lines)
@@ -271,18 +287,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--loss", type=float, default=0.0, help="%% of packets dropped, each side")
     ap.add_argument("--outage", type=float, default=0.0, help="seconds the link is down, 4 s into the run")
     ap.add_argument("--duration", type=float, default=8.0)
+    ap.add_argument("--loop-qos", choices=interface.LOOP_QOS, default="sensor_data",
+                    help="the loop's streams on every node (default sensor_data: BEST_EFFORT, the link's choice); "
+                    "--table runs both")
     ap.add_argument("--out", type=Path, default=Path("runs") / "network")
     ap.add_argument("--update-docs", action="store_true", help="write the table into docs/network.md")
     ap.add_argument("--follow", type=float, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.follow is not None:
         return follow(args.follow)
-    settings = ([Setting(d, loss) for d in DELAYS_MS for loss in LOSSES_PCT] + [Setting(outage_s=1.0)]
-                if args.table else [Setting(args.delay, args.loss, args.outage)])
+    settings = ([Setting(d, loss, loop_qos=q) for q in interface.LOOP_QOS for d in DELAYS_MS for loss in LOSSES_PCT]
+                + [Setting(outage_s=1.0, loop_qos=q) for q in interface.LOOP_QOS]
+                if args.table else [Setting(args.delay, args.loss, args.outage, args.loop_qos)])
     rows = []
     args.out.mkdir(parents=True, exist_ok=True)
     for s in settings:
-        folder = args.out / s.label.replace(" ", "_").replace(",", "").replace("%", "pct")
+        folder = args.out / s.label.replace(" ", "_").replace(",", "").replace("%", "pct").replace(":", "")
         try:
             rows.append(run(s, folder, args.duration))
         except NetworkUnavailable as exc:

@@ -85,6 +85,7 @@ class RunSpec:
     graph_timeout_s: float = 60.0  # wall seconds for every node to come up and match
     video: VideoOptions | None = None  # render the run after it (analyze_run --video)
     arm: str = "sim"  # ARMS: hil-twin runs qarm_hil on the twin board in place of qarm_sim (wall clock)
+    loop_qos: str = "reliable"  # interface.LOOP_QOS, on every node of the loop
 
     @property
     def label(self) -> str:
@@ -162,7 +163,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
     }
     sim_over = {**scen.sim, **spec.extra_sim, "clock_mode": spec.clock, "real_time_factor": spec.real_time_factor,
                 "max_sim_time": spec.duration, "start_paused": True, "record": True, "record_dir": str(folder),
-                "scenario": scen.name, "publish_clock": spec.publish_clock}
+                "scenario": scen.name, "publish_clock": spec.publish_clock, "loop_qos": spec.loop_qos}
     if spec.controller == "position":
         sim_over["joint_modes"] = ["position"] * 4
     arm = check_arm(spec)
@@ -171,8 +172,10 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
         "qarm_sim": node_params(cfg / "qarm_sim.yaml", "qarm_sim", twin),
         NODE: node_params(gains_file(spec.gains), NODE,
                                        {**scen.controller, **controller_overrides(spec.controller, sim_over),
-                                        **spec.extra_controller, "wait_for_reference": True}),
-        "trajectory": node_params(cfg / "trajectory.yaml", "trajectory", dict(scen.trajectory)),
+                                        **spec.extra_controller, "wait_for_reference": True,
+                                        "loop_qos": spec.loop_qos}),
+        "trajectory": node_params(cfg / "trajectory.yaml", "trajectory",
+                                  {**scen.trajectory, "loop_qos": spec.loop_qos}),
     }
     if arm != "qarm_sim":
         twin_file = folder / "params" / "qarm_sim.yaml"
@@ -230,6 +233,8 @@ def check_arm(spec: RunSpec) -> str:
     """The arm's executable for spec.arm; ExperimentError for a combination a real arm's node cannot run."""
     if spec.arm not in ARMS:
         raise ExperimentError(f"--arm must be one of {ARMS}, got {spec.arm!r}")
+    if spec.loop_qos != "reliable" and spec.clock == "lockstep":
+        raise ExperimentError(f"--loop-qos {spec.loop_qos} is for a wall-clock loop over a link: add --clock wall")
     if spec.arm == "sim":
         return "qarm_sim"
     if spec.clock != "wall":

@@ -2,7 +2,9 @@
 
 Not a test: the machine is shared and noisy, so each figure comes with a baseline
 measured in the same run, and ratios are what to compare. The parts: cores, loops (through
-DDS), transport (echo, recorder), studies (reading, Monte-Carlo).
+DDS), transport (echo, recorder), studies (reading, Monte-Carlo), the HIL twin, viewing.
+The default takes a few minutes (Monte-Carlo on fewer twins, once; the HIL twin for 4 s; no
+video); `--full` measures everything at full size, and is what `--update-docs` records.
 """
 
 from __future__ import annotations
@@ -11,9 +13,12 @@ import argparse
 import json
 import os
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from ehgo_control.experiment.reports.benchmark import soak
 from ehgo_control.experiment.reports.benchmark.cores import bench_cores
 from ehgo_control.experiment.reports.benchmark.hil import bench_hil_twin
 from ehgo_control.experiment.reports.benchmark.loops import bench_loops, bench_viewing
@@ -23,25 +28,50 @@ from ehgo_control.experiment.reports.benchmark_report import update_docs
 from qarm_ros.transport import isolated_env
 
 
+def timed(name: str, work: Callable[[], Any], times: dict[str, float]) -> Any:
+    """Run one part, saying so (and how long it took) on stderr."""
+    sys.stderr.write(f"[benchmark] {name} ...\n")
+    t0 = time.perf_counter()
+    out = work()
+    times[name] = time.perf_counter() - t0
+    sys.stderr.write(f"[benchmark] {name}: {times[name]:.0f} s\n")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="benchmark", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("runs/benchmark"))
     ap.add_argument("--quick", action="store_true", help="cores only, no process runs")
+    ap.add_argument("--full", action="store_true",
+                    help="everything at full size (Monte-Carlo 64 twins x 3, viewing, the HIL twin for 8 s)")
+    ap.add_argument("--soak", type=float, default=None, metavar="MINUTES",
+                    help="only the soak: a wall-clock run of MINUTES with the recorder and foxglove_live; memory "
+                         "of every process and late commands over time (docs/performance.md's soak figures)")
     ap.add_argument("--update-docs", action="store_true",
-                    help="write docs/benchmarks/latest.json and docs/performance.md's table from it")
+                    help="with --full: write docs/benchmarks/latest.json and docs/performance.md's table from it; "
+                         "with --soak: the soak's figures and table")
     args = ap.parse_args(argv)
+    if args.update_docs and not (args.full or args.soak):
+        ap.error("--update-docs records a --full run (or a --soak): add --full")
     args.out.mkdir(parents=True, exist_ok=True)
 
     isolated_env(os.environ)  # every process of the benchmark on a private domain
-    res: dict[str, Any] = {"cores": bench_cores()}
+    if args.soak is not None:
+        return soak_main(args.out, args.soak, args.update_docs)
+    times: dict[str, float] = {}
+    res: dict[str, Any] = {"cores": timed("cores", bench_cores, times)}
     if not args.quick:
-        res["monte_carlo"] = bench_monte_carlo()
-        res["echo"] = bench_echo()
-        res["loops"] = bench_loops(args.out)
-        res["viewing"] = bench_viewing(args.out, 1e6 / res["loops"]["processes_lockstep"]["steps_per_s"])
-        res["recorder"] = bench_recorder()
-        res["reading"] = bench_reading(args.out / "processes_lockstep")
-        res["hil"] = bench_hil_twin(args.out)
+        mc = {"twins": 64, "repeats": 3} if args.full else {"twins": 16, "repeats": 1}
+        res["monte_carlo"] = timed("monte_carlo", lambda: bench_monte_carlo(**mc), times)
+        res["echo"] = timed("echo", bench_echo, times)
+        res["loops"] = timed("loops", lambda: bench_loops(args.out), times)
+        if args.full:
+            step_us = 1e6 / res["loops"]["processes_lockstep"]["steps_per_s"]
+            res["viewing"] = timed("viewing", lambda: bench_viewing(args.out, step_us), times)
+        res["recorder"] = timed("recorder", bench_recorder, times)
+        res["reading"] = timed("reading", lambda: bench_reading(args.out / "processes_lockstep"), times)
+        res["hil"] = timed("hil", lambda: bench_hil_twin(args.out, 8.0 if args.full else 4.0), times)
+    res["wall_s"] = times
     (args.out / "benchmark.json").write_text(json.dumps(res, indent=2))
     print("| figure | value |\n|---|---|")
     for group, values in res.items():
@@ -55,6 +85,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.update_docs and not args.quick:
         update_docs(res)
     return 0
+
+
+def soak_main(out: Path, minutes: float, update_docs: bool) -> int:
+    res = soak.soak(out, minutes)
+    path = soak.write(res, out)
+    text = soak.table(res)
+    print(text)
+    print(f"written: {path}, {res['figure']}")
+    if update_docs:
+        soak.update_docs(res, text)
+    return 0 if res["recording_complete"] else 1
 
 
 if __name__ == "__main__":

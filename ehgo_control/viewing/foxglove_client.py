@@ -1,0 +1,61 @@
+"""A Foxglove WebSocket client (the foxglove.sdk.v1 subprotocol) that subscribes to every channel.
+
+What Foxglove's app does on connecting, for the tests and the soak benchmark: it reads the
+server's advertisements, subscribes to each channel once, and keeps each channel's first payload
+and its message count. Messages are opcode 1 binary frames: subscription id (u32), log time (u64),
+then the payload (here the ROS 2 CDR bytes foxglove_live serves).
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import threading
+from collections import Counter
+from typing import Any, cast
+
+
+class FoxgloveClient(threading.Thread):
+    """Connects to ws://127.0.0.1:`port`, subscribes to everything advertised, until `stop` is set."""
+
+    def __init__(self, port: int, host: str = "127.0.0.1") -> None:
+        super().__init__(daemon=True)
+        self.url = f"ws://{host}:{port}"
+        self.channels: dict[int, dict] = {}
+        self.first: dict[str, bytes] = {}
+        self.counts: Counter[str] = Counter()
+        self.server_info: dict = {}
+        self.stop = threading.Event()
+        self.error: BaseException | None = None
+
+    def run(self) -> None:
+        from websockets.sync.client import connect
+
+        try:
+            with connect(self.url, subprotocols=[cast(Any, "foxglove.sdk.v1")], open_timeout=10, max_size=None) as ws:
+                subscribed: dict[int, str] = {}
+                while not self.stop.is_set():
+                    try:
+                        msg = ws.recv(timeout=0.2)
+                    except TimeoutError:
+                        continue
+                    if isinstance(msg, str):
+                        op = json.loads(msg)
+                        if op["op"] == "serverInfo":
+                            self.server_info = op
+                        elif op["op"] == "advertise":
+                            new = [c for c in op["channels"] if c["id"] not in self.channels]
+                            self.channels.update({c["id"]: c for c in new})
+                            subscribed.update({c["id"]: c["topic"] for c in new})
+                            ws.send(json.dumps({"op": "subscribe",
+                                                "subscriptions": [{"id": c["id"], "channelId": c["id"]} for c in new]}))
+                    elif msg[0] == 1:
+                        (sub,) = struct.unpack_from("<I", msg, 1)
+                        topic = subscribed[sub]
+                        self.first.setdefault(topic, bytes(msg[13:]))
+                        self.counts[topic] += 1
+        except BaseException as exc:
+            self.error = exc
+
+    def topics(self) -> set[str]:
+        return {c["topic"] for c in self.channels.values()}
