@@ -24,12 +24,17 @@ def pytest_configure(config: pytest.Config) -> None:
         return
     from qarm_ros.transport import isolated_env, worker_domain  # loaded by every pytest run: kept light
 
-    worker = os.environ.get("PYTEST_XDIST_WORKER")  # gw0, gw1, ...: the controller's domain was inherited
+    # A pytest-xdist worker (config.workerinput, set before this hook) inherited the session's domain;
+    # a pytest started by a test inherits a worker's environment but is no worker: a domain of its own.
+    worker = getattr(config, "workerinput", {}).get("workerid")
     if worker is not None and "ROS_DOMAIN_ID" in os.environ:
         os.environ["ROS_DOMAIN_ID"] = str(worker_domain(int(os.environ["ROS_DOMAIN_ID"]), worker, 1, 100))
         isolated_env(os.environ, 1, 100)
         return
+    inside = int(os.environ["ROS_DOMAIN_ID"]) if os.environ.get("PYTEST_XDIST_WORKER") else None
     isolated_env(os.environ, 1, 100, keep_domain=False)
+    while inside is not None and min(d := abs(int(os.environ["ROS_DOMAIN_ID"]) - inside), 100 - d) <= 5:
+        isolated_env(os.environ, 1, 100, keep_domain=False)  # clear of the session's workers' domains
 
 
 @pytest.fixture

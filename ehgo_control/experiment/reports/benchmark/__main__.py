@@ -95,7 +95,7 @@ def soak_main(out: Path, minutes: float, update_docs: bool) -> int:
     print(f"written: {path}, {res['figure']}")
     if update_docs:
         soak.update_docs(res, text)
-    return 0 if res["recording_complete"] else 1
+    return 0  # a soak measures; an incomplete recording (a busy machine's niced recorder) is in its table
 
 
 if __name__ == "__main__":

@@ -11,6 +11,8 @@ late commands per minute in the first and the last window. A figure draws both.
 from __future__ import annotations
 
 import json
+import os
+import shutil
 import subprocess
 import sys
 import threading
@@ -19,11 +21,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rosbags.highlevel import AnyReader
 
 from ehgo_control import scenarios
+from ehgo_control.experiment.reports.docs_blocks import replace_block
 from ehgo_control.experiment.run.procs import find_executable
 from ehgo_control.experiment.run.runner import RunSpec, run_one
+from ehgo_control.recording.fast_read import STORE
 from ehgo_control.viewing.foxglove_client import FoxgloveClient
+from qarm_ros.interface import SIM_STATUS
+from qarm_ros.provenance import docs_dir, generated_by
 
 WARM_S = 60.0  # memory is judged after the first minute (imports, pools and histories filled)
 ROLES = {"qarm_sim.node.sim_node": "qarm_sim", "ehgo_control.nodes.controller_node": "ehgo_controller",
@@ -72,11 +79,6 @@ def _foxglove_port(proc: subprocess.Popen[str], timeout: float = 60.0) -> int:
 
 def late_per_window(folder: Path, window_s: float) -> list[tuple[float, int]]:
     """(window start in sim s, late commands in it) from the sim's diagnostics recorded in the bag."""
-    from rosbags.highlevel import AnyReader
-
-    from ehgo_control.recording.fast_read import STORE
-    from qarm_ros.interface import SIM_STATUS
-
     points: list[tuple[float, int]] = []
     with AnyReader([folder], default_typestore=STORE) as reader:
         con = [c for c in reader.connections if c.topic.endswith("/diagnostics")]
@@ -161,7 +163,7 @@ def soak(out: Path, minutes: float, sample_s: float = 5.0) -> dict[str, Any]:
 
 def draw(series: dict[str, list[tuple[float, float]]], late: list[tuple[float, int]], window_s: float,
          path: Path) -> Path:
-    import matplotlib
+    import matplotlib  # only when a figure is drawn
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -202,12 +204,6 @@ def table(res: dict[str, Any]) -> str:
 
 def update_docs(res: dict[str, Any], text: str) -> None:
     """docs/performance.md's soak block and docs/figures/soak.png."""
-    import os
-    import shutil
-
-    from ehgo_control.experiment.reports.docs_blocks import replace_block
-    from qarm_ros.provenance import docs_dir, generated_by
-
     docs = docs_dir()
     shutil.copyfile(res["figure"], docs / "figures" / "soak.png")
     command = f"scripts/benchmark --soak {res['minutes']:g} --update-docs"
