@@ -113,7 +113,9 @@ def test_ros2_service_call_reset_puts_the_arm_back_at_time_zero():
 def test_one_position_command_from_ros2_topic_pub_moves_the_arm_and_holds_it():
     with sim("/cli_pos", "joint_modes:=[position, position, position, position]"):
         wait_for_service("/cli_pos/reset")
-        out = ros2("topic", "pub", "--once", "-w", "1", "/cli_pos/joint_position_cmd",
+        # One message, its writer kept 5 s after it (default 0.1 s): the match is seen from the publisher's
+        # side first; on a busy machine the sim's side matched only after a 0.1 s writer had gone.
+        out = ros2("topic", "pub", "--once", "-w", "1", "--keep-alive", "5", "/cli_pos/joint_position_cmd",
                    "std_msgs/msg/Float64MultiArray", "{data: [0.4, 0.0, 0.0, 0.0]}")
         assert out.returncode == 0, out.stderr
         end = time.monotonic() + 30
