@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from collections import deque
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -47,3 +50,43 @@ def quantise(angle: Vec, resolution: float | Vec) -> Vec:
 def dynamixel_velocity(omega: Vec) -> Vec:
     """Present-velocity register value in rad/s (units of 0.229 rev/min)."""
     return np.round(omega / VELOCITY_UNIT) * VELOCITY_UNIT
+
+
+class ServoSpeed:
+    """The speed each joint reports, as the servo gives it (assumptions, docs/design.md).
+
+    ROBOTIS documents the unit of Present Velocity (0.229 rev/min) but not how the servo computes
+    it; Quanser reads it with the angles, once per control period. Modelled: the servo's own
+    12-bit angle differenced over each period (what its encoder can tell), a first-order low-pass
+    at `filter_hz` (discretised exactly: a = exp(-2 pi f T)), reported `delay_steps` periods late,
+    in 0.229 rev/min units. filter_hz 0 takes the difference unfiltered.
+    """
+
+    def __init__(self, n: int, period_s: float, filter_hz: float, delay_steps: int,
+                 resolution: float = ENCODER_RESOLUTION) -> None:
+        if not (math.isfinite(filter_hz) and filter_hz >= 0.0):
+            raise ValueError(f"speed_filter_hz must be finite and >= 0, got {filter_hz}")
+        if delay_steps < 0:
+            raise ValueError(f"speed_delay_steps must be >= 0, got {delay_steps}")
+        self.n, self.period_s, self.resolution = n, period_s, resolution
+        self.filter_hz, self.delay_steps = filter_hz, delay_steps
+        self.reset(np.zeros(n))
+
+    def reset(self, q: Vec) -> None:
+        """At rest at `q`: the filter and the delay line hold zero speed."""
+        self._angle = quantise(np.asarray(q, dtype=float), self.resolution)
+        self._filtered = np.zeros(self.n)
+        self._line: deque[Vec] = deque([np.zeros(self.n)] * self.delay_steps)
+        self.value = np.zeros(self.n)
+
+    def update(self, q: Vec, periods: int = 1) -> Vec:
+        """The reading after `periods` control periods ending at true angles q."""
+        h = periods * self.period_s
+        angle = quantise(np.asarray(q, dtype=float), self.resolution)
+        raw = (angle - self._angle) / h
+        self._angle = angle
+        a = math.exp(-2.0 * math.pi * self.filter_hz * h) if self.filter_hz > 0.0 else 0.0
+        self._filtered = a * self._filtered + (1.0 - a) * raw
+        self._line.append(self._filtered.copy())
+        self.value = dynamixel_velocity(self._line.popleft())
+        return self.value

@@ -35,6 +35,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "viscous_scale": ([1.0] * N_ARM, "per joint, scale of the model's viscous friction (damping)"),
     "encoder_noise_std": (0.0, "rad, Gaussian, before 12-bit quantisation"),
     "seed": (0, "seed of the encoder noise"),
+    "speed_filter_hz": (20.0, "the speed reading: low-pass (Hz) of the servo's angle difference (assumed; 0: none)"),
+    "speed_delay_steps": (1, "the speed reading: control periods it lags the angles (assumed)"),
     "command_delay_steps": (0, "control periods between a command's arrival and its application"),
     "initial_pose": ([0.0] * N_ARM, "rad, pose at start and default reset pose"),
     "reset_pose": ([0.0] * N_ARM, "rad, pose the reset service puts the arm in"),
@@ -61,7 +63,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
 RESTART_ONLY = {
     "control_rate_hz", "physics_rate_hz", "clock_mode", "mass_scale", "payload_mass", "encoder_noise_std",
     "coulomb_scale", "viscous_scale",
-    "seed", "command_delay_steps", "initial_pose", "record", "record_dir", "recorder_nice", "scenario", "joint_modes",
+    "seed", "speed_filter_hz", "speed_delay_steps",
+    "command_delay_steps", "initial_pose", "record", "record_dir", "recorder_nice", "scenario", "joint_modes",
     "publish_clock", "realtime_priority", "markers_rate_hz", "markers_trail_s", "loop_qos",
 }
 

@@ -24,7 +24,7 @@ from qarm_sim.disturbance import Disturbance
 from qarm_sim.models import model_path
 from qarm_sim.motor import MotorArray
 from qarm_sim.position_mode import PositionServo
-from qarm_sim.sensors import Encoder, dynamixel_velocity
+from qarm_sim.sensors import Encoder, ServoSpeed
 from qarm_sim.specs import ARM_JOINTS, ENCODER_RESOLUTION, N_ARM, PAPER_XI
 
 Vec = NDArray[np.float64]
@@ -46,6 +46,9 @@ class TwinConfig:
     viscous_scale: list[float] = field(default_factory=lambda: [1.0] * N_ARM)  # x the MJCF's damping
     encoder_noise_std: float = 0.0
     encoder_resolution: float = ENCODER_RESOLUTION  # rad per count; 0 reads the exact angle
+    # The speed reading (sensors.ServoSpeed; assumptions, docs/design.md): low-pass of the angle difference
+    speed_filter_hz: float = 20.0
+    speed_delay_steps: int = 1  # periods the speed reading lags the angle
     seed: int = 0
     command_delay_steps: int = 0
     initial_pose: list[float] = field(default_factory=lambda: [0.0] * N_ARM)
@@ -78,6 +81,10 @@ class TwinConfig:
             raise ValueError("mass_scale must be > 0, payload_mass and encoder_noise_std >= 0")
         if self.command_delay_steps < 0:
             raise ValueError(f"command_delay_steps must be >= 0, got {self.command_delay_steps}")
+        if not (math.isfinite(self.speed_filter_hz) and self.speed_filter_hz >= 0.0):
+            raise ValueError(f"speed_filter_hz must be finite and >= 0, got {self.speed_filter_hz}")
+        if self.speed_delay_steps < 0:
+            raise ValueError(f"speed_delay_steps must be >= 0, got {self.speed_delay_steps}")
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any]) -> TwinConfig:
@@ -88,7 +95,7 @@ class TwinConfig:
         out: dict[str, Any] = {}
         for name, kind in (("control_rate_hz", float), ("physics_rate_hz", float), ("mass_scale", float),
                            ("payload_mass", float), ("encoder_noise_std", float), ("seed", int),
-                           ("command_delay_steps", int)):
+                           ("command_delay_steps", int), ("speed_filter_hz", float), ("speed_delay_steps", int)):
             if name in p:
                 out[name] = kind(p[name])
         for name, key in (("xi", "xi"), ("initial_pose", "initial_pose"), ("coulomb_scale", "coulomb_scale"),
@@ -165,6 +172,8 @@ class QArmTwin:
         self.position_mask = np.array([m == "position" for m in self.config.modes])
         self.any_position = bool(self.position_mask.any())
         self.period_s = self.config.period_ns / NS_PER_S
+        self.speed = ServoSpeed(N_ARM, self.period_s, self.config.speed_filter_hz, self.config.speed_delay_steps,
+                                self.config.encoder_resolution)
         self.reset(np.asarray(self.config.initial_pose, dtype=float))
 
     def _apply_mass_changes(self) -> None:
@@ -190,6 +199,7 @@ class QArmTwin:
         self.u = np.zeros(N_ARM)
         self._pending: deque[Vec] = deque([np.zeros(N_ARM)] * self.config.command_delay_steps)
         self.servo.reset(self.q)
+        self.speed.reset(self.q)
         self.torque_enabled = True
 
     def set_state(self, q: Vec, qd: Vec) -> None:
@@ -228,7 +238,7 @@ class QArmTwin:
 
     def measure(self) -> Reading:
         qd = self.qd
-        return Reading(self.read_encoders(self.q), dynamixel_velocity(qd), self.motors.current(self._last_duty, qd))
+        return Reading(self.read_encoders(self.q), self.speed.value.copy(), self.motors.current(self._last_duty, qd))
 
     def read_encoders(self, q: Vec) -> Vec:
         """What the encoders report for true angles q (quantised, with the configured noise)."""
@@ -279,6 +289,7 @@ class QArmTwin:
         """Book-keeping once MuJoCo has stepped `periods` control periods, the last with `duty` applied."""
         self.time_ns += periods * self.config.period_ns
         self._last_duty = duty
+        self.speed.update(self.data.qpos[self.dofs], periods)
 
     def step(self) -> StepTruth:
         """Advance one control period; return the ground truth at its end."""

@@ -126,3 +126,42 @@ def test_same_config_gives_bit_identical_motion():
         return np.array(ys)
 
     assert np.array_equal(run(), run())
+
+
+def test_the_speed_reading_is_the_servo_s_filtered_delayed_difference():
+    """sensors.ServoSpeed against an independent computation: scipy's lfilter of the 12-bit angle's
+    difference, shifted by the delay, in 0.229 rev/min steps."""
+    from scipy.signal import lfilter
+
+    from qarm_sim.sensors import ServoSpeed, dynamixel_velocity, quantise
+    from qarm_sim.specs import ENCODER_RESOLUTION
+
+    period, f, delay = 0.002, 100.0, 2
+    t = np.arange(1, 401) * period
+    q = np.stack([0.3 * np.sin(2 * np.pi * 1.5 * t), 1.2 * t, np.zeros_like(t), -0.5 * t**2], axis=1)
+    sensor = ServoSpeed(4, period, f, delay)
+    got = np.array([sensor.update(qk).copy() for qk in q])
+    angle = quantise(np.vstack([np.zeros(4), q]), ENCODER_RESOLUTION)
+    raw = np.diff(angle, axis=0) / period
+    a = np.exp(-2 * np.pi * f * period)
+    filtered = lfilter([1 - a], [1, -a], raw, axis=0)
+    want = dynamixel_velocity(np.vstack([np.zeros((delay, 4)), filtered[:-delay]]))
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    assert abs(got[-100:, 1].mean() - 1.2) < 0.03  # a constant 1.2 rad/s reads as itself on average
+    with pytest.raises(ValueError, match="speed_filter_hz"):
+        ServoSpeed(4, period, -1.0, 0)
+
+
+def test_the_twin_reports_the_modelled_speed_and_a_bad_setting_is_named():
+    twin = QArmTwin(TwinConfig(speed_filter_hz=0.0, speed_delay_steps=0))
+    twin.set_u(np.array([0.0, 0.0, 0.0, 0.0]))
+    before = twin.q.copy()
+    twin.step()
+    from qarm_sim.sensors import dynamixel_velocity, quantise
+    from qarm_sim.specs import ENCODER_RESOLUTION
+
+    raw = (quantise(twin.q, ENCODER_RESOLUTION) - quantise(before, ENCODER_RESOLUTION)) / twin.period_s
+    np.testing.assert_allclose(twin.measure().velocity, dynamixel_velocity(raw), atol=1e-12)
+    with pytest.raises(ValueError, match="speed_delay_steps"):
+        TwinConfig(speed_delay_steps=-1)
+    assert TwinConfig.from_params({"speed_filter_hz": 50, "speed_delay_steps": 2}).speed_delay_steps == 2

@@ -124,6 +124,7 @@ def _bounds(spec: Spec) -> list[Any]:
 
 
 SIM_NAMES = {"mass_scale", "payload_mass", "coulomb_scale", "viscous_scale", "encoder_noise_std",
+             "speed_filter_hz", "speed_delay_steps",
              "command_delay_steps", "xi", "initial_pose", "disturbance_amplitude", "disturbance_frequency",
              "disturbance_phase", "disturbance_enabled"}
 
