@@ -32,7 +32,8 @@ class FoxgloveClient(threading.Thread):
         from websockets.sync.client import connect
 
         try:
-            with connect(self.url, subprotocols=[cast(Any, "foxglove.sdk.v1")], open_timeout=10, max_size=None) as ws:
+            with connect(self.url, subprotocols=[cast(Any, "foxglove.sdk.v1")], open_timeout=10, max_size=None,
+                         ping_interval=None) as ws:  # no keepalive: a busy host's late pong is no error
                 subscribed: dict[int, str] = {}
                 while not self.stop.is_set():
                     try:

@@ -44,18 +44,23 @@ def test_the_loop_runs_across_the_link_and_the_namespaces_are_removed(tmp_path):
     assert after == before
 
 
-def _last_controller_status(folder: Path) -> dict[str, str]:
+def _bridged_states(folder: Path) -> int:
+    """The most states the controller said it bridged (controller_status; its last message can be a
+    silence report without the count, once the arm has stopped)."""
     from rosbags.highlevel import AnyReader
 
     from ehgo_control.recording.fast_read import STORE
 
+    most = -1
     with AnyReader([folder], default_typestore=STORE) as reader:
         con = [c for c in reader.connections if c.topic == "/qarm/controller_status"]
-        last = None
         for c, _t, raw in reader.messages(connections=con):
-            last = reader.deserialize(raw, c.msgtype)
-    assert last is not None
-    return {kv.key: kv.value for kv in last.status[0].values}
+            for st in reader.deserialize(raw, c.msgtype).status:
+                values = {kv.key: kv.value for kv in st.values}
+                if "bridged_states" in values:
+                    most = max(most, int(values["bridged_states"]))
+    assert most >= 0, "no controller_status with bridged_states"
+    return most
 
 
 def test_a_lossy_link_with_the_sensor_data_choice_holds_the_loop(tmp_path):
@@ -69,7 +74,7 @@ def test_a_lossy_link_with_the_sensor_data_choice_holds_the_loop(tmp_path):
     assert row["published_joint_states"] == 2501
     assert row["unanswered_states"] > 0 and row["late_share_pct"] < 50.0
     _torque_back_after_every_trip(tmp_path / "loss", row["watchdog_trips"])
-    assert int(_last_controller_status(tmp_path / "loss")["bridged_states"]) > 0
+    assert _bridged_states(tmp_path / "loss") > 0
 
 
 def test_an_outage_ends_in_a_torque_off_and_the_torque_on_again(tmp_path):

@@ -49,9 +49,11 @@ def test_foxglove_live_serves_every_topic_of_a_run_as_ros2_cdr(qarm_ros):
         extra = qarm_ros.add(Node("extra_talker", namespace="qarm"))
         pub = extra.create_publisher(String, "extra_topic", 10)
         topic = NS + "extra_topic"
-        qarm_ros.spin_until(lambda: topic in live.channels and live.channels[topic].has_sinks()
-                            and live.subs[topic].get_publisher_count() >= 1, 30,
-                            "extra_topic served and subscribed by the client")  # discovery, on a busy machine
+        qarm_ros.spin_until(lambda: client.error is not None or (
+            topic in live.channels and live.channels[topic].has_sinks()
+            and live.subs[topic].get_publisher_count() >= 1), 60,
+            "extra_topic served and subscribed by the client")  # discovery, on a busy machine
+        assert client.error is None, client.error
         pub.publish(String(data="hello"))
         qarm_ros.spin_until(lambda: topic in client.first, 30, "extra_topic's message at the client")
         assert deserialize_message(client.first[topic], String).data == "hello"
