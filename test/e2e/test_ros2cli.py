@@ -71,12 +71,14 @@ def echo_once(topic: str, field: str, timeout: float = 30.0) -> str:
 
 
 def test_ros2_run_and_topic_hz_show_the_sims_500_hz():
+    """500 states per second of the sim's time (`--use-sim-time`: the sim's /clock), which holds on a
+    busy machine too; per wall second a loaded 2-core host gave as little as 266."""
     with sim("/cli_hz"):
-        out = subprocess.run(["timeout", "-s", "INT", "12", str(ROS2), "topic", "hz", "--wall-time",
+        out = subprocess.run(["timeout", "-s", "INT", "12", str(ROS2), "topic", "hz", "--use-sim-time",
                               "/cli_hz/joint_states"], capture_output=True, text=True, timeout=60)
     rates = [float(r) for r in re.findall(r"average rate: ([0-9.]+)", out.stdout)]
     assert rates, out.stdout + out.stderr
-    assert 350.0 < rates[-1] < 520.0  # 500 Hz, give or take a busy 2-core machine
+    assert 450.0 < rates[-1] < 550.0, out.stdout[-500:]
 
 
 def param(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
