@@ -70,7 +70,11 @@ class ServoSpeed:
             raise ValueError(f"speed_delay_steps must be >= 0, got {delay_steps}")
         self.n, self.period_s, self.resolution = n, period_s, resolution
         self.filter_hz, self.delay_steps = filter_hz, delay_steps
+        self._a1 = self._pole(period_s)  # one period's, taken once: update runs every control period
         self.reset(np.zeros(n))
+
+    def _pole(self, h: float) -> float:
+        return math.exp(-2.0 * math.pi * self.filter_hz * h) if self.filter_hz > 0.0 else 0.0
 
     def reset(self, q: Vec) -> None:
         """At rest at `q`: the filter and the delay line hold zero speed."""
@@ -85,7 +89,7 @@ class ServoSpeed:
         angle = quantise(np.asarray(q, dtype=float), self.resolution)
         raw = (angle - self._angle) / h
         self._angle = angle
-        a = math.exp(-2.0 * math.pi * self.filter_hz * h) if self.filter_hz > 0.0 else 0.0
+        a = self._a1 if periods == 1 else self._pole(h)
         self._filtered = a * self._filtered + (1.0 - a) * raw
         self._line.append(self._filtered.copy())
         self.value = dynamixel_velocity(self._line.popleft())
