@@ -36,6 +36,14 @@ def joint_positions(folder: Path) -> np.ndarray:
     return np.array([rows[k] for k in sorted(rows)])
 
 
+def stamps_of(folder: Path, topic: str) -> list[tuple[int, int]]:
+    """The header stamps of `topic`, in the bag's order."""
+    with AnyReader([folder], default_typestore=STORE) as reader:
+        con = [c for c in reader.connections if c.topic == topic]
+        return [(m.header.stamp.sec, m.header.stamp.nanosec)
+                for m in (reader.deserialize(raw, c.msgtype) for c, _t, raw in reader.messages(connections=con))]
+
+
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("short") / "run"
@@ -63,7 +71,14 @@ def test_short_run_records_and_meets_the_tuned_bounds(short_run):
     for topic in ("joint_states", "ground_truth", "diagnostics"):
         assert counts[f"/qarm/{topic}"] == published[topic], topic  # no message lost at 500 Hz
     assert counts["/clock"] == published["/clock"]
-    assert counts["/qarm/ground_truth"] == counts["/qarm/joint_effort_cmd"] == counts["/qarm/controller_state"]
+    # One answer per state. A lockstep state the controller was slow to answer (0.2 s of wall time, a busy
+    # machine) goes out again, joint_states only, and is answered again with the same command and stamp.
+    states = counts["/qarm/ground_truth"]
+    again = counts["/qarm/joint_states"] - states
+    for topic in ("joint_effort_cmd", "controller_state"):
+        stamps = stamps_of(bag.parent, f"/qarm/{topic}")
+        assert len(set(stamps)) == states, topic
+        assert len(stamps) - states <= again, topic
     for fig in ("fig3_path", "fig4_joints", "fig5_estimates", "fig6_xy", "fig8_control"):
         assert (out / "figures" / f"{fig}.png").stat().st_size > 5_000
     info = metrics["run_info"]
