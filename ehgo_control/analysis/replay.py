@@ -60,7 +60,7 @@ def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclu
     """Republish; return the count published per topic."""
     if rate <= 0:
         raise ValueError(f"--rate must be > 0, got {rate}")
-    file = readable_bag(path)[0]
+    files = readable_bag(path)[0]
     exclude = exclude or []
     started = not rclpy.ok()
     if started:
@@ -80,13 +80,16 @@ def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclu
 
     wall0 = sim0 = None
     try:
-        with open(file, "rb") as f:
-            reader = make_reader(f)
-            summary = reader.get_summary()
+        summaries = []
+        for file in files:
+            with open(file, "rb") as f:
+                summary = make_reader(f).get_summary()
             assert summary is not None
+            summaries.append(summary)
+        for summary in summaries:
             for channel in summary.channels.values():
                 schema = summary.schemas.get(channel.schema_id)
-                if schema is None or not keep(channel.topic):
+                if schema is None or channel.topic in pubs or not keep(channel.topic):
                     continue
                 out_topic = channel.topic
                 if namespace and out_topic != "/clock" and out_topic.count("/") >= 2:
@@ -99,21 +102,23 @@ def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclu
                     continue
                 pubs[channel.topic] = node.create_publisher(cls, out_topic, qos)
                 counts[channel.topic] = 0
-            _wait_for_subscribers(node, pubs, wait_s)
-            for _schema, channel, message in reader.iter_messages(log_time_order=True):
-                topic = channel.topic
-                if topic not in pubs:
-                    continue
-                if topic == "/clock":
-                    stamp = deserialize_message(message.data, Clock).clock
-                    sim = stamp.sec + stamp.nanosec * 1e-9
-                    if wall0 is None:
-                        wall0, sim0 = time.monotonic(), sim
-                    delay = wall0 + (sim - sim0) / rate - time.monotonic()
-                    if delay > 0:
-                        time.sleep(delay)
-                pubs[topic].publish(message.data)
-                counts[topic] += 1
+        _wait_for_subscribers(node, pubs, wait_s)
+        for file in files:  # a split bag's files follow one another in time
+            with open(file, "rb") as f:
+                for _schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
+                    topic = channel.topic
+                    if topic not in pubs:
+                        continue
+                    if topic == "/clock":
+                        stamp = deserialize_message(message.data, Clock).clock
+                        sim = stamp.sec + stamp.nanosec * 1e-9
+                        if wall0 is None:
+                            wall0, sim0 = time.monotonic(), sim
+                        delay = wall0 + (sim - sim0) / rate - time.monotonic()
+                        if delay > 0:
+                            time.sleep(delay)
+                    pubs[topic].publish(message.data)
+                    counts[topic] += 1
         # Reliable delivery of the last messages before the publishers go. Readers acknowledge
         # on the writer's heartbeat (Fast DDS: every 3 s), hence the generous deadline.
         deadline = time.monotonic() + 5.0

@@ -36,8 +36,8 @@ def print_result(folder: Path, metrics: dict[str, Any]) -> None:
                          f"{f'; it stops {tail} periods before the end' if tail else ''}): "
                          "the claims read INCOMPLETE\n")
     print(claims_table(metrics))
-    bag = next(folder.glob("*.mcap"), folder)
-    print(f"recording: {bag}")
+    files = sorted(folder.glob("*.mcap"))
+    print(f"recording: {files[0] if len(files) == 1 else folder}")
     print(f"metrics:   {folder / 'metrics.json'}")
     print(f"figures:   {folder / 'figures'}")
 

@@ -37,16 +37,16 @@ IN_FLIGHT_NS = 500_000_000  # after a reset, a message stamped this far past the
 
 def load_run(path: Path | str) -> RunData:
     """Read `path` (a run folder or an .mcap file) into arrays aligned on sim time."""
-    file, recovered = readable_bag(Path(path))
+    files, recovered = readable_bag(Path(path))
     if not recovered:
         try:
-            return load_fast(Path(path), file)
+            return load_fast(Path(path), files)
         except NoFastPath:
             pass
-    return load_messages(Path(path), file, recovered)
+    return load_messages(Path(path), files, recovered)
 
 
-def _needed(file: Path, present: set[str], used: set[str]) -> list[str]:
+def _needed(where: Path, present: set[str], used: set[str]) -> list[str]:
     """The topics the analysis uses that the bag lacks; RunReadError when one it needs is among them."""
     measured_only = "ground_truth" not in present and "joint_states" in present  # a real arm's run
     missing = sorted(t for t in used if t not in present and not (measured_only and t == "ground_truth"))
@@ -54,7 +54,7 @@ def _needed(file: Path, present: set[str], used: set[str]) -> list[str]:
     if measured_only:
         needed = needed - {"ground_truth"} | {"joint_states"}
     if needed & set(missing):
-        raise RunReadError(f"{file}: missing topic(s) {sorted(needed & set(missing))} needed for analysis")
+        raise RunReadError(f"{where}: missing topic(s) {sorted(needed & set(missing))} needed for analysis")
     return missing
 
 
@@ -65,18 +65,18 @@ def _sim_status(msg: Any) -> dict[str, str] | None:
     return None
 
 
-def load_fast(path: Path, file: Path) -> RunData:
+def load_fast(path: Path, files: list[Path]) -> RunData:
     """load_run through fixed-offset views (fast_read); NoFastPath where the bag has no fixed layout."""
-    run_info, params = read_metadata(file)
+    run_info, params = read_metadata(files)
     try:
-        bag = Bag(file, cached=True)
+        bag = Bag(files, cached=True)
     except RunReadError as exc:
         raise NoFastPath(str(exc)) from None
     topics, counts = read_topics(bag)
     used = {topic for topic, _m in COLUMNS.values()}
     if "controller_state" not in topics:
         used.add("joint_effort_cmd")
-    missing = _needed(file, set(topics), used)
+    missing = _needed(files[0], set(topics), used)
     gt = [t for t in counts if t.rsplit("/", 1)[-1] == "ground_truth" and counts[t]]
     gt_log = gt_stamp = np.zeros(0, dtype=np.int64)
     if gt:
@@ -103,9 +103,10 @@ def load_fast(path: Path, file: Path) -> RunData:
     return run
 
 
-def load_messages(path: Path, file: Path, recovered: bool) -> RunData:
+def load_messages(path: Path, files: list[Path], recovered: bool) -> RunData:
     """load_run message by message, with rosbags: any bag, resets and recovered copies included."""
-    run_info, params = read_metadata(file)
+    run_info, params = read_metadata(files)
+    file = files[0]
     series: dict[str, dict[int, Any]] = {}
     wanted = {t.name for t in aligned_topics()}
     used = {topic for topic, _m in COLUMNS.values()}

@@ -1,9 +1,14 @@
-"""A rosbag2-compatible MCAP bag: `<dir>/<name>_0.mcap` plus `metadata.yaml`.
+"""A rosbag2-compatible MCAP bag: `<dir>/<name>_0.mcap` (`_1`, ... once split) plus `metadata.yaml`.
 
 Written the way rosbag2_storage_mcap writes it: profile `ros2`, `ros2msg` schemas with
 their dependencies, `cdr` messages as received, channel metadata `offered_qos_profiles`
 and `topic_type_hash`, and at close a `rosbag2` metadata record and `metadata.yaml`
 (bag format version 9). Small chunks plus a periodic flush bound what a SIGKILL loses.
+
+A file keeps its chunk index in memory until it is finished (about 2 KiB per chunk, a chunk
+every half second or 256 KiB), so a long recording is split, as rosbag2's `--max-bag-duration`
+splits it: after `max_file_duration_s` of receive time the file is finished and the next
+begins, with every schema, channel and metadata record again, each file complete on its own.
 """
 
 from __future__ import annotations
@@ -38,6 +43,19 @@ class DiskNearlyFull(OSError):
 
 
 @dataclass
+class _File:
+    path: Path
+    first_ns: int | None = None
+    last_ns: int = 0
+    count: int = 0
+
+    def info(self) -> dict[str, Any]:
+        start = self.first_ns or 0
+        return {"path": self.path.name, "starting_time": {"nanoseconds_since_epoch": start},
+                "duration": {"nanoseconds": max(0, self.last_ns - start)}, "message_count": self.count}
+
+
+@dataclass
 class _Topic:
     channel_id: int
     type_name: str
@@ -49,15 +67,17 @@ class _Topic:
 class BagWriter:
     """Raw CDR messages in, a bag that ros2 bag, Foxglove and rosbags all open."""
 
-    def __init__(self, directory: Path, chunk_size: int = 256 * 1024, flush_period_s: float = 0.5) -> None:
+    def __init__(self, directory: Path, chunk_size: int = 256 * 1024, flush_period_s: float = 0.5,
+                 max_file_duration_s: float = 0.0) -> None:
         self.directory = Path(directory)
         self.directory.mkdir(parents=True, exist_ok=True)
-        self.path = self.directory / f"{self.directory.name}_0.mcap"
-        self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        self._writer.start(profile="ros2", library="qarm_ehgo")
-        self._schemas: dict[str, int] = {}
+        self.chunk_size = chunk_size
+        self.max_file_ns = int(max_file_duration_s * 1e9)  # 0: one file
+        self._schemas: dict[str, tuple[int, bytes]] = {}
         self.topics: dict[str, _Topic] = {}
+        self._channels: list[tuple[str, int, dict[str, str]]] = []  # as registered: topic, schema id, metadata
+        self.metadata: list[tuple[str, dict[str, str]]] = []  # every record added, in order
+        self.files: list[_File] = []
         self._flush_period = flush_period_s
         self._last_flush = time.monotonic()
         self.first_ns: int | None = None
@@ -65,6 +85,32 @@ class BagWriter:
         self.closed = False
         self.reserve = min(RESERVE_BYTES, int(RESERVE_SHARE * shutil.disk_usage(self.directory).total))
         self._written = 0
+        self._begin_file()
+
+    @property
+    def path(self) -> Path:
+        """The file being written."""
+        return self.files[-1].path
+
+    def _begin_file(self) -> None:
+        """A new file, holding every schema, channel and metadata record so far (same ids)."""
+        self.files.append(_File(self.directory / f"{self.directory.name}_{len(self.files)}.mcap"))
+        self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in _finish_file()
+        self._writer = Writer(self._file, chunk_size=self.chunk_size, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library="qarm_ehgo")
+        for name, (sid, data) in self._schemas.items():
+            assert self._writer.register_schema(name=name, encoding="ros2msg", data=data) == sid
+        for topic, sid, meta in self._channels:
+            cid = self._writer.register_channel(topic=topic, message_encoding="cdr", schema_id=sid, metadata=meta)
+            assert cid == self.topics[topic].channel_id  # ids are given in order: the same in every file
+        for name, values in self.metadata:
+            self._writer.add_metadata(name=name, data=values)
+
+    def _finish_file(self) -> None:
+        info = self.bag_info()
+        self._writer.add_metadata(name="rosbag2", data={"serialized_metadata": yaml.safe_dump(info, sort_keys=False)})
+        self._writer.finish()
+        self._file.close()
 
     def add_topic(
         self, topic: str, type_name: str, qos: list[dict[str, Any]], schema_text: str | None = None,
@@ -73,28 +119,37 @@ class BagWriter:
         """Register a topic; `schema_text`/`qos_text` copy them from another bag as they were."""
         if topic in self.topics:
             return
-        schema_id = self._schemas.get(type_name)
-        if schema_id is None:
+        if type_name not in self._schemas:
             text = schema_text if schema_text is not None else message_definition(type_name)
-            schema_id = self._writer.register_schema(name=type_name, encoding="ros2msg", data=text.encode())
-            self._schemas[type_name] = schema_id
+            data = text.encode()
+            self._schemas[type_name] = (self._writer.register_schema(name=type_name, encoding="ros2msg", data=data),
+                                        data)
+        schema_id = self._schemas[type_name][0]
         digest = type_hash(type_name)
         if qos_text is None:
             qos_text = yaml.safe_dump(qos, sort_keys=False) if qos else ""
         elif qos_text and not qos:
             qos = yaml.safe_load(qos_text) or []
-        channel_id = self._writer.register_channel(
-            topic=topic, message_encoding="cdr", schema_id=schema_id,
-            metadata={"offered_qos_profiles": qos_text, "topic_type_hash": digest},
-        )
+        meta = {"offered_qos_profiles": qos_text, "topic_type_hash": digest}
+        channel_id = self._writer.register_channel(topic=topic, message_encoding="cdr", schema_id=schema_id,
+                                                   metadata=meta)
+        self._channels.append((topic, schema_id, meta))
         self.topics[topic] = _Topic(channel_id, type_name, qos, digest)
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         t = self.topics[topic]
+        file = self.files[-1]
+        if self.max_file_ns and file.first_ns is not None and log_time_ns - file.first_ns >= self.max_file_ns:
+            self._finish_file()
+            self._begin_file()
+            file = self.files[-1]
         self._writer.add_message(channel_id=t.channel_id, log_time=log_time_ns, data=data,
                                  publish_time=publish_time_ns, sequence=t.count)
         t.count += 1
         self._written += 1
+        file.count += 1
+        file.first_ns = log_time_ns if file.first_ns is None else min(file.first_ns, log_time_ns)
+        file.last_ns = max(file.last_ns, log_time_ns)
         if self._written % CHECK_EVERY == 0:
             free = shutil.disk_usage(self.directory).free
             if free < self.reserve:
@@ -109,7 +164,10 @@ class BagWriter:
             self._last_flush = now
 
     def add_metadata(self, name: str, values: dict[str, str]) -> None:
-        self._writer.add_metadata(name=name, data={k: str(v) for k, v in values.items()})
+        """A metadata record, written into this file and every later one."""
+        data = {k: str(v) for k, v in values.items()}
+        self.metadata.append((name, data))
+        self._writer.add_metadata(name=name, data=data)
 
     def bag_info(self) -> dict[str, Any]:
         """The rosbag2 BagMetadata (v9) of what has been written."""
@@ -134,9 +192,8 @@ class BagWriter:
             ],
             "compression_format": "",
             "compression_mode": "",
-            "relative_file_paths": [self.path.name],
-            "files": [{"path": self.path.name, "starting_time": {"nanoseconds_since_epoch": start},
-                       "duration": {"nanoseconds": duration}, "message_count": count}],
+            "relative_file_paths": [f.path.name for f in self.files],
+            "files": [f.info() for f in self.files],
             "custom_data": {},
             "ros_distro": "jazzy",
         }
@@ -146,10 +203,8 @@ class BagWriter:
         if self.closed:
             return
         self.closed = True
+        self._finish_file()
         info = self.bag_info()
-        self._writer.add_metadata(name="rosbag2", data={"serialized_metadata": yaml.safe_dump(info, sort_keys=False)})
-        self._writer.finish()
-        self._file.close()
         meta = self.directory / "metadata.yaml"
         tmp = meta.with_suffix(".yaml.tmp")
         tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))

@@ -37,51 +37,62 @@ def _joint_state_layout(payload: bytes) -> tuple[int, int, int]:
     return names_end, _cdr_align(off + 4, 8), count
 
 
-def channel_payloads(file: Path | Bag, topic: str) -> np.ndarray:
+def channel_payloads(file: Path | list[Path] | Bag, topic: str) -> np.ndarray:
     """Every payload of `topic` as rows of a (messages, size) uint8 array, when all have one size."""
     return channel_records(file, topic)[0]
 
 
 class Bag:
-    """An indexed MCAP file's summary, read once, and its chunks, each decompressed once (`cached`)."""
+    """An indexed bag's files (one, or several once split): each file's summary, read once, and its
+    chunks, each decompressed once (`cached`). Channel ids are looked up per file, by topic."""
 
-    def __init__(self, file: Path, cached: bool = False) -> None:
-        self.file = file
-        with open(file, "rb") as f:
-            self.summary = make_reader(f).get_summary()
-        if self.summary is None:
-            raise RunReadError(f"{file}: no summary (unfinished file); use load_run")
+    def __init__(self, files: Path | list[Path], cached: bool = False) -> None:
+        self.files = [files] if isinstance(files, Path) else list(files)
+        self.file = self.files[0]
+        self.summaries = []
+        for file in self.files:
+            with open(file, "rb") as f:
+                summary = make_reader(f).get_summary()
+            if summary is None:
+                raise RunReadError(f"{file}: no summary (unfinished file); use load_run")
+            self.summaries.append(summary)
         self.cached = cached
-        self._chunks: dict[int, np.ndarray] = {}
+        self._chunks: dict[tuple[int, int], np.ndarray] = {}
         self._dctx = zstandard.ZstdDecompressor()
 
-    def channel_id(self, topic: str) -> int | None:
-        assert self.summary is not None
-        return next((c.id for c in self.summary.channels.values() if c.topic == topic), None)
+    def counts(self) -> dict[str, int]:
+        """Every topic's message count, over all files (from their statistics)."""
+        counts: dict[str, int] = {}
+        for summary in self.summaries:
+            if summary.statistics is None:
+                raise RunReadError(f"{self.file}: a file without statistics; use load_run")
+            for c in summary.channels.values():
+                counts[c.topic] = counts.get(c.topic, 0) + summary.statistics.channel_message_counts.get(c.id, 0)
+        return counts
 
     def chunks(self, topic: str) -> Iterator[tuple[np.ndarray, np.ndarray]]:
         """Per chunk holding `topic`'s messages: the decompressed chunk and the offsets of its messages
-        (from the channel's MessageIndex, in log-time order); chunks in the file's order."""
-        assert self.summary is not None
-        cid = self.channel_id(topic)
-        if cid is None:
-            return
-        with open(self.file, "rb") as f:
-            for ci in self.summary.chunk_indexes:
-                if cid not in ci.message_index_offsets:
-                    continue
-                f.seek(ci.message_index_offsets[cid])
-                head = f.read(1 + 8 + 2 + 4)
-                n_bytes = int.from_bytes(head[11:15], "little")
-                pairs = np.frombuffer(f.read(n_bytes), dtype="<u8").reshape(-1, 2)
-                buf = self._chunks.get(ci.chunk_start_offset)
-                if buf is None:
-                    buf = self._decompress(f, ci)
-                    if self.cached:
-                        self._chunks[ci.chunk_start_offset] = buf
-                yield buf, pairs[:, 1].astype(np.int64)
+        (from the channel's MessageIndex, in log-time order); files, then chunks, in order."""
+        for k, (file, summary) in enumerate(zip(self.files, self.summaries, strict=True)):
+            cid = next((c.id for c in summary.channels.values() if c.topic == topic), None)
+            if cid is None:
+                continue
+            with open(file, "rb") as f:
+                for ci in summary.chunk_indexes:
+                    if cid not in ci.message_index_offsets:
+                        continue
+                    f.seek(ci.message_index_offsets[cid])
+                    head = f.read(1 + 8 + 2 + 4)
+                    n_bytes = int.from_bytes(head[11:15], "little")
+                    pairs = np.frombuffer(f.read(n_bytes), dtype="<u8").reshape(-1, 2)
+                    buf = self._chunks.get((k, ci.chunk_start_offset))
+                    if buf is None:
+                        buf = self._decompress(f, ci, file)
+                        if self.cached:
+                            self._chunks[k, ci.chunk_start_offset] = buf
+                    yield buf, pairs[:, 1].astype(np.int64)
 
-    def _decompress(self, f: Any, ci: Any) -> np.ndarray:
+    def _decompress(self, f: Any, ci: Any, file: Path) -> np.ndarray:
         f.seek(ci.chunk_start_offset)
         rec = f.read(ci.chunk_length)
         comp_len = int.from_bytes(rec[37:41], "little")
@@ -92,15 +103,15 @@ class Bag:
         elif comp == "":
             data = body
         else:
-            raise RunReadError(f"{self.file}: chunk compression {comp!r} has no fast path; use load_run")
+            raise RunReadError(f"{file}: chunk compression {comp!r} has no fast path; use load_run")
         return np.frombuffer(data, dtype=np.uint8)
 
 
-def _bag(file: Path | Bag) -> Bag:
+def _bag(file: Path | list[Path] | Bag) -> Bag:
     return file if isinstance(file, Bag) else Bag(file)
 
 
-def channel_records(file: Path | Bag, topic: str) -> tuple[np.ndarray, np.ndarray]:
+def channel_records(file: Path | list[Path] | Bag, topic: str) -> tuple[np.ndarray, np.ndarray]:
     """Every payload of `topic` as rows of a (messages, size) uint8 array, when all have one size, and
     each message's log time (ns), in the file's order (chunks in order, by log time within each).
 
@@ -126,7 +137,7 @@ def channel_records(file: Path | Bag, topic: str) -> tuple[np.ndarray, np.ndarra
     return np.concatenate(rows), np.concatenate(logs)
 
 
-def channel_messages(file: Path | Bag, topic: str) -> list[tuple[int, bytes]]:
+def channel_messages(file: Path | list[Path] | Bag, topic: str) -> list[tuple[int, bytes]]:
     """(log time, payload) of every message of `topic`, any sizes, in the file's order."""
     out = []
     for buf, offs in _bag(file).chunks(topic):
@@ -137,7 +148,7 @@ def channel_messages(file: Path | Bag, topic: str) -> list[tuple[int, bytes]]:
     return out
 
 
-def joint_state_arrays(file: Path, topic: str = "/qarm/joint_states") -> tuple[np.ndarray, np.ndarray]:
+def joint_state_arrays(file: Path | list[Path], topic: str = "/qarm/joint_states") -> tuple[np.ndarray, np.ndarray]:
     """Stamps (ns) and positions of every JointState on `topic`, from fixed-offset raw views.
 
     When every message has the same size and the same names (the sim's do), the positions sit

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from rosbags.typesys import Stores, get_typestore
 
 from ehgo_control.recording.cdr_views import Bag, _cdr_align, _u32, channel_messages, channel_records
+from ehgo_control.recording.mcap_files import RunReadError
 from ehgo_control.recording.run_data import TopicArrays, aligned_topics, last_per_stamp
 from qarm_ros import interface
 
@@ -139,12 +140,10 @@ def topic_arrays(file: Path | Bag, full_topic: str, spec: interface.Topic) -> To
 
 def read_topics(bag: Bag) -> tuple[dict[str, TopicArrays], dict[str, int]]:
     """Every aligned topic of the bag (by its table name) as arrays, and every topic's message count."""
-    summary = bag.summary
-    if summary is None or summary.statistics is None:
-        raise NoFastPath("no summary")
-    counts: dict[str, int] = {}
-    for c in summary.channels.values():
-        counts[c.topic] = counts.get(c.topic, 0) + summary.statistics.channel_message_counts.get(c.id, 0)
+    try:
+        counts = bag.counts()
+    except RunReadError as exc:
+        raise NoFastPath(str(exc)) from None
     specs = {t.name: t for t in aligned_topics()}
     topics: dict[str, TopicArrays] = {}
     for full in sorted(counts):

@@ -57,6 +57,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "parent_pid": (0, "finish the bag when this process dies (0: no watch)"),
     "chunk_size": (262144, "MCAP chunk size in bytes (bounds the loss on SIGKILL)"),
     "flush_period_s": (0.5, "wall seconds between file flushes"),
+    "max_file_duration_s": (300.0, "seconds of receive time per MCAP file, then the next (rosbag2's "
+                                   "--max-bag-duration; it keeps the recorder's memory flat); 0: one file"),
     "loop_qos": LOOP_QOS_PARAM,
 }
 SUMMARY = "Records the namespace's topics to a rosbag2-compatible MCAP bag."
@@ -101,11 +103,14 @@ class RecorderNode(Node):
         super().__init__("recorder", namespace=namespace, parameter_overrides=overrides or [])
         p = declare_all(self, PARAMS, read_only=PARAMS)
         problem = loop_qos_problem(p["loop_qos"])
+        if problem is None and not float(p["max_file_duration_s"]) >= 0:
+            problem = f"max_file_duration_s must be >= 0 (0: one file), not {p['max_file_duration_s']}"
         if problem:
             raise UserError(f"recorder: {problem}")
         out = Path(p["output_dir"]) if p["output_dir"] else default_output_dir(p["scenario"])
-        self.writer: BagWriter | None = BagWriter(out, int(p["chunk_size"]), float(p["flush_period_s"]))
-        self.get_logger().info(f"recording to {self.writer.path}")
+        self.writer: BagWriter | None = BagWriter(out, int(p["chunk_size"]), float(p["flush_period_s"]),
+                                                   float(p["max_file_duration_s"]))
+        self.get_logger().info(f"recording to {self.writer.directory}/ (from {self.writer.path.name})")
         self.parent_pid = int(p["parent_pid"])
         self.param_nodes: set[str] = set()
         self.failed: str | None = None
@@ -252,9 +257,10 @@ class RecorderNode(Node):
 
     def close(self) -> None:
         if self.writer is not None:
-            path = self.writer.path
+            folder, files = self.writer.directory, len(self.writer.files)
             if self._guard(lambda w: w.close()):
-                print(f"[recorder] bag finished: {path}", file=sys.stderr)
+                print(f"[recorder] bag finished: {folder}/ ({files} file{'s' if files > 1 else ''})",
+                      file=sys.stderr)
             self.writer = None
 
 

@@ -170,8 +170,8 @@ def test_the_fast_reader_gives_what_rosbags_message_by_message_gives(runs):
     from ehgo_control.recording.mcap_files import readable_bag
 
     for run in (runs["ehgo"], runs["real"]):
-        file, recovered = readable_bag(run)
-        fast, slow = load_fast(run, file), load_messages(run, file, recovered)
+        files, recovered = readable_bag(run)
+        fast, slow = load_fast(run, files), load_messages(run, files, recovered)
         for f in dataclasses.fields(fast):
             a, b = getattr(fast, f.name), getattr(slow, f.name)
             if f.name == "signals":
@@ -183,3 +183,80 @@ def test_the_fast_reader_gives_what_rosbags_message_by_message_gives(runs):
                 np.testing.assert_array_equal(a, b, err_msg=f.name)
             else:
                 assert a == b, f.name
+
+
+def _split_copy(src: Path, dst: Path, parts: int) -> None:
+    """`src`'s bag written again by the recorder's writer, split into `parts` files by receive time."""
+    from mcap.reader import make_reader
+
+    from ehgo_control.recording.bag_writer import BagWriter
+    from ehgo_control.recording.mcap_files import bag_files
+
+    (file,) = bag_files(src)
+    with open(file, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        span = summary.statistics.message_end_time - summary.statistics.message_start_time
+        writer = BagWriter(dst, max_file_duration_s=span * 1e-9 / parts * 1.001)
+        for meta in reader.iter_metadata():
+            if meta.name != "rosbag2":
+                writer.add_metadata(meta.name, dict(meta.metadata))
+        for channel in sorted(summary.channels.values(), key=lambda c: c.id):
+            schema = summary.schemas[channel.schema_id]
+            writer.add_topic(channel.topic, schema.name, [], schema_text=schema.data.decode(),
+                             qos_text=channel.metadata.get("offered_qos_profiles", ""))
+        for _schema, channel, message in reader.iter_messages(log_time_order=True):
+            writer.write(channel.topic, message.data, message.log_time, message.publish_time)
+    writer.close()
+
+
+def test_a_bag_split_in_files_reads_as_its_one_file_does(runs, tmp_path):
+    """The recorder splits long recordings (max_file_duration_s): every reader takes the files as one bag, and
+    a split bag cut short by a SIGKILL is recovered whole."""
+    import dataclasses
+
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from ehgo_control.recording.bag_reader import load_fast, load_messages, load_run
+    from ehgo_control.recording.cdr_views import Bag
+    from ehgo_control.recording.mcap_files import bag_files, has_summary, readable_bag
+
+    src, split = runs["ehgo"], tmp_path / "split"
+    _split_copy(src, split, 3)
+    files = bag_files(split)
+    assert [f.name for f in files] == [f"split_{k}.mcap" for k in range(3)]
+    assert all(has_summary(f) for f in files)
+    whole = load_run(src)
+    assert Bag(files).counts() == Bag(bag_files(src)).counts() == whole.counts
+
+    def same(a: Any, b: Any) -> None:
+        for f in dataclasses.fields(a):
+            x, y = getattr(a, f.name), getattr(b, f.name)
+            if f.name == "path":
+                continue
+            if f.name == "signals":
+                for topic in x:
+                    for meaning in x[topic]:
+                        np.testing.assert_array_equal(x[topic][meaning], y[topic][meaning], err_msg=topic)
+            elif isinstance(x, np.ndarray):
+                np.testing.assert_array_equal(x, y, err_msg=f.name)
+            else:
+                assert x == y, f.name
+
+    same(load_fast(split, files), whole)
+    same(load_messages(split, files, False), whole)
+    with AnyReader([split], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        assert reader.message_count == sum(whole.counts.values())
+    # The last file cut short (a SIGKILL): the earlier files and the last's complete chunks are recovered.
+    cut = tmp_path / "cut"
+    _split_copy(src, cut, 3)
+    last = bag_files(cut)[-1]
+    last.write_bytes(last.read_bytes()[: last.stat().st_size // 2])
+    (cut / "metadata.yaml").unlink()
+    read, recovered = readable_bag(cut)
+    assert recovered and len(read) == 1
+    run = load_run(cut)
+    assert run.recovered and 0.5 * whole.t[-1] < run.t[-1] < whole.t[-1]
+    np.testing.assert_array_equal(run.y, whole.y[: len(run.y)])

@@ -122,7 +122,7 @@ def test_sigkill_keeps_every_message_taken_before_the_last_flush(tmp_path, flush
         proc.kill()
     file = next(folder.glob("*.mcap"))
     assert not has_summary(file)
-    out = recover(file)
+    out = recover([file])
     with AnyReader([out], default_typestore=STORE) as reader:
         con = [c for c in reader.connections if c.topic == "/qarm/joint_states"]
         got = [reader.deserialize(raw, c.msgtype).velocity[0] for c, _t, raw in reader.messages(connections=con)]

@@ -19,6 +19,7 @@ from sensor_msgs.msg import JointState
 
 from ehgo_control import scenarios
 from ehgo_control.experiment.run.runner import RunSpec, run_one
+from ehgo_control.recording.mcap_files import bag_files
 from qarm_ros.stamps import stamp_to_ns
 from qarm_ros.topics import publisher
 from qarm_sim.node.visuals import RobotVisuals
@@ -34,7 +35,7 @@ def _loop_timing(folder: Path) -> tuple[float, dict[str, float]]:
     received: list[int] = []
     sent: dict[int, int] = {}
     got: dict[int, int] = {}
-    with open(next(folder.glob("*.mcap")), "rb") as f:
+    with open(bag_files(folder)[0], "rb") as f:  # a short run: one file
         for _s, ch, msg in make_reader(f).iter_messages(topics=["/qarm/joint_states", "/qarm/joint_effort_cmd"]):
             stamp = stamp_to_ns(deserialize_message(msg.data, JointState).header.stamp)
             if stamp == 0:

@@ -27,7 +27,9 @@ from ehgo_control import scenarios
 from ehgo_control.experiment.reports.docs_blocks import replace_block
 from ehgo_control.experiment.run.procs import find_executable
 from ehgo_control.experiment.run.runner import RunSpec, run_one
+from ehgo_control.recording.cdr_views import Bag
 from ehgo_control.recording.fast_read import STORE
+from ehgo_control.recording.mcap_files import readable_bag
 from ehgo_control.viewing.foxglove_client import FoxgloveClient
 from qarm_ros.interface import SIM_STATUS
 from qarm_ros.provenance import docs_dir, generated_by
@@ -149,6 +151,7 @@ def soak(out: Path, minutes: float, sample_s: float = 5.0) -> dict[str, Any]:
         growth[role] = float(after.max() - after[0]) if len(after) else float("nan")
     window = 60.0 if duration >= 180.0 else duration / 3.0
     late = late_per_window(folder, window)
+    bag = Bag(readable_bag(folder)[0])
     figure = draw(series, late, window, out / "soak.png")
     return {"minutes": minutes, "rss_growth_after_first_minute_mib": growth,
             "rss_mib_end": {r: pts[-1][1] for r, pts in series.items()},
@@ -156,6 +159,7 @@ def soak(out: Path, minutes: float, sample_s: float = 5.0) -> dict[str, Any]:
             "late_window_s": window, "late_commands": metrics["late_commands"],
             "watchdog_trips": metrics["watchdog_trips"], "ee_error_max_mm": 1000.0 * metrics["ee_error_max_m"],
             "recording_complete": metrics["recording_complete"], "bag_messages": sum(metrics["messages"].values()),
+            "bag_files": len(bag.files), "bag_chunks": sum(len(s.chunk_indexes) for s in bag.summaries),
             "foxglove_messages": int(sum(client.counts.values())) if client is not None else 0,
             "figure": str(figure), "series": {r: [list(p) for p in pts] for r, pts in series.items()},
             "late_per_window": late}
@@ -198,6 +202,7 @@ def table(res: dict[str, Any]) -> str:
               f"| late commands in all, watchdog trips | {res['late_commands']}, {res['watchdog_trips']} |",
               f"| max tool error (mm) | {res['ee_error_max_mm']:.2f} |",
               f"| bag: messages, complete | {res['bag_messages']}, {'yes' if res['recording_complete'] else 'no'} |",
+              f"| bag: files, chunks | {res['bag_files']}, {res['bag_chunks']} |",
               f"| messages the Foxglove client got | {res['foxglove_messages']} |"]
     return "\n".join(lines)
 
