@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -40,8 +41,11 @@ def stamps_of(folder: Path, topic: str) -> list[tuple[int, int]]:
     """The header stamps of `topic`, in the bag's order."""
     with AnyReader([folder], default_typestore=STORE) as reader:
         con = [c for c in reader.connections if c.topic == topic]
-        return [(m.header.stamp.sec, m.header.stamp.nanosec)
-                for m in (reader.deserialize(raw, c.msgtype) for c, _t, raw in reader.messages(connections=con))]
+        stamps = []
+        for c, _t, raw in reader.messages(connections=con):
+            m: Any = reader.deserialize(raw, c.msgtype)
+            stamps.append((m.header.stamp.sec, m.header.stamp.nanosec))
+        return stamps
 
 
 @pytest.fixture(scope="module")
