@@ -22,6 +22,8 @@ from ehgo_control.analysis.run import Run, load
 from ehgo_control.recording.mcap_files import RunReadError
 from ehgo_control.viewing.video import BACKENDS, VideoError, VideoOptions, parse_size, write_video
 
+FAULT_FILE = "fault.txt"  # in a run folder: the one line of the fault that stopped the run (experiment.run.runner)
+
 
 def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoOptions | None = None,
             run: Run | None = None, export: Sequence[str] = ()) -> dict[str, Any]:
@@ -41,6 +43,8 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
         from ehgo_control.analysis.figures import draw_all  # matplotlib: loaded only when figures are drawn
 
         metrics["figures"] = draw_all(run, measured, folder / "figures", f"{metrics['scenario']} / {metrics['gains']}")
+    if (folder / FAULT_FILE).is_file():  # the runner's: the fault that stopped the run
+        metrics["fault"] = (folder / FAULT_FILE).read_text().strip()
     out = folder / "metrics.json"
     out.write_text(json.dumps(metrics, indent=2, default=str))
     metrics["metrics_path"] = str(out)

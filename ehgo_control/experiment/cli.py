@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
             raise VideoError(metrics["video_error"])
         if "video" in metrics:
             print(f"video:     {metrics['video']}")
-        return 0 if metrics["recording_complete"] else INCOMPLETE
+        return 0 if metrics["recording_complete"] and "fault" not in metrics else INCOMPLETE
     except (ExperimentError, ScenarioError, RunReadError, VideoError) as exc:
         print(f"run_experiment: error: {exc}", file=sys.stderr)
         return 1

@@ -177,3 +177,52 @@ def test_a_disk_that_fills_up_ends_the_recording_finished_and_the_run_incomplete
     again = subprocess.run([str(Path(RUN).with_name("analyze_run")), str(copy)], capture_output=True, text=True,
                            timeout=300)
     assert again.returncode == 0 and "INCOMPLETE recording" in again.stdout, again.stderr[-2000:]
+
+
+def _node_pid(module: str, folder: Path, timeout: float = 60.0) -> int:
+    """The node process of `module` started for the run in `folder` (its params file names the folder)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        for proc in Path("/proc").iterdir():
+            if not proc.name.isdigit():
+                continue
+            try:
+                cmd = (proc / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if module.encode() in cmd and str(folder).encode() in cmd:
+                return int(proc.name)
+        time.sleep(0.05)
+    raise AssertionError(f"no {module} for {folder}")
+
+
+@pytest.mark.parametrize(("module", "name"), [("controller_node", "ehgo_controller"), ("sim_node", "qarm_sim"),
+                                              ("recorder_node", "recorder")])
+def test_a_node_frozen_for_good_mid_run_is_named_and_the_run_ends_incomplete(tmp_path, module, name):
+    """SIGSTOP, never continued: after procs.FROZEN_S the node is killed and named in one line, the run stops
+    (a recorder frozen while lockstep waits for it ends the recording), what was recorded is analysed,
+    INCOMPLETE, exit 3, with no wait for any timeout (the run's 16 s would take hours at one torque-off step
+    per lockstep timeout)."""
+    from ehgo_control.experiment.cli import INCOMPLETE
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen([RUN, "--duration", "16", "--out", str(out), "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        pid = _recorder_pid(out) if name == "recorder" else _node_pid(module, out)
+        with ros_session() as ros:
+            watch = RunWatch(ros)
+            watch.until_sim_time(1.0, proc)
+        os.kill(pid, signal.SIGSTOP)
+        stdout, stderr = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == INCOMPLETE, stderr[-2000:]
+    said = [ln for ln in stderr.splitlines() if "frozen" in ln]
+    assert len(said) == 1, stderr[-2000:]
+    assert ("the recorder" if name == "recorder" else f"node {name} was frozen") in said[0]
+    assert "Traceback" not in stderr and "INCOMPLETE" in stdout
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert not metrics["recording_complete"] and metrics["missing_tail_samples"] > 0
+    assert name in metrics["fault"]

@@ -78,3 +78,117 @@ def test_each_xdist_worker_gets_its_own_domain_apart_from_the_session_s():
     for base in (1, 50, 99, 100):
         ids = [worker_domain(base, f"gw{k}", 1, 100) for k in range(8)]
         assert len({base, *ids}) == 9 and all(1 <= d <= 100 for d in ids)
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+class _Watcher:
+    """What wait_end reads of the runner's node: the arm's diagnostics, as a lockstep sim whose controller
+    hangs would send them (sim time creeping one period per lockstep timeout, missed commands rising)."""
+
+    def __init__(self, clock: _Clock, hang_at: float, silent: bool = False) -> None:
+        self.clock, self.hang_at, self.silent = clock, hang_at, silent
+        self.sim: dict[str, str] = {"sim_time": "0.0", "missed_commands": "0"}
+        self.sim_seen = clock.now
+        self.error = 0.0
+
+    def spin(self, seconds: float) -> None:
+        self.clock.now += seconds
+        t, missed = float(self.sim["sim_time"]), int(self.sim["missed_commands"])
+        if t < self.hang_at:
+            t += 0.05  # 0.5x real time: a busy machine
+        elif not self.silent:
+            t, missed = t + 0.0002, missed + 1  # a period stepped torque-off every 0.1 s (a short timeout)
+        else:
+            return
+        self.sim = {"sim_time": f"{t}", "missed_commands": str(missed)}
+        self.sim_seen = self.clock.now
+
+    def recorder_died(self) -> None:
+        return None
+
+
+@pytest.mark.parametrize("silent", [False, True])
+def test_a_loop_that_stops_moving_is_a_fault_named_by_what_the_arm_says(monkeypatch, silent):
+    """A node that hangs without being stopped (no state T to see): the loop's sim time stops moving, and
+    the run stops after STALL_S of wall time, naming the controller (missed commands) or the arm (silent)."""
+    from ehgo_control.experiment.run import graph
+    from ehgo_control.experiment.run.procs import RunFault
+
+    clock = _Clock()
+    monkeypatch.setattr(graph.time, "monotonic", clock)
+    watcher = _Watcher(clock, hang_at=3.0, silent=silent)
+    start = clock.now
+    with pytest.raises(RunFault) as err:
+        graph.wait_end(watcher, [], 16.0, False, 600.0)  # type: ignore[arg-type]
+    hung = start + 3.0 / 0.05 * 0.1
+    assert graph.STALL_S < clock.now - hung < graph.STALL_S + 1.0
+    text = str(err.value)
+    assert "the loop stopped moving" in text
+    assert ("says nothing" in text) if silent else ("the controller does not answer" in text)
+
+
+def test_a_slow_loop_is_no_stall(monkeypatch):
+    """At a tenth of real time (a very busy machine) the loop still moves: the run ends normally."""
+    from ehgo_control.experiment.run import graph
+
+    clock = _Clock()
+    monkeypatch.setattr(graph.time, "monotonic", clock)
+    watcher = _Watcher(clock, hang_at=1e9)
+    real = watcher.spin
+
+    def slow(seconds: float) -> None:
+        real(seconds)
+        watcher.sim["sim_time"] = f"{float(watcher.sim['sim_time']) - 0.04}"  # 0.01 s per 0.1 s
+
+    watcher.spin = slow  # type: ignore[method-assign]
+    graph.wait_end(watcher, [], 2.0, False, 600.0)  # type: ignore[arg-type]
+    assert float(watcher.sim["sim_time"]) >= 2.0
+
+
+def _until(condition, what: str) -> None:
+    """Poll a kernel state change (a signal's effect), bounded."""
+    import time
+
+    end = time.monotonic() + 30.0
+    while not condition():
+        assert time.monotonic() < end, what
+        time.sleep(0.01)
+
+
+def test_a_node_stopped_for_frozen_s_is_killed_and_named_a_shorter_stop_is_ridden_out(tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    from ehgo_control.experiment.run.procs import FROZEN_S, NodeFault, NodeProc, check_alive, frozen
+
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)"])
+    node = NodeProc("ehgo_controller", child, tmp_path / "ehgo_controller.log")
+    now = 1000.0
+    try:
+        check_alive([node], now)
+        child.send_signal(signal.SIGSTOP)
+        _until(lambda: frozen(child.pid), "stopped")
+        check_alive([node], now)  # first seen stopped
+        check_alive([node], now + FROZEN_S - 1.0)  # a stall: ridden out
+        child.send_signal(signal.SIGCONT)
+        _until(lambda: not frozen(child.pid), "continued")
+        check_alive([node], now + FROZEN_S - 0.5)  # running again: the count starts over
+        child.send_signal(signal.SIGSTOP)
+        _until(lambda: frozen(child.pid), "stopped again")
+        check_alive([node], now + FROZEN_S)
+        check_alive([node], now + 2 * FROZEN_S - 0.1)
+        with pytest.raises(NodeFault) as err:
+            check_alive([node], now + 2 * FROZEN_S)
+        assert err.value.name == "ehgo_controller" and "frozen" in str(err.value)
+        assert child.poll() == -signal.SIGKILL
+    finally:
+        child.kill()
+        child.wait()

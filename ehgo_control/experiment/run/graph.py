@@ -18,7 +18,14 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
-from ehgo_control.experiment.run.procs import ExperimentError, NodeProc, check_alive
+from ehgo_control.experiment.run.procs import (
+    FROZEN_S,
+    ExperimentError,
+    NodeProc,
+    RunFault,
+    check_alive,
+    kill_frozen_recorders,
+)
 from qarm_ros import interface
 from qarm_ros.interface import (
     ARM,
@@ -47,6 +54,7 @@ class GraphWatcher:
         self.ns = namespace
         self.publish_clock = publish_clock
         self.sim: dict[str, str] = {}
+        self.sim_seen = time.monotonic()  # when the arm's diagnostics last came
         self.recorder: dict[str, str] = {}
         self.error = 0.0  # max |e1| over the arm joints, from the controller's status
         subscription(self.node, "diagnostics", self._on_diag)
@@ -57,6 +65,7 @@ class GraphWatcher:
         for st in msg.status:
             if st.name == SIM_STATUS:
                 self.sim = {kv.key: kv.value for kv in st.values}
+                self.sim_seen = time.monotonic()
             elif st.name == CONTROLLER_STATUS:
                 values = {kv.key: kv.value for kv in st.values}
                 self.error = float(values.get("e1_max_abs_rad", "nan"))
@@ -147,16 +156,35 @@ def wait_graph(watcher: GraphWatcher, procs: list[NodeProc], controller: str, ti
     raise ExperimentError(f"the graph did not come up within {timeout:g} s; missing: {', '.join(missing)}")
 
 
+STALL_S = 15.0  # wall seconds in which a running loop must move on by STALL_SIM_S of sim time
+STALL_SIM_S = 0.1
+
+
+def stall_cause(watcher: GraphWatcher, missed_before: int, silent_s: float) -> str:
+    """Who holds the loop, from what the arm says (or that it says nothing)."""
+    if silent_s > 5.0:
+        return f"the arm's node says nothing (no diagnostics for {silent_s:.0f} s)"
+    missed = int(watcher.sim.get("missed_commands", "0")) - missed_before
+    if missed > 0:
+        return f"the controller does not answer ({missed} lockstep periods stepped torque-off without its command)"
+    return "the sim waits (for the recorder, or for a command that comes too late)"
+
+
 def wait_end(watcher: GraphWatcher, procs: list[NodeProc], duration: float, progress: bool, timeout_s: float) -> None:
+    """Until sim time reaches `duration`. RunFault when a node dies or freezes, or when the loop stops
+    moving (STALL_SIM_S of sim time in STALL_S of wall time: a node that hangs without being stopped)."""
     start = time.monotonic()
     last_print = 0.0
+    mark = (start, 0.0, 0)  # wall, sim time and missed commands at the start of the stall window
+    moved = (start, 0.0)  # when sim time last moved, and to what
     while True:
         check_alive(procs)
         watcher.spin(0.1)
         t = float(watcher.sim.get("sim_time", 0.0))
-        wall = time.monotonic() - start
-        if progress and (time.monotonic() - last_print > 0.25):
-            last_print = time.monotonic()
+        now = time.monotonic()
+        wall = now - start
+        if progress and (now - last_print > 0.25):
+            last_print = now
             rtf = t / wall if wall > 0 else 0.0
             late = watcher.sim.get("late_commands", "0")
             sys.stderr.write(f"\r  sim {t:6.2f}/{duration:g} s  real-time x{rtf:5.2f}  "
@@ -166,17 +194,30 @@ def wait_end(watcher: GraphWatcher, procs: list[NodeProc], duration: float, prog
             if progress:
                 sys.stderr.write("\n")
             return
+        if (died := watcher.recorder_died()) is not None:  # nothing more would be recorded
+            raise RunFault(f"the recorder {died}")
+        if t > moved[1]:
+            moved = (now, t)
+        elif now - moved[0] >= FROZEN_S:  # lockstep holds for a recorder that will never take its messages
+            kill_frozen_recorders(procs)
+        if t - mark[1] >= STALL_SIM_S:
+            mark = (now, t, int(watcher.sim.get("missed_commands", "0")))
+        elif now - mark[0] > STALL_S:
+            cause = stall_cause(watcher, mark[2], now - watcher.sim_seen)
+            raise RunFault(f"the loop stopped moving ({now - mark[0]:.0f} s of wall time for "
+                           f"{1000 * (t - mark[1]):.0f} ms of sim time): {cause}")
         if wall > timeout_s:
             raise ExperimentError(f"sim time stuck at {t:.3f} s after {wall:.0f} s of wall time")
 
 
-def wait_first_answer(watcher: GraphWatcher, topic: str, timeout: float = 10.0) -> None:
+def wait_first_answer(watcher: GraphWatcher, topic: str, procs: list[NodeProc], timeout: float = 10.0) -> None:
     """Before the clock starts: wait until the recorder holds the controller's answer to the state
     at t = 0 (the sim publishes that state again when it un-pauses; answered both times, the bag
     has one command per state whatever the start-up order). A controller that answers only
     once time runs is not waited for beyond `timeout`."""
     end = time.monotonic() + timeout
     while time.monotonic() < end and int(watcher.recorder.get(full_name(topic, watcher.ns), "0")) < 1:
+        check_alive(procs)
         watcher.spin(0.1)
         if (died := watcher.recorder_died()) is not None:
             raise ExperimentError(f"the recorder {died}, before the run began: nothing was recorded")
@@ -207,7 +248,11 @@ def wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float =
     """Wait until the recorder holds the whole run (recorder_holds_the_end)."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        check_alive(procs)
+        try:
+            check_alive(procs)
+        except RunFault as exc:  # the loop is over: what the recorder holds is what the analysis says
+            sys.stderr.write(f"warning: {exc.line('after the run reached its end')}\n")
+            return
         watcher.spin(0.2)
         if recorder_holds_the_end(watcher.sim, watcher.recorder, watcher.ns, lockstep):
             return

@@ -1,10 +1,18 @@
-"""The node processes of one run: started executables with their logs, their CPU, their stop."""
+"""The node processes of one run: started executables with their logs, their CPU, their faults, their stop.
+
+A node that died is a NodeFault, known at once. One stopped by a signal (state T in /proc) for
+FROZEN_S is frozen, a NodeFault too: it is killed, since it can take no signal to stop and the run
+cannot go on with it (a shorter stop is a stall the loop rides out: lockstep waits). The
+recorder (the arm's child) is killed when frozen while the loop waits for it (graph.wait_end);
+the arm then reports it dead, and the recording ends there, as for a killed one.
+"""
 
 from __future__ import annotations
 
 import os
 import signal
 import subprocess
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,6 +22,29 @@ from qarm_ros.launch import package_executable
 
 class ExperimentError(Exception):
     """The experiment could not run to the end; says which node and why."""
+
+
+FROZEN_S = 5.0  # wall seconds a node may stay stopped (state T) before it is frozen
+
+
+class RunFault(ExperimentError):
+    """The running loop met a fault (a node died or froze, the loop stopped moving): the run stops there, and
+    what was recorded is analysed."""
+
+    def line(self, when: str) -> str:
+        """The fault in one line, with when it came."""
+        return f"{self}, {when}"
+
+
+class NodeFault(RunFault):
+    """A node of the run died or froze (`name`, `how`; `log`: its log file)."""
+
+    def __init__(self, name: str, how: str, log: Path) -> None:
+        super().__init__(f"node {name} {how}")
+        self.name, self.how, self.log = name, how, log
+
+    def line(self, when: str) -> str:
+        return f"{self}, {when} (its log: {self.log})"
 
 
 def find_executable(exe: str) -> Path:
@@ -31,6 +62,7 @@ class NodeProc:
     proc: subprocess.Popen[bytes]
     log: Path
     stopped: bool = False
+    stopped_since: float | None = None  # when it was first seen stopped (state T), in this stop
 
     def tail(self, lines: int = 8) -> str:
         try:
@@ -39,11 +71,64 @@ class NodeProc:
             return ""
 
 
-def check_alive(procs: list[NodeProc]) -> None:
+def process_state(pid: int) -> str | None:
+    """The state letter /proc gives the process (R, S, D, T: stopped, t: traced, Z), or None when it is gone."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return None
+
+
+def frozen(pid: int) -> bool:
+    return process_state(pid) in ("T", "t")
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except (OSError, ValueError):
+        return []
+
+
+def recorder_pids(procs: list[NodeProc]) -> list[int]:
+    """The recorders the nodes started (the arm starts its own)."""
+    out = []
+    for p in procs:
+        for child in _children(p.proc.pid):
+            try:
+                if b"recorder" in Path(f"/proc/{child}/cmdline").read_bytes():
+                    out.append(child)
+            except OSError:
+                pass
+    return out
+
+
+def check_alive(procs: list[NodeProc], now: float | None = None) -> None:
+    """NodeFault for a node that died, or that has been stopped (state T) for FROZEN_S (it is killed).
+    `now`: monotonic seconds (given by a test)."""
+    now = time.monotonic() if now is None else now
     for p in procs:
         code = p.proc.poll()
         if code is not None:
-            raise ExperimentError(f"node {p.name} died (exit code {code}); last log lines ({p.log}):\n{p.tail()}")
+            raise NodeFault(p.name, f"died (exit code {code})", p.log)
+        if not frozen(p.proc.pid):
+            p.stopped_since = None
+        elif p.stopped_since is None:
+            p.stopped_since = now
+        elif now - p.stopped_since >= FROZEN_S:
+            p.proc.kill()
+            p.proc.wait()
+            raise NodeFault(p.name, f"was frozen (stopped by a signal for {now - p.stopped_since:.0f} s) and is "
+                                    "killed", p.log)
+
+
+def kill_frozen_recorders(procs: list[NodeProc]) -> None:
+    """Kill the arm's recorder if it is stopped (state T), saying so in one line."""
+    for pid in recorder_pids(procs):
+        if frozen(pid):
+            os.kill(pid, signal.SIGKILL)
+            sys.stderr.write(f"warning: the recorder (pid {pid}) was frozen (stopped by a signal) while the loop "
+                             "waited for it: killed, the recording ends there\n")
 
 
 def cpu_seconds(pid: int) -> float | None:
@@ -62,21 +147,22 @@ def cpu_by_node(procs: list[NodeProc]) -> dict[str, float]:
         cpu = cpu_seconds(p.proc.pid)
         if cpu is not None:
             out[p.name] = cpu
-        try:
-            children = Path(f"/proc/{p.proc.pid}/task/{p.proc.pid}/children").read_text().split()
-        except OSError:
-            children = []
-        for child in children:
-            cpu = cpu_seconds(int(child))
+        for child in _children(p.proc.pid):
+            cpu = cpu_seconds(child)
             if cpu is not None:
                 out[f"{p.name}/recorder"] = cpu
     return out
 
 
 def stop(procs: list[NodeProc], timeout: float = 20.0) -> None:
+    """SIGINT to every node (a frozen one, and a frozen recorder, are killed at once: a signal would wait
+    for them to be continued), then up to `timeout` for them to end, then SIGKILL."""
+    for pid in recorder_pids(procs):
+        if frozen(pid):
+            os.kill(pid, signal.SIGKILL)
     for p in procs:
         if p.proc.poll() is None:
-            p.proc.send_signal(signal.SIGINT)
+            p.proc.send_signal(signal.SIGKILL if frozen(p.proc.pid) else signal.SIGINT)
     end = time.monotonic() + timeout
     for p in procs:
         try:
@@ -84,3 +170,13 @@ def stop(procs: list[NodeProc], timeout: float = 20.0) -> None:
         except subprocess.TimeoutExpired:
             p.proc.kill()
             p.proc.wait()
+
+
+def wait_gone(pids: list[int], timeout: float = 15.0) -> None:
+    """Until the processes `pids` (not our children) have ended, up to `timeout`; then SIGKILL."""
+    end = time.monotonic() + timeout
+    while any(process_state(p) not in (None, "Z") for p in pids) and time.monotonic() < end:
+        time.sleep(0.05)
+    for pid in pids:
+        if process_state(pid) not in (None, "Z"):
+            os.kill(pid, signal.SIGKILL)

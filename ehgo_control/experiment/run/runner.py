@@ -24,7 +24,7 @@ from typing import Any
 
 import yaml
 
-from ehgo_control.analysis.analyze import analyze
+from ehgo_control.analysis.analyze import FAULT_FILE, analyze
 from ehgo_control.control.controllers import MODES, ORACLE_KEYS
 from ehgo_control.control.gain_files import GAINS_FILES as GAINS
 from ehgo_control.control.gain_files import NODE, gains_path
@@ -36,7 +36,17 @@ from ehgo_control.experiment.run.graph import (
     wait_graph,
     wait_recorder,
 )
-from ehgo_control.experiment.run.procs import ExperimentError, NodeProc, cpu_by_node, find_executable, stop
+from ehgo_control.experiment.run.procs import (
+    ExperimentError,
+    NodeFault,
+    NodeProc,
+    RunFault,
+    cpu_by_node,
+    find_executable,
+    recorder_pids,
+    stop,
+    wait_gone,
+)
 from ehgo_control.scenarios import Scenario
 from ehgo_control.viewing.video import VideoOptions
 from qarm_ros.files import config_dir, params_file, params_file_values
@@ -185,6 +195,8 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     procs: list[NodeProc] = []
     watcher: GraphWatcher | None = None
+    fault: RunFault | None = None
+    recorders: list[int] = []
     pfiles = {}
     for node, data in files.items():
         pfiles[node] = folder / "params" / f"{node}.yaml"
@@ -206,21 +218,36 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             handle = open(log, "wb")  # noqa: SIM115 - owned by the child
             procs.append(NodeProc(exe, subprocess.Popen(cmd, stdout=handle, stderr=subprocess.STDOUT, env=env), log))
         watcher = GraphWatcher(spec.namespace, spec.publish_clock)
-        wait_graph(watcher, procs, spec.controller, spec.graph_timeout_s, own=spec.controller_exe is not None)
-        wait_first_answer(watcher, "joint_position_cmd" if spec.controller == "position" else "joint_effort_cmd")
-        watcher.unpause()
+        try:
+            wait_graph(watcher, procs, spec.controller, spec.graph_timeout_s, own=spec.controller_exe is not None)
+            recorders = recorder_pids(procs)  # known while the arm lives: an orphan is waited for after a fault
+            wait_first_answer(watcher, "joint_position_cmd" if spec.controller == "position" else "joint_effort_cmd",
+                              procs)
+            watcher.unpause()
+        except RunFault as exc:
+            raise ExperimentError(exc.line("during start-up, before the clock started: nothing to analyse")) from None
         started, cpu0 = time.monotonic(), cpu_by_node(procs)
-        wait_end(watcher, procs, spec.duration, spec.progress, spec.timeout_s)
-        stepping = time.monotonic() - started
-        cpu1 = cpu_by_node(procs)
-        share = {k: (cpu1[k] - cpu0.get(k, 0.0)) / stepping for k in cpu1} if stepping > 0 else {}
-        (folder / "cpu.json").write_text(json.dumps({"stepping_wall_s": stepping, "cpu_share": share}, indent=2))
-        wait_recorder(watcher, procs, lockstep=spec.clock == "lockstep")
+        try:
+            wait_end(watcher, procs, spec.duration, spec.progress, spec.timeout_s)
+        except RunFault as exc:  # the run stops there; what was recorded is analysed (INCOMPLETE)
+            fault = exc
+            when = f"at sim time {float(watcher.sim.get('sim_time', 0.0)):.3f} s: the run stops there"
+            sys.stderr.write(f"{chr(10) if spec.progress else ''}warning: {exc.line(when)}\n")
+            (folder / FAULT_FILE).write_text(exc.line(when) + "\n")
+        else:
+            stepping = time.monotonic() - started
+            cpu1 = cpu_by_node(procs)
+            share = {k: (cpu1[k] - cpu0.get(k, 0.0)) / stepping for k in cpu1} if stepping > 0 else {}
+            (folder / "cpu.json").write_text(json.dumps({"stepping_wall_s": stepping, "cpu_share": share}, indent=2))
+            wait_recorder(watcher, procs, lockstep=spec.clock == "lockstep")
     finally:
         stop(procs)
         if watcher is not None:
             watcher.close()
+    wait_gone(recorders)  # the arm's recorder, orphaned if the arm died, finishes its bag when it sees that
     for p in procs:
+        if isinstance(fault, NodeFault) and fault.name == p.name:
+            continue  # said
         if p.proc.returncode not in (0, -signal.SIGINT, None):
             # The run itself completed and its bag is finished; say so, but keep the results.
             sys.stderr.write(f"warning: node {p.name} did not stop cleanly on SIGINT "
