@@ -32,7 +32,7 @@ def joint_positions(folder: Path) -> np.ndarray:
         con = [c for c in reader.connections if c.topic == "/qarm/joint_states"]
         rows = {}
         for c, _t, raw in reader.messages(connections=con):
-            m = reader.deserialize(raw, c.msgtype)
+            m: Any = reader.deserialize(raw, c.msgtype)
             rows[(m.header.stamp.sec, m.header.stamp.nanosec)] = tuple(m.position)
     return np.array([rows[k] for k in sorted(rows)])
 

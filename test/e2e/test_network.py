@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import subprocess
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -55,7 +56,8 @@ def _bridged_states(folder: Path) -> int:
     with AnyReader([folder], default_typestore=STORE) as reader:
         con = [c for c in reader.connections if c.topic == "/qarm/controller_status"]
         for c, _t, raw in reader.messages(connections=con):
-            for st in reader.deserialize(raw, c.msgtype).status:
+            msg: Any = reader.deserialize(raw, c.msgtype)
+            for st in msg.status:
                 values = {kv.key: kv.value for kv in st.values}
                 if "bridged_states" in values:
                     most = max(most, int(values["bridged_states"]))

@@ -42,22 +42,28 @@ def _rpy(r: float, p: float, y: float) -> np.ndarray:
     return _rot(np.array([0, 0, 1.0]), y) @ _rot(np.array([0, 1.0, 0]), p) @ _rot(np.array([1.0, 0, 0]), r)
 
 
+def _attr(el: ET.Element, child: str, name: str) -> str:
+    """`el`'s `child` element's attribute `name` (the URDF has it, or the test fails here)."""
+    found = el.find(child)
+    assert found is not None and found.get(name) is not None, (child, name)
+    return str(found.get(name))
+
+
 def urdf_fk(root: ET.Element, angles: dict[str, float], link: str) -> np.ndarray:
     """Origin of `link` in the root frame: URDF joint origins (xyz, rpy) and axes, read here."""
-    by_child = {j.find("child").get("link"): j for j in root.iter("joint")}
+    by_child = {_attr(j, "child", "link"): j for j in root.iter("joint")}
     chain = []
     while link in by_child:
         chain.append(by_child[link])
-        link = by_child[link].find("parent").get("link")
+        link = _attr(by_child[link], "parent", "link")
     pos, rot = np.zeros(3), np.eye(3)
     for joint in reversed(chain):
-        origin = joint.find("origin")
-        xyz = np.array([float(v) for v in origin.get("xyz").split()])
-        rpy = [float(v) for v in origin.get("rpy").split()]
+        xyz = np.array([float(v) for v in _attr(joint, "origin", "xyz").split()])
+        rpy = [float(v) for v in _attr(joint, "origin", "rpy").split()]
         pos, rot = pos + rot @ xyz, rot @ _rpy(*rpy)
         if joint.get("type") == "revolute":
-            axis = np.array([float(v) for v in joint.find("axis").get("xyz").split()])
-            rot = rot @ _rot(axis, angles.get(joint.get("name"), 0.0))
+            axis = np.array([float(v) for v in _attr(joint, "axis", "xyz").split()])
+            rot = rot @ _rot(axis, angles.get(str(joint.get("name")), 0.0))
     return pos
 
 

@@ -36,7 +36,7 @@ def modules() -> dict[str, Path]:
 
 def imported(path: Path, tree: ast.Module | None = None) -> list[tuple[str, ast.stmt]]:
     """Every module name `path` imports, with its statement: function-level and type-only ones too."""
-    found = []
+    found: list[tuple[str, ast.stmt]] = []
     for node in ast.walk(tree or ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             found += [(a.name, node) for a in node.names]

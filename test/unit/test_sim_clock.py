@@ -30,7 +30,7 @@ class Problems:
     def __init__(self) -> None:
         self.counts: Counter[str] = Counter()
 
-    def __call__(self, kind: str, _message: str) -> None:
+    def __call__(self, kind: str, message: str) -> None:
         self.counts[kind] += 1
 
 
@@ -41,8 +41,12 @@ def make(now: list[float] | None = None, waiting=lambda: None, **values):
     loop = ArmLoop(QArmTwin(TwinConfig.from_params(p)), settings, Problems(), lambda _level, _text: None)
     timers: list[FakeTimer] = []
     published: list[bool] = []
-    clock = SimClock(loop, published.append, lambda: None, waiting, lambda: 0, lambda: False,
-                     lambda period, _cb: timers.append(FakeTimer(period)) or timers[-1],
+
+    def timer(period: float, _cb: object) -> FakeTimer:
+        timers.append(FakeTimer(period))
+        return timers[-1]
+
+    clock = SimClock(loop, published.append, lambda: None, waiting, lambda: 0, lambda: False, timer,
                      lambda _level, _text: None, now=(lambda: now[0]) if now is not None else time.monotonic)
     loop.ready = True
     return loop, clock, timers, published
