@@ -111,9 +111,11 @@ def main(argv: list[str] | None = None) -> int:
     except (ExperimentError, ScenarioError, RunReadError, VideoError) as exc:
         print(f"run_experiment: error: {exc}", file=sys.stderr)
         return 1
-    except OSError as exc:  # the run's own files on a full disk (the recorder stops before, keeping room)
-        print(f"run_experiment: error: cannot write {exc.filename or 'the run folder'}: {exc.strerror or exc}; "
-              "what was recorded is kept", file=sys.stderr)
+    except OSError as exc:  # the run's own files (a full disk: the recorder stops before, keeping room)
+        if exc.filename is None:
+            raise
+        print(f"run_experiment: error: {exc.filename}: {exc.strerror or exc}; what was recorded is kept",
+              file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("run_experiment: interrupted; what was recorded is kept", file=sys.stderr)
