@@ -27,19 +27,24 @@ from qarm_ros.qos import LOOP_DEPTH
 
 def _recorder_pid(folder: Path, timeout: float = 60.0) -> int:
     """The recorder writing into `folder` (its command line names it)."""
+    return _node_pid("ehgo_control.recording.recorder_node", f"output_dir:={folder}", timeout)
+
+
+def _node_pid(module: str, mark: str | Path, timeout: float = 60.0) -> int:
+    """The process whose command line holds `module` and `mark` (a node's params file names its run folder)."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         for proc in Path("/proc").iterdir():
             if not proc.name.isdigit():
                 continue
             try:
-                cmd = (proc / "cmdline").read_bytes().split(b"\0")
+                cmd = (proc / "cmdline").read_bytes()
             except OSError:
                 continue
-            if b"ehgo_control.recording.recorder_node" in cmd and f"output_dir:={folder}".encode() in cmd:
+            if module.encode() in cmd and str(mark).encode() in cmd:
                 return int(proc.name)
         time.sleep(0.05)
-    raise AssertionError(f"no recorder for {folder}")
+    raise AssertionError(f"no {module} with {mark}")
 
 
 def _stalled_run(tmp_path: Path, backpressure: bool, stalls: int = 1, stall_s: float = 2.0,
@@ -178,22 +183,6 @@ def test_a_disk_that_fills_up_ends_the_recording_finished_and_the_run_incomplete
                            timeout=300)
     assert again.returncode == 0 and "INCOMPLETE recording" in again.stdout, again.stderr[-2000:]
 
-
-def _node_pid(module: str, folder: Path, timeout: float = 60.0) -> int:
-    """The node process of `module` started for the run in `folder` (its params file names the folder)."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        for proc in Path("/proc").iterdir():
-            if not proc.name.isdigit():
-                continue
-            try:
-                cmd = (proc / "cmdline").read_bytes()
-            except OSError:
-                continue
-            if module.encode() in cmd and str(folder).encode() in cmd:
-                return int(proc.name)
-        time.sleep(0.05)
-    raise AssertionError(f"no {module} for {folder}")
 
 
 @pytest.mark.parametrize(("module", "name"), [("controller_node", "ehgo_controller"), ("sim_node", "qarm_sim"),

@@ -4,6 +4,7 @@ adapter. On short runs made here, of the twin and of the real arm's node on the 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -164,25 +165,29 @@ def test_a_policy_runs_through_run_experiment_as_batch_mode_runs_it(tmp_path):
 
 def test_the_fast_reader_gives_what_rosbags_message_by_message_gives(runs):
     """load_run's fixed-offset views (fast_read) against every message deserialised by rosbags, field by field."""
-    import dataclasses
-
     from ehgo_control.recording.bag_reader import load_fast, load_messages
     from ehgo_control.recording.mcap_files import readable_bag
 
     for run in (runs["ehgo"], runs["real"]):
         files, recovered = readable_bag(run)
-        fast, slow = load_fast(run, files), load_messages(run, files, recovered)
-        for f in dataclasses.fields(fast):
-            a, b = getattr(fast, f.name), getattr(slow, f.name)
-            if f.name == "signals":
-                assert set(a) == set(b)
-                for topic in a:
-                    for meaning in a[topic]:
-                        np.testing.assert_array_equal(a[topic][meaning], b[topic][meaning], err_msg=topic)
-            elif isinstance(a, np.ndarray):
-                np.testing.assert_array_equal(a, b, err_msg=f.name)
-            else:
-                assert a == b, f.name
+        assert_same_run(load_fast(run, files), load_messages(run, files, recovered))
+
+
+def assert_same_run(a: Any, b: Any, skip: tuple[str, ...] = ()) -> None:
+    """Two RunData equal field by field, arrays exactly (`skip`: fields not compared)."""
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if f.name in skip:
+            continue
+        if f.name == "signals":
+            assert set(x) == set(y)
+            for topic in x:
+                for meaning in x[topic]:
+                    np.testing.assert_array_equal(x[topic][meaning], y[topic][meaning], err_msg=topic)
+        elif isinstance(x, np.ndarray):
+            np.testing.assert_array_equal(x, y, err_msg=f.name)
+        else:
+            assert x == y, f.name
 
 
 def _split_copy(src: Path, dst: Path, parts: int) -> None:
@@ -214,7 +219,6 @@ def _split_copy(src: Path, dst: Path, parts: int) -> None:
 def test_a_bag_split_in_files_reads_as_its_one_file_does(runs, tmp_path):
     """The recorder splits long recordings (max_file_duration_s): every reader takes the files as one bag, and
     a split bag cut short by a SIGKILL is recovered whole."""
-    import dataclasses
 
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
@@ -231,22 +235,8 @@ def test_a_bag_split_in_files_reads_as_its_one_file_does(runs, tmp_path):
     whole = load_run(src)
     assert Bag(files).counts() == Bag(bag_files(src)).counts() == whole.counts
 
-    def same(a: Any, b: Any) -> None:
-        for f in dataclasses.fields(a):
-            x, y = getattr(a, f.name), getattr(b, f.name)
-            if f.name == "path":
-                continue
-            if f.name == "signals":
-                for topic in x:
-                    for meaning in x[topic]:
-                        np.testing.assert_array_equal(x[topic][meaning], y[topic][meaning], err_msg=topic)
-            elif isinstance(x, np.ndarray):
-                np.testing.assert_array_equal(x, y, err_msg=f.name)
-            else:
-                assert x == y, f.name
-
-    same(load_fast(split, files), whole)
-    same(load_messages(split, files, False), whole)
+    assert_same_run(load_fast(split, files), whole, skip=("path",))
+    assert_same_run(load_messages(split, files, False), whole, skip=("path",))
     with AnyReader([split], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         assert reader.message_count == sum(whole.counts.values())
     # The last file cut short (a SIGKILL): the earlier files and the last's complete chunks are recovered.
