@@ -6,7 +6,7 @@ import yaml
 from conftest import REPO
 
 from ehgo_control import scenarios
-from ehgo_control.experiment.run.procs import ExperimentError, find_executable
+from ehgo_control.experiment.run.procs import ExperimentError, FrozenRecorders, find_executable
 from ehgo_control.experiment.run.runner import controller_overrides, node_params
 from qarm_ros.transport import isolated_env
 
@@ -97,6 +97,7 @@ class _Watcher:
         self.sim: dict[str, str] = {"sim_time": "0.0", "missed_commands": "0"}
         self.sim_seen = clock.now
         self.error = 0.0
+        self.frozen = FrozenRecorders()
 
     def spin(self, seconds: float) -> None:
         self.clock.now += seconds
@@ -192,3 +193,33 @@ def test_a_node_stopped_for_frozen_s_is_killed_and_named_a_shorter_stop_is_ridde
     finally:
         child.kill()
         child.wait()
+
+
+def test_a_frozen_recorder_is_killed_only_once_the_run_waits_on_it(tmp_path, capsys):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from ehgo_control.experiment.run.procs import FROZEN_S, NodeProc, frozen, process_state, recorder_pids
+
+    arm = subprocess.Popen([sys.executable, "-c", "import subprocess, sys; subprocess.Popen([sys.executable, '-c', "
+                            "'import time; time.sleep(120)', 'recorder']).wait()"])
+    node = NodeProc("qarm_sim", arm, tmp_path / "qarm_sim.log")
+    try:
+        _until(lambda: len(recorder_pids([node])) == 1, "the arm's recorder")
+        (rec,) = recorder_pids([node])
+        os.kill(rec, signal.SIGSTOP)
+        _until(lambda: frozen(rec), "stopped")
+        watch, now = FrozenRecorders(), 1000.0
+        watch.check([node], waited_on=False, now=now)
+        watch.check([node], waited_on=False, now=now + 10 * FROZEN_S)  # the loop runs on without it: left
+        assert frozen(rec)
+        watch.check([node], waited_on=True, now=now + FROZEN_S - 0.1)
+        assert frozen(rec)
+        watch.check([node], waited_on=True, now=now + FROZEN_S)
+        _until(lambda: process_state(rec) in (None, "Z"), "killed")
+        assert "the recorder" in capsys.readouterr().err
+    finally:
+        arm.kill()
+        arm.wait()

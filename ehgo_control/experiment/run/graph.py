@@ -21,10 +21,10 @@ from rclpy.node import Node
 from ehgo_control.experiment.run.procs import (
     FROZEN_S,
     ExperimentError,
+    FrozenRecorders,
     NodeProc,
     RunFault,
     check_alive,
-    kill_frozen_recorders,
 )
 from qarm_ros import interface
 from qarm_ros.interface import (
@@ -57,6 +57,7 @@ class GraphWatcher:
         self.sim_seen = time.monotonic()  # when the arm's diagnostics last came
         self.recorder: dict[str, str] = {}
         self.error = 0.0  # max |e1| over the arm joints, from the controller's status
+        self.frozen = FrozenRecorders()
         subscription(self.node, "diagnostics", self._on_diag)
         subscription(self.node, "recorder_status", self._on_rec)
         subscription(self.node, "controller_status", self._on_diag)
@@ -147,6 +148,7 @@ def wait_graph(watcher: GraphWatcher, procs: list[NodeProc], controller: str, ti
     missing = ["graph"]
     while time.monotonic() < end:
         check_alive(procs)
+        watcher.frozen.check(procs, waited_on=True)
         watcher.spin(0.1)
         if (died := watcher.recorder_died()) is not None:
             raise ExperimentError(f"the recorder {died}, before the run began: nothing was recorded")
@@ -198,8 +200,7 @@ def wait_end(watcher: GraphWatcher, procs: list[NodeProc], duration: float, prog
             raise RunFault(f"the recorder {died}")
         if t > moved[1]:
             moved = (now, t)
-        elif now - moved[0] >= FROZEN_S:  # lockstep holds for a recorder that will never take its messages
-            kill_frozen_recorders(procs)
+        watcher.frozen.check(procs, waited_on=now - moved[0] >= FROZEN_S, now=now)  # lockstep held for it
         if t - mark[1] >= STALL_SIM_S:
             mark = (now, t, int(watcher.sim.get("missed_commands", "0")))
         elif now - mark[0] > STALL_S:
@@ -218,6 +219,7 @@ def wait_first_answer(watcher: GraphWatcher, topic: str, procs: list[NodeProc], 
     end = time.monotonic() + timeout
     while time.monotonic() < end and int(watcher.recorder.get(full_name(topic, watcher.ns), "0")) < 1:
         check_alive(procs)
+        watcher.frozen.check(procs, waited_on=True)
         watcher.spin(0.1)
         if (died := watcher.recorder_died()) is not None:
             raise ExperimentError(f"the recorder {died}, before the run began: nothing was recorded")
@@ -253,6 +255,7 @@ def wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float =
         except RunFault as exc:  # the loop is over: what the recorder holds is what the analysis says
             sys.stderr.write(f"warning: {exc.line('after the run reached its end')}\n")
             return
+        watcher.frozen.check(procs, waited_on=True)
         watcher.spin(0.2)
         if recorder_holds_the_end(watcher.sim, watcher.recorder, watcher.ns, lockstep):
             return

@@ -122,13 +122,26 @@ def check_alive(procs: list[NodeProc], now: float | None = None) -> None:
                                     "killed", p.log)
 
 
-def kill_frozen_recorders(procs: list[NodeProc]) -> None:
-    """Kill the arm's recorder if it is stopped (state T), saying so in one line."""
-    for pid in recorder_pids(procs):
-        if frozen(pid):
-            os.kill(pid, signal.SIGKILL)
-            sys.stderr.write(f"warning: the recorder (pid {pid}) was frozen (stopped by a signal) while the loop "
-                             "waited for it: killed, the recording ends there\n")
+class FrozenRecorders:
+    """The arm's recorder stopped by a signal (state T): killed once it has been for FROZEN_S while the run
+    waits on it (start-up, a lockstep loop held for it, the end), said in one line. A recorder stopped while
+    the loop runs on without it (no backpressure) is left: it only loses messages, which are counted."""
+
+    def __init__(self) -> None:
+        self.since: dict[int, float] = {}
+
+    def check(self, procs: list[NodeProc], waited_on: bool, now: float | None = None) -> None:
+        now = time.monotonic() if now is None else now
+        for pid in recorder_pids(procs):
+            if not frozen(pid):
+                self.since.pop(pid, None)
+                continue
+            since = self.since.setdefault(pid, now)
+            if waited_on and now - since >= FROZEN_S:
+                os.kill(pid, signal.SIGKILL)
+                sys.stderr.write(f"warning: the recorder (pid {pid}) was frozen (stopped by a signal for "
+                                 f"{now - since:.0f} s) while the run waited for it: killed, the recording ends "
+                                 "there\n")
 
 
 def cpu_seconds(pid: int) -> float | None:
