@@ -122,6 +122,17 @@ def check_alive(procs: list[NodeProc], now: float | None = None) -> None:
                                     "killed", p.log)
 
 
+def fault_of(procs: list[NodeProc]) -> NodeFault | None:
+    """The node that explains a wait that failed: one that died, or is stopped (state T) now; else None."""
+    for p in procs:
+        code = p.proc.poll()
+        if code is not None:
+            return NodeFault(p.name, f"died (exit code {code})", p.log)
+        if frozen(p.proc.pid):
+            return NodeFault(p.name, "is frozen (stopped by a signal)", p.log)
+    return None
+
+
 class FrozenRecorders:
     """The arm's recorder stopped by a signal (state T): killed once it has been for FROZEN_S while the run
     waits on it (start-up, a lockstep loop held for it, the end), said in one line. A recorder stopped while

@@ -42,6 +42,7 @@ from ehgo_control.experiment.run.procs import (
     NodeProc,
     RunFault,
     cpu_by_node,
+    fault_of,
     find_executable,
     recorder_pids,
     stop,
@@ -224,8 +225,11 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             wait_first_answer(watcher, "joint_position_cmd" if spec.controller == "position" else "joint_effort_cmd",
                               procs)
             watcher.unpause()
-        except RunFault as exc:
-            raise ExperimentError(exc.line("during start-up, before the clock started: nothing to analyse")) from None
+        except ExperimentError as exc:  # a wait that failed is named by the node behind it, when one is
+            fault = exc if isinstance(exc, RunFault) else fault_of(procs)
+            if fault is None:
+                raise
+            raise ExperimentError(fault.line("during start-up, before the clock started: nothing to analyse")) from None
         started, cpu0 = time.monotonic(), cpu_by_node(procs)
         try:
             wait_end(watcher, procs, spec.duration, spec.progress, spec.timeout_s)
