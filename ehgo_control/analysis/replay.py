@@ -31,7 +31,7 @@ from ehgo_control.analysis.metrics import rms, true_sigma
 from ehgo_control.analysis.run import load
 from ehgo_control.control.gain_files import file_values
 from ehgo_control.control.gains import gains_from
-from ehgo_control.control.observer import Ehgo
+from ehgo_control.control.observer import CASCADE_RATIO, CascadeEso, Ehgo
 from ehgo_control.recording.mcap_files import RunReadError, readable_bag
 from qarm_ros.topics import msg_class
 
@@ -135,14 +135,17 @@ def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclu
 
 
 def observer_only(path: Path, gains_file: Path | None = None) -> dict[str, Any]:
-    """Re-run the EHGO offline on the recorded y and u; compare with recorded and true values."""
+    """Re-run the observer offline (the EHGO, or the cascade ESO of a cascade run) on the recorded y and u;
+    compare with recorded and true values."""
     loaded = load(path)
     run, params = loaded.data, loaded.controller_params
     if gains_file is not None:  # the controller's own section only, as ros2 would apply it
         params = {**params, **file_values(gains_file)}
     gains = gains_from(params)
     hold = str(params.get("observer_hold", "foh"))
-    observers = [Ehgo(g, hold) for g in gains]
+    observers: list[Ehgo | CascadeEso] = (
+        [CascadeEso(g, float(params.get("cascade_ratio", CASCADE_RATIO)), hold) for g in gains]
+        if params.get("mode") == "cascade" else [Ehgo(g, hold) for g in gains])
     est = np.zeros((len(run.t), 3, len(run.joints)))
     stamps = np.round(run.t * 1e9).astype(np.int64)
     for k in range(len(stamps)):
@@ -152,7 +155,7 @@ def observer_only(path: Path, gains_file: Path | None = None) -> dict[str, Any]:
             else:  # the same propagation the controller did, with the u it recorded as sent
                 obs.propagate(int(stamps[k] - stamps[k - 1]), float(run.u[k - 1, j]), float(run.y[k - 1, j]),
                               float(run.y[k, j]))
-            est[k, :, j] = obs.x
+            est[k, :, j] = obs.estimates()
     sigma = true_sigma(run.t, run.qdd_prev, run.u, gains.mu, run.period_s)
 
     pairs = {"eta2_vs_recorded_rms": est[:, 1] - run.eta2, "sigma_vs_recorded_rms": est[:, 2] - run.sigma_hat,

@@ -14,10 +14,11 @@ import numpy as np
 
 from ehgo_control.control.backstepping import backstepping, saturate, saturate_array
 from ehgo_control.control.gains import JointGains, changed_joints
-from ehgo_control.control.observer import Ehgo, discretise
+from ehgo_control.control.observer import CASCADE_RATIO, CascadeEso, Ehgo, discretise
 from ehgo_control.control.types import Angles, ControlStep, Reference, Vec
 
-MODES = ("ehgo", "no_sigma")
+MODES = ("ehgo", "no_sigma", "cascade")  # cascade: the law (11) on the cascade ESO's estimates
+BANK_MODES = ("ehgo", "no_sigma")  # what EhgoBank steps, vectorised
 MAX_GAP_NS = 500_000_000  # a silence longer than this restarts the observer
 
 
@@ -31,14 +32,19 @@ def bridged_states(h_ns: int, period_ns: int) -> int:
 
 
 class EhgoController:
-    """The decentralised controller; `mode='no_sigma'` forces sigma_hat to 0 in eq. (11)."""
+    """The decentralised controller; `mode='no_sigma'` forces sigma_hat to 0 in eq. (11); `mode='cascade'`
+    estimates with the two-level cascade ESO (observer.CascadeEso, level 2 at `cascade_ratio` times level
+    1's bandwidth) in place of the EHGO."""
 
-    def __init__(self, gains: Sequence[JointGains], hold: str = "zoh", mode: str = "ehgo") -> None:
+    def __init__(self, gains: Sequence[JointGains], hold: str = "zoh", mode: str = "ehgo",
+                 cascade_ratio: float = CASCADE_RATIO) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         self.gains = list(gains)
         self.mode = mode
-        self.observers = [Ehgo(g, hold) for g in self.gains]
+        self.observers: list[Ehgo | CascadeEso] = (
+            [CascadeEso(g, cascade_ratio, hold) for g in self.gains] if mode == "cascade"
+            else [Ehgo(g, hold) for g in self.gains])
         self.n = len(self.gains)
         self._last: ControlStep | None = None
         self._y_prev: list[float] = [0.0] * self.n
@@ -73,7 +79,7 @@ class EhgoController:
         r1, r1d, r1dd = (np.asarray(v, dtype=float).tolist() for v in (ref.position, ref.velocity, ref.acceleration))
         u_prev = self._u_prev
         h_ns = 0 if last is None else stamp_ns - last.stamp_ns
-        no_sigma = self.mode != "ehgo"
+        no_sigma = self.mode == "no_sigma"
         cols: list[tuple[float, ...]] = []
         for k in range(self.n):
             obs = self.observers[k]
@@ -116,9 +122,9 @@ class EhgoBank:
     def __init__(self, gains: Sequence[Sequence[JointGains]], period_ns: int, hold: str = "zoh",
                  modes: Sequence[str] | None = None) -> None:
         modes = list(modes) if modes is not None else ["ehgo"] * len(gains)
-        bad = [m for m in modes if m not in MODES]
+        bad = [m for m in modes if m not in BANK_MODES]
         if bad or len(modes) != len(gains):
-            raise ValueError(f"modes must be one of {MODES} per run, got {modes}")
+            raise ValueError(f"modes must be one of {BANK_MODES} per run, got {modes}")
         if len({len(g) for g in gains}) != 1:
             raise ValueError("every run needs gains for the same joints")
         discs = [[discretise(g, period_ns * 1e-9, hold) for g in run] for run in gains]
@@ -128,7 +134,7 @@ class EhgoBank:
                                         for f in ("gu", "gy", "g1"))
         self.alpha1, self.alpha2, self.mu, self.saturation = (
             np.array([[getattr(g, f) for g in run] for run in gains]) for f in ("alpha1", "alpha2", "mu", "saturation"))
-        self._no_sigma = np.array([[m != "ehgo"] for m in modes])
+        self._no_sigma = np.array([[m == "no_sigma"] for m in modes])
         self._x: Vec | None = None  # (eta1_hat, eta2_hat, sigma_hat) x run x joint
         self._y_prev = np.zeros(0)
         self._u_prev = np.zeros(0)

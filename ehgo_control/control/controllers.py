@@ -18,10 +18,11 @@ from typing import Any, cast
 from ehgo_control.control.baselines import ComputedTorque, PidController, pid_gains_from
 from ehgo_control.control.controller import EhgoController
 from ehgo_control.control.gains import gains_from
+from ehgo_control.control.observer import CASCADE_RATIO
 from ehgo_control.control.types import Controller
 from qarm_sim.twin import QArmTwin, TwinConfig
 
-MODES = ("ehgo", "no_sigma", "pid", "computed_torque", "position")
+MODES = ("ehgo", "no_sigma", "cascade", "pid", "computed_torque", "position")
 # (controller, gains) compared by run_experiment --all and scripts/robustness: the EHGO and the PID
 # with the tuner's gains (config/robust.yaml) and the hand-tuned ones, the paper's gains, then the
 # other baselines on the hand-tuned mu and S.
@@ -80,8 +81,9 @@ def make_controller(mode: str, values: Mapping[str, Any], oracle_twin: QArmTwin 
     controlled; in the node, a model twin fed with ground_truth).
     """
     v = dict(values)
-    if mode in ("ehgo", "no_sigma"):
-        return EhgoController(gains_from(v), hold=str(v.get("observer_hold", "foh")), mode=mode)
+    if mode in ("ehgo", "no_sigma", "cascade"):
+        return EhgoController(gains_from(v), hold=str(v.get("observer_hold", "foh")), mode=mode,
+                              cascade_ratio=float(v.get("cascade_ratio", CASCADE_RATIO)))
     if mode == "pid":
         return PidController(pid_gains_from(v))
     if mode == "computed_torque":

@@ -9,7 +9,7 @@ from typing import Any
 from ehgo_control.control.baselines import PID_NAMES, default_pid_values
 from ehgo_control.control.controllers import MODES, ORACLE_KEYS
 from ehgo_control.control.gains import GAIN_NAMES, changed_joints, default_values
-from ehgo_control.control.observer import HOLDS
+from ehgo_control.control.observer import CASCADE_RATIO, HOLDS
 from qarm_ros.interface import ARM_JOINTS, LOOP_QOS_PARAM, loop_qos_problem
 from qarm_ros.realtime import REALTIME_HELP
 from qarm_sim.specs import N_ARM, PAPER_XI
@@ -38,10 +38,13 @@ def _oracle_params() -> dict[str, tuple[Any, str]]:
 
 
 PARAMS: dict[str, tuple[Any, str]] = {
-    "mode": ("ehgo", "ehgo (eqs. 11, 16-19); baselines: no_sigma (sigma_hat = 0 in eq. 11), pid, "
+    "mode": ("ehgo", "ehgo (eqs. 11, 16-19); cascade (eq. 11 on a two-level cascade ESO, Lakomy & Madonski "
+                     "2021, against noise); baselines: no_sigma (sigma_hat = 0 in eq. 11), pid, "
                      "computed_torque (oracle: exact model and true state from ground_truth), position "
                      "(Dynamixel position mode: publishes joint_position_cmd)"),
     "observer_hold": ("foh", "y between samples in the exact discretisation: foh (linear) or zoh (held)"),
+    "cascade_ratio": (CASCADE_RATIO, "mode cascade: level 2's bandwidth over level 1's (level 1 is the EHGO of "
+                                     "each joint's epsilon and gammas), > 0"),
     "wait_for_reference": (False, "always defer a sample until a reference covering its stamp arrives; the "
                                   "controller also does so whenever it learns that the sim runs in lockstep"),
     "reference_wait_s": (0.5, "wall seconds to wait for the reference before holding"),
@@ -54,7 +57,7 @@ PARAMS: dict[str, tuple[Any, str]] = {
     **default_pid_params(),
     **_oracle_params(),
 }
-READ_ONLY = ("mode", "observer_hold", "realtime_priority", "publish_sigma_true", "loop_qos")
+READ_ONLY = ("mode", "observer_hold", "cascade_ratio", "realtime_priority", "publish_sigma_true", "loop_qos")
 
 
 def start_problem(values: Mapping[str, Any]) -> str | None:
@@ -63,6 +66,8 @@ def start_problem(values: Mapping[str, Any]) -> str | None:
         return f"mode must be one of {MODES}, got {values['mode']!r}"
     if values["observer_hold"] not in HOLDS:
         return f"observer_hold must be one of {HOLDS}"
+    if not float(values["cascade_ratio"]) > 0.0:
+        return f"cascade_ratio must be > 0, got {values['cascade_ratio']}"
     return loop_qos_problem(values["loop_qos"])
 
 

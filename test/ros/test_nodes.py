@@ -46,6 +46,18 @@ def test_closed_loop_tracks_the_circle_in_lockstep(ros):
     assert float(status[-1]["e1_max_abs_rad"]) < 0.003
 
 
+def test_the_cascade_mode_closes_the_loop_in_the_node(ros):
+    """mode: cascade, one parameter: the node runs eq. 11 on the cascade ESO (with the hand-tuned gains as its
+    level 1, level 2 at twice their bandwidth) and tracks; its sigma_hat is published as the EHGO's is."""
+    res = closed_loop(ros, "cascade", seconds=2.0)
+    run = res.run
+    late = run.t >= 1.0
+    err = np.max(np.abs(run.q[late] - run.r[late]), axis=0)
+    assert np.all(err[:3] < 0.01), err  # the paper's claim; these gains were not tuned for it
+    assert np.all(np.isfinite(run.sigma_hat[late, :3])) and np.any(run.sigma_hat[late, :3] != 0.0)
+    assert res.controller.get_parameter("mode").value == "cascade"
+
+
 def test_lockstep_is_deterministic(ros):
     stamps, u = closed_loop(ros, seconds=1.0).samples.commands()  # the float commands, not quantised states
     first = sorted({(s, tuple(c)) for s, c in zip(stamps.tolist(), u.tolist(), strict=True)})

@@ -103,3 +103,96 @@ def test_zoh_measurement_hold_biases_a_fast_observer():
         t, e = simulate_double_integrator(TUNED, sigma, t_end=2.0, hold=hold)
         err[hold] = np.max(np.abs(e[t > 1.0, 2]))
     assert err["zoh"] > 10 * err["foh"]
+
+
+# -- the cascade ESO (Łakomy & Madonski 2021) ---------------------------------------------------------------
+
+
+def _cascade_continuous(g: JointGains, ratio: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The two levels written out in their own coordinates, from the equations (not from the module)."""
+    def gains(eps: float) -> np.ndarray:
+        return np.array([g.gamma1 / eps, g.gamma2 / eps**2, g.gamma3 / eps**3])
+
+    l1, l2 = gains(g.epsilon), gains(g.epsilon / ratio)
+    a = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
+    c = np.array([1.0, 0.0, 0.0])
+    f = np.zeros((6, 6))
+    f[:3, :3] = a - np.outer(l1, c)  # level 1: y - eta1 drives it
+    f[3:, 3:] = a - np.outer(l2, c)  # level 2: level 1's eta1 - its own eta1
+    f[3:, 0] = l2
+    f[4, 2] = 1.0  # level 1's sigma_hat is level 2's known input, as u / mu is
+    bu = np.array([0.0, 1.0 / g.mu, 0.0, 0.0, 1.0 / g.mu, 0.0])
+    by = np.concatenate([l1, np.zeros(3)])
+    return f, bu, by
+
+
+@pytest.mark.parametrize("hold", ["zoh", "foh"])
+def test_the_cascade_is_discretised_exactly(hold):
+    """Against scipy's zero-order hold of the system written out here; with foh, y's ramp over the gap
+    against fine substeps."""
+    from scipy.signal import cont2discrete
+
+    from ehgo_control.control.observer import cascade_discretise
+
+    f, bu, by = _cascade_continuous(TUNED, 2.5)
+    h = 0.002
+    d = cascade_discretise(TUNED, 2.5, h, hold)
+    ad, bd, *_ = cont2discrete((f, np.column_stack([bu, by]), np.eye(6), np.zeros((6, 2))), h, method="zoh")
+    assert np.allclose(d.ad, ad, rtol=1e-9, atol=1e-9)
+    assert np.allclose(d.gu, bd[:, 0], rtol=1e-9, atol=1e-12)
+    assert np.allclose(d.gy, bd[:, 1], rtol=1e-9, atol=1e-9)  # y0 held over the gap, in both holds
+    if hold == "zoh":
+        assert not d.g1.any()
+    else:
+        assert np.allclose(d.g1, _ramp_response(f, by, h), rtol=1e-6, atol=1e-9)
+
+
+def _ramp_response(f: np.ndarray, by: np.ndarray, h: float, steps: int = 20000) -> np.ndarray:
+    """x(h) of x' = F x + by y(t), y = t / h, x(0) = 0: fine steps of the exact zoh over each substep."""
+    from scipy.linalg import expm
+
+    dt = h / steps
+    a = expm(f * dt)
+    b = np.linalg.solve(f, (a - np.eye(len(f))) @ by)
+    x = np.zeros(len(f))
+    for k in range(steps):
+        x = a @ x + b * ((k + 0.5) / steps)
+    return x
+
+
+def test_at_one_top_bandwidth_the_cascade_tracks_sigma_better_with_no_more_noise():
+    """Level 1 at half the EHGO's bandwidth, level 2 at the EHGO's: the cascade's sigma_hat follows a moving
+    sigma far closer, and is no noisier under 2 counts of white encoder noise (the claim of Łakomy &
+    Madonski's paper, on the joint model of eqs. 16-18)."""
+    from ehgo_control.control.observer import CascadeEso
+
+    rng = np.random.default_rng(0)
+    n, h = 12000, 2_000_000
+    t = np.arange(n) * h * 1e-9
+    y = 0.3 * np.sin(np.pi * t)
+    sigma = -0.3 * np.pi**2 * np.sin(np.pi * t) - 1.0 / TUNED.mu  # qdd - u / mu, with u = 1
+    noise = rng.normal(0.0, 2 * 2 * np.pi / 4096, n)
+
+    def run(obs: object, meas: np.ndarray) -> np.ndarray:
+        obs.reset(meas[0])  # type: ignore[attr-defined]
+        return np.array([obs.propagate(h, 1.0, meas[k - 1], meas[k]) for k in range(1, n)])  # type: ignore[attr-defined]
+
+    scores = {}
+    for name, make in (("ehgo", lambda: Ehgo(TUNED, "foh")),
+                       ("cascade", lambda: CascadeEso(TUNED.with_values(epsilon=2 * TUNED.epsilon), 2.0, "foh"))):
+        clean, noisy = run(make(), y), run(make(), y + noise)
+        settled = slice(4000, None)
+        scores[name] = (np.sqrt(np.mean((clean[settled, 2] - sigma[1:][settled]) ** 2)),
+                        np.std(noisy[settled, 2] - clean[settled, 2]))
+    assert scores["cascade"][0] < 0.25 * scores["ehgo"][0]
+    assert scores["cascade"][1] < 1.05 * scores["ehgo"][1]
+
+
+def test_the_cascade_ratio_is_refused_where_it_is_not_positive():
+    from ehgo_control.control.controllers import make_controller
+    from ehgo_control.control.gain_files import controller_values
+
+    values = controller_values("tuned")
+    assert make_controller("cascade", {**values, "cascade_ratio": 3.0}) is not None
+    with pytest.raises(ValueError, match="cascade_ratio"):
+        make_controller("cascade", {**values, "cascade_ratio": 0.0})

@@ -11,6 +11,7 @@ import pytest
 from conftest import REPO
 
 from ehgo_control.control.baselines import pid_gains_from
+from ehgo_control.control.controllers import make_controller
 from ehgo_control.control.gain_files import controller_values
 from ehgo_control.control.gains import JointGains, gains_from
 from ehgo_control.experiment.studies import tune, tuning
@@ -47,6 +48,9 @@ def test_a_trial_s_values_are_valid_gains_for_every_space():
             values = tuning.gain_values(controller, params, base)
             gains_from(values)
             pid_gains_from(values)
+            assert make_controller(controller, values) is not None
+            if controller == "cascade":
+                assert values["cascade_ratio"] == space["cascade_ratio"][corner]
     values = tuning.gain_values("ehgo", {"base_joint.bandwidth": 100.0, "shoulder_joint.bandwidth": 50.0,
                                          "arm_joint.bandwidth": 80.0, "sigma_ratio": 0.5, "alpha1": 10.0,
                                          "alpha2": 20.0}, base)

@@ -11,6 +11,8 @@ Search spaces (one trial = one dict of these names):
   alpha1, alpha2. The observer's characteristic polynomial (eq. 18, normalised by epsilon)
   is placed as (s + 1)^2 (s + rho): gamma1 = 2 + rho, gamma2 = 1 + 2 rho, gamma3 = rho,
   Hurwitz for every rho > 0. rho < 1 makes the sigma estimate slower than the velocity's.
+- Cascade ESO: the EHGO's space for its level 1 (bandwidth, rho, alpha1, alpha2), and the ratio of
+  level 2's bandwidth to level 1's (observer.CascadeEso).
 - PID: the bandwidth omega_k per arm joint and one ratio kappa for the integral pole,
   error poles (s + omega)^2 (s + kappa omega), and the derivative filter.
 The wrist keeps the base file's gains (it does not move the tool point).
@@ -34,6 +36,9 @@ ARM = ARM_JOINTS[:3]
 SPACES: dict[str, dict[str, tuple[float, float]]] = {
     "ehgo": {**{f"{j}.bandwidth": (40.0, 250.0) for j in ARM}, "sigma_ratio": (0.1, 2.0),
              "alpha1": (5.0, 60.0), "alpha2": (5.0, 60.0)},
+    # level 1's bandwidth and poles as the EHGO's; level 2 at cascade_ratio times it (observer.CascadeEso)
+    "cascade": {**{f"{j}.bandwidth": (20.0, 200.0) for j in ARM}, "sigma_ratio": (0.1, 2.0),
+                "alpha1": (5.0, 60.0), "alpha2": (5.0, 60.0), "cascade_ratio": (1.5, 5.0)},
     "pid": {**{f"{j}.bandwidth": (5.0, 60.0) for j in ARM}, "integral_ratio": (0.05, 1.0),
             "filter_rad_s": (40.0, 400.0)},
 }
@@ -80,7 +85,9 @@ def gain_values(controller: str, params: Mapping[str, float], base: Mapping[str,
     if controller == "own":
         out["params"] = dict(params)
         return out
-    if controller == "ehgo":
+    if controller in ("ehgo", "cascade"):
+        if controller == "cascade":
+            out["cascade_ratio"] = float(params["cascade_ratio"])
         g1, g2, g3 = observer_gammas(float(params["sigma_ratio"]))
         for j in ARM:
             out.update({f"{j}.epsilon": 1.0 / float(params[f"{j}.bandwidth"]), f"{j}.gamma1": g1,
