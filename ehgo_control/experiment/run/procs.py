@@ -3,8 +3,8 @@
 A node that died is a NodeFault, known at once. One stopped by a signal (state T in /proc) for
 FROZEN_S is frozen, a NodeFault too: it is killed, since it can take no signal to stop and the run
 cannot go on with it (a shorter stop is a stall the loop rides out: lockstep waits). The
-recorder (the arm's child) is killed when frozen while the loop waits for it (graph.wait_end);
-the arm then reports it dead, and the recording ends there, as for a killed one.
+recorder (the arm's child) is killed when frozen for FROZEN_S while the run waits on it
+(FrozenRecorders); the arm then reports it dead, and the recording ends there, as for a killed one.
 """
 
 from __future__ import annotations
