@@ -208,7 +208,7 @@ def test_a_node_frozen_for_good_mid_run_is_named_and_the_run_ends_incomplete(tmp
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == INCOMPLETE, stderr[-2000:]
-    said = [ln for ln in stderr.splitlines() if "frozen" in ln]
+    said = [ln for ln in stderr.splitlines() if "was frozen" in ln]  # (the test's folder names "frozen" too)
     assert len(said) == 1, stderr[-2000:]
     assert ("the recorder" if name == "recorder" else f"node {name} was frozen") in said[0]
     assert "Traceback" not in stderr and "INCOMPLETE" in stdout

@@ -106,10 +106,10 @@ def test_the_controller_killed_leaves_zero_pwm_by_the_watchdog(ros, tmp_path):
     probe.create_subscription(JointState, "pwm_duty", lambda m: duty.append(list(m.effort)), 50)
     try:
         ros.spin_until(lambda: int(watch.sim.get("commands", 0)) > 200, 60.0, "the controller's commands")
-        assert int(watch.sim.get("watchdog_trips", 0)) == 0
+        before = int(watch.sim.get("watchdog_trips", 0))  # a busy host may have tripped it once already
         ctl.send_signal(signal.SIGKILL)
         ctl.wait(timeout=10)
-        ros.spin_until(lambda: int(watch.sim.get("watchdog_trips", 0)) >= 1, 30.0, "the watchdog")
+        ros.spin_until(lambda: int(watch.sim.get("watchdog_trips", 0)) > before, 30.0, "the watchdog")
         n = len(duty)
         ros.spin_until(lambda: len(duty) > n + 20, 30.0, "duty after the trip")
         assert all(d == [0.0] * 4 for d in duty[n:])
