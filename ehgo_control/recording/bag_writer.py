@@ -80,8 +80,6 @@ class BagWriter:
         self.files: list[_File] = []
         self._flush_period = flush_period_s
         self._last_flush = time.monotonic()
-        self.first_ns: int | None = None
-        self.last_ns = 0
         self.closed = False
         self.reserve = min(RESERVE_BYTES, int(RESERVE_SHARE * shutil.disk_usage(self.directory).total))
         self._written = 0
@@ -154,10 +152,6 @@ class BagWriter:
             free = shutil.disk_usage(self.directory).free
             if free < self.reserve:
                 raise DiskNearlyFull(free, self.reserve, self.path)
-        if self.first_ns is None:
-            self.first_ns = log_time_ns
-        self.first_ns = min(self.first_ns, log_time_ns)
-        self.last_ns = max(self.last_ns, log_time_ns)
         now = time.monotonic()
         if now - self._last_flush >= self._flush_period:
             self._writer.flush()  # closes the open chunk: a SIGKILL loses at most one period
@@ -171,8 +165,9 @@ class BagWriter:
 
     def bag_info(self) -> dict[str, Any]:
         """The rosbag2 BagMetadata (v9) of what has been written."""
-        start = self.first_ns or 0
-        duration = max(0, self.last_ns - start)
+        starts = [f.first_ns for f in self.files if f.first_ns is not None]
+        start = min(starts, default=0)
+        duration = max(0, max(f.last_ns for f in self.files) - start)
         count = sum(t.count for t in self.topics.values())
         return {
             "version": BAG_VERSION,
