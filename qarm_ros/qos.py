@@ -55,12 +55,23 @@ def topic_qos(name: str, loop_qos: str = "reliable") -> QoSProfile:
     return profile(t.qos)
 
 
-def reader_qos(name: str, loop_qos: str = "reliable") -> QoSProfile:
-    """A reader's profile of an interface topic: latched ones transient local, the rest as the loop's."""
+def reader_qos(name: str, loop_qos: str = "reliable", latest: bool = False) -> QoSProfile:
+    """A reader's profile of an interface topic: latched ones transient local, the rest as the loop's.
+
+    latest: a reader that answers each sample (a controller's states, the arm's commands) keeps
+    only the newest (depth 1). A node that falls behind then answers the newest state and skips
+    the rest (counted as bridged), instead of working through a queue of LOOP_DEPTH old ones, a
+    lag it never makes up at 500 Hz (measured: 0.2 s behind against 1 ms, docs/performance.md).
+    """
     t = interface.topic(name)
     if loop_qos == "sensor_data" and t.streamed:
-        return qos_profile_sensor_data
-    return profile("latched") if t.qos == "latched" else profile("loop")
+        qos = qos_profile_sensor_data
+    else:
+        qos = profile("latched") if t.qos == "latched" else profile("loop")
+    if latest:
+        qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=qos.reliability,
+                         durability=qos.durability)
+    return qos
 
 
 def subscription_qos(latched: bool, offered: list[Any] | None, best_effort: bool = False) -> QoSProfile:

@@ -115,12 +115,14 @@ def publisher(node: Node, name: str, qos: Any = None) -> Any:
                                  topic_qos(name, node_loop_qos(node)))
 
 
-def subscription(node: Node, name: str, callback: Callable[..., None], qos: Any = None) -> Any:
+def subscription(node: Node, name: str, callback: Callable[..., None], qos: Any = None,
+                 latest: bool = False) -> Any:
     """A reader of the interface's topic `name`: latched topics transient local, the rest as the loop's
-    (its streams as the node's loop_qos parameter says, qarm_ros.qos.reader_qos)."""
+    (its streams as the node's loop_qos parameter says); `latest` for a reader that answers each
+    sample, which keeps only the newest (qarm_ros.qos.reader_qos)."""
     t = interface.topic(name)
     return node.create_subscription(msg_class(t.type), t.name, callback, qos if qos is not None else
-                                    reader_qos(name, node_loop_qos(node)))
+                                    reader_qos(name, node_loop_qos(node), latest))
 
 
 def recorder_unmatched(node: Node, status: dict[str, str], skip: Container[str] | None = None) -> list[str]:

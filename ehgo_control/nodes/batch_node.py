@@ -47,7 +47,7 @@ class BatchControllerNode(Node):
         self.newest = -1
         self.last: JointState | None = None
         self.pub = publisher(self, "joint_effort_cmd")
-        subscription(self, "joint_states", self.on_state)
+        subscription(self, "joint_states", self.on_state, latest=True)
         subscription(self, "reference", self.on_reference)
 
     def on_reference(self, msg: Any) -> None:

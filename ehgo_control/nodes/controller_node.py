@@ -87,9 +87,9 @@ class EhgoControllerNode(Node):
         self.sigma = (SigmaTrue(publisher(self, "sigma_true"))
                       if self.values["publish_sigma_true"] and not self.position else None)
         if self.mode == "computed_torque" or self.sigma is not None:
-            subscription(self, "ground_truth", self._on_ground_truth)
+            subscription(self, "ground_truth", self._on_ground_truth, latest=self.mode == "computed_torque")
         if self.mode != "computed_torque":
-            subscription(self, "joint_states", self._on_joint_states)
+            subscription(self, "joint_states", self._on_joint_states, latest=True)
         subscription(self, "reference", self._on_reference)
         subscription(self, "arm_info", self._on_arm_info)
         self.create_timer(0.05, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))

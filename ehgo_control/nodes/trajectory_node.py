@@ -97,7 +97,7 @@ class TrajectoryNode(Node):
             off = i * self.period_ns
             self._msg.points.append(JointTrajectoryPoint(
                 time_from_start=Duration(sec=off // 1_000_000_000, nanosec=off % 1_000_000_000)))
-        subscription(self, "joint_states", self._on_joint_states)
+        subscription(self, "joint_states", self._on_joint_states, latest=True)
 
     @staticmethod
     def _build_target(p: dict[str, Any]) -> JointReference:

@@ -29,8 +29,8 @@ class CommandInterface:
         self.node = node
         self.loop = loop
         self.on_answer = on_answer
-        self.sub_effort = subscription(node, "joint_effort_cmd", self.on_effort)
-        self.sub_position = subscription(node, "joint_position_cmd", self.on_position)
+        self.sub_effort = subscription(node, "joint_effort_cmd", self.on_effort, latest=True)
+        self.sub_position = subscription(node, "joint_position_cmd", self.on_position, latest=True)
         subscription(node, "gripper_cmd", self.on_gripper)
         subscription(node, "led_cmd", self.on_led)
         subscription(node, "disturbance_cmd", self.on_disturbance)

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -117,9 +118,11 @@ def controller_outputs(ros, messages):
     pub = samples.create_publisher(JointState, "joint_states", 10)
     ros.wait_matched(pub, 1)
     ros.wait_matched(samples.subs["joint_effort_cmd"], 1)
-    for i, msg in enumerate(messages):
+    for i, msg in enumerate(messages):  # one at a time: a reader that answers keeps only the newest
+        before = ctl.problems.counts.total()
         pub.publish(msg)
-        ros.spin_until(lambda i=i: len(cmds) >= i + 1 or ctl.problems.counts.total() > 0, 10, "a cmd")
+        ros.spin_until(lambda i=i, b=before: len(cmds) >= i + 1 or (ctl.problems.counts.total() > b
+                                                                    and ctl.last_out is None), 10, "a cmd")
     return ctl, cmds
 
 
@@ -140,6 +143,27 @@ def test_controller_ignores_velocity_and_effort_and_matches_by_name(ros):
                 [p[i] for i in order] + [0.3], [99.0] * 5, [-7.0] * 5) for k, p in enumerate(pos)]
     _c2, cmds2 = controller_outputs(ros, noisy)
     assert [list(c.effort) for _s, c in cmds2] == base
+
+
+def test_a_controller_behind_answers_the_newest_state_not_a_queue_of_old_ones(ros):
+    """States that came while the controller was busy: it answers the newest and bridges the rest
+    (qarm_ros.qos.reader_qos latest), rather than answering each in turn ever later."""
+    ctl = ros.add(EhgoControllerNode(params("ehgo_tuned.yaml", "ehgo_controller")))
+    samples = ros.add(Samples())
+    cmds = samples.arrived["joint_effort_cmd"]
+    pub = samples.create_publisher(JointState, "joint_states", 100)
+    ros.wait_matched(pub, 1)
+    ros.wait_matched(samples.subs["joint_effort_cmd"], 1)
+    pub.publish(js(0, list(ARM_JOINTS), [0.0] * 4))
+    ros.spin_until(lambda: len(cmds) >= 1, 10, "the first command")
+    for k in range(1, 31):  # the controller's executor does not run: it is busy
+        pub.publish(js(k * 2_000_000, list(ARM_JOINTS), [0.001 * k, 0.0, 0.0, 0.0]))
+    assert pub.wait_for_all_acked(Duration(seconds=10))
+    ros.spin_until(lambda: any(s == 30 * 2_000_000 for s, _c in cmds), 10, "the newest state's answer")
+    pub.publish(js(31 * 2_000_000, list(ARM_JOINTS), [0.031, 0.0, 0.0, 0.0]))
+    ros.spin_until(lambda: any(s == 31 * 2_000_000 for s, _c in cmds), 10, "the next state's answer")
+    assert [s for s, _c in cmds] == [0, 30 * 2_000_000, 31 * 2_000_000]
+    assert ctl.bridged == 29
 
 
 def test_controller_holds_on_nan_and_missing_joint(ros):

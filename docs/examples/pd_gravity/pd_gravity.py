@@ -71,7 +71,7 @@ class PdGravityNode(Node):
         self.newest = -1
         self.last_cmd: JointState | None = None
         self.pub = self.create_publisher(JointState, "joint_effort_cmd", answer_qos())  # see answer_qos
-        self.create_subscription(JointState, "joint_states", self.on_state, 100)
+        self.create_subscription(JointState, "joint_states", self.on_state, 1)  # the newest state only
         self.create_subscription(JointTrajectory, "reference", self.on_reference, 100)
 
     def on_reference(self, msg: JointTrajectory) -> None:

@@ -67,7 +67,7 @@ class DutyStep(Node):
         self.got = Response()
         self.cmd = publisher(self, "joint_effort_cmd")
         subscription(self, "arm_info", self._on_info)
-        subscription(self, "joint_states", self._on_state)
+        subscription(self, "joint_states", self._on_state, latest=True)
         subscription(self, "pwm_duty", self._on_duty)
         self.done = False
 
