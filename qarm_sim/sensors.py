@@ -27,9 +27,15 @@ class Encoder:
         self.resolution = resolution
         self._rng = np.random.default_rng(seed)
 
+    def noise(self, shape: tuple[int, ...]) -> Vec:
+        """The next draw of the noise (rad) for angles of `shape`; zeros without noise (no draw)."""
+        if self.noise_std > 0.0:
+            return self._rng.normal(0.0, self.noise_std, size=shape)
+        return np.zeros(shape)
+
     def read(self, angle: Vec) -> Vec:
         if self.noise_std > 0.0:
-            angle = angle + self._rng.normal(0.0, self.noise_std, size=angle.shape)
+            angle = angle + self.noise(np.shape(angle))
         return quantise(angle, self.resolution)
 
 

@@ -93,11 +93,13 @@ class TwinBank:
         return np.array(self._tool)
 
     def read_encoders(self, q: Arr) -> Arr:
-        """QArmTwin.read_encoders for every run: q is (runs, joints)."""
-        y = quantise(q, self._resolution)
-        for i in self._noisy:
-            y[i] = self.twins[i].read_encoders(q[i])
-        return y
+        """QArmTwin.read_encoders for every run: q is (runs, joints); each noisy twin draws from its own
+        encoder's generator, in the order it would alone, and one quantisation reads them all."""
+        if self._noisy:
+            q = q.copy()
+            for i in self._noisy:
+                q[i] += self.twins[i].encoder.noise(q[i].shape)
+        return quantise(q, self._resolution)
 
     def step(self, u: Arr) -> tuple[Arr, Arr, Arr, Arr]:
         """QArmTwin.set_u(u[i]) then .step() for every run i, as one.

@@ -8,8 +8,10 @@ comes from the package's pytest plugin, loaded through its pytest11 entry point.
 
 from __future__ import annotations
 
+import json
 import os
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +27,30 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 def pytest_configure(config: pytest.Config) -> None:
     if not config.pluginmanager.has_plugin("qarm_ehgo"):
         raise RuntimeError("the qarm_ehgo pytest plugin is not loaded: install the package (scripts/setup_env)")
+    config.stash[_STARTED] = time.time()
+
+
+_STARTED = pytest.StashKey[float]()
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    """A whole suite (no selection, not an xdist worker) leaves its wall time in runs/suite_time.json,
+    the benchmark's suite row (ehgo_control.experiment.reports.benchmark.targets)."""
+    config = session.config
+    opt = config.option
+    whole = not (opt.collectonly or opt.keyword or opt.markexpr) and config.args == config.getini("testpaths")
+    if hasattr(config, "workerinput") or not whole or _STARTED not in config.stash:
+        return
+    from ehgo_control.experiment.reports.benchmark.targets import SUITE_TIME
+    from qarm_ros.provenance import git_commit
+
+    record = {"wall_s": time.time() - config.stash[_STARTED], "exit_status": int(exitstatus),
+              "collected": session.testscollected, "failed": session.testsfailed,
+              "workers": int(getattr(config.option, "numprocesses", 0) or 1), "commit": git_commit(REPO),
+              "loaded": os.environ.get("QARM_CI_LOADED", "") == "1", "date": time.strftime("%Y-%m-%d %H:%M UTC",
+                                                                                          time.gmtime())}
+    (REPO / "runs").mkdir(exist_ok=True)
+    (REPO / "runs" / SUITE_TIME).write_text(json.dumps(record, indent=2) + "\n")
 
 
 @pytest.fixture

@@ -13,6 +13,7 @@ from ehgo_control.experiment.reports.docs_blocks import replace_block
 from qarm_ros.provenance import docs_dir, git_commit
 
 BEGIN, END = "<!-- perf:begin -->", "<!-- perf:end -->"
+TARGETS_BEGIN, TARGETS_END = "<!-- targets:begin -->", "<!-- targets:end -->"
 
 
 def _pct(x: float) -> str:
@@ -106,13 +107,37 @@ def performance_table(b: dict[str, Any]) -> str:
 
 
 def update_docs(b: dict[str, Any], docs: Path | None = None) -> None:
-    """Store `b` with its provenance in docs/benchmarks/latest.json, then regenerate the table from that file."""
+    """Store `b` with its provenance, then regenerate docs/performance.md's tables from the stored files.
+
+    A --full run is docs/benchmarks/latest.json (the figures' table); any run's targets are
+    docs/benchmarks/targets.json (the table of where the user waits).
+    """
     docs = docs or docs_dir()
     record = {"provenance": provenance(), "results": b}
-    store = docs / "benchmarks" / "latest.json"
-    store.parent.mkdir(parents=True, exist_ok=True)
-    store.write_text(json.dumps(record, indent=2) + "\n")
-    write_table(docs)
+    (docs / "benchmarks").mkdir(parents=True, exist_ok=True)
+    if b.get("full"):
+        (docs / "benchmarks" / "latest.json").write_text(json.dumps(record, indent=2) + "\n")
+        write_table(docs)
+    if "targets" in b:
+        (docs / "benchmarks" / "targets.json").write_text(json.dumps(record, indent=2) + "\n")
+        write_targets(docs)
+
+
+def write_targets(docs: Path | None = None) -> None:
+    """docs/performance.md's table of targets, from docs/benchmarks/targets.json alone."""
+    from ehgo_control.experiment.reports.benchmark.targets import table
+
+    docs = docs or docs_dir()
+    record = json.loads((docs / "benchmarks" / "targets.json").read_text())
+    prov, res = record["provenance"], record["results"]
+    kind = "--full" if res.get("full") else "the default"
+    ur = res.get("user_run", {})
+    split = (f" run_experiment: {ur['run_wall_s']:.1f} s = start-up {ur['start_up_s']:.1f} + stepping "
+             f"{ur['stepping_s']:.1f} + stop, analysis and figures {ur['after_stepping_s']:.1f}; analyze_run "
+             f"{ur['analyze_run_s']:.1f} s." if ur else "")
+    stamp = (f"From `docs/benchmarks/targets.json`: `scripts/benchmark` ({kind}), commit "
+             f"{prov['git_commit'][:12]}, {prov['date']}, {prov['cores']} cores.{split}")
+    replace_block(docs / "performance.md", TARGETS_BEGIN, TARGETS_END, f"{stamp}\n\n{table(res['targets'])}")
 
 
 def write_table(docs: Path | None = None) -> None:

@@ -23,6 +23,8 @@ from ehgo_control.experiment.reports.benchmark.cores import bench_cores
 from ehgo_control.experiment.reports.benchmark.hil import bench_hil_twin
 from ehgo_control.experiment.reports.benchmark.loops import bench_loops, bench_viewing
 from ehgo_control.experiment.reports.benchmark.studies import bench_monte_carlo, bench_reading
+from ehgo_control.experiment.reports.benchmark.targets import bench_user_run, suite_time, targets
+from ehgo_control.experiment.reports.benchmark.targets import table as targets_table
 from ehgo_control.experiment.reports.benchmark.transport import bench_echo, bench_recorder
 from ehgo_control.experiment.reports.benchmark_report import update_docs
 from qarm_ros.transport import isolated_env
@@ -48,11 +50,11 @@ def main(argv: list[str] | None = None) -> int:
                     help="only the soak: a wall-clock run of MINUTES with the recorder and foxglove_live; memory "
                          "of every process and late commands over time (docs/performance.md's soak figures)")
     ap.add_argument("--update-docs", action="store_true",
-                    help="with --full: write docs/benchmarks/latest.json and docs/performance.md's table from it; "
-                         "with --soak: the soak's figures and table")
+                    help="write docs/performance.md's tables: the targets (docs/benchmarks/targets.json), with "
+                         "--full the figures too (latest.json); with --soak the soak's figures and table")
     args = ap.parse_args(argv)
-    if args.update_docs and not (args.full or args.soak):
-        ap.error("--update-docs records a --full run (or a --soak): add --full")
+    if args.update_docs and args.quick:
+        ap.error("--update-docs needs the process runs: drop --quick")
     args.out.mkdir(parents=True, exist_ok=True)
 
     isolated_env(os.environ)  # every process of the benchmark on a private domain
@@ -71,18 +73,25 @@ def main(argv: list[str] | None = None) -> int:
         res["recorder"] = timed("recorder", bench_recorder, times)
         res["reading"] = timed("reading", lambda: bench_reading(args.out / "processes_lockstep"), times)
         res["hil"] = timed("hil", lambda: bench_hil_twin(args.out, 8.0 if args.full else 4.0), times)
+        res["user_run"] = timed("user_run", lambda: bench_user_run(args.out), times)
     res["wall_s"] = times
-    (args.out / "benchmark.json").write_text(json.dumps(res, indent=2))
+    res["full"] = float(args.full)
     print("| figure | value |\n|---|---|")
     for group, values in res.items():
+        if not isinstance(values, dict):
+            continue
         for key, val in values.items():
             if isinstance(val, dict):
                 for k2, v2 in val.items():
                     print(f"| {group}.{key}.{k2} | {float(v2):.4g} |")
             else:
                 print(f"| {group}.{key} | {val:.4g} |")
+    if not args.quick:
+        res["targets"] = targets(res, suite_time())
+        print(f"\nWhere the user waits (issue 28's targets):\n{targets_table(res['targets'])}")
+    (args.out / "benchmark.json").write_text(json.dumps(res, indent=2))
     print(f"written: {args.out / 'benchmark.json'}")
-    if args.update_docs and not args.quick:
+    if args.update_docs:
         update_docs(res)
     return 0
 
