@@ -32,3 +32,22 @@ def set_realtime_priority(priority: int) -> None:
     mcl_current, mcl_future = 1, 2
     if libc.mlockall(mcl_current | mcl_future) != 0:
         sys.stderr.write(f"realtime_priority: memory not locked ({os.strerror(ctypes.get_errno())})\n")
+
+
+def lower_priority(nice: int) -> None:
+    """Add `nice` (0..19) to every thread of this process, the DDS threads started before included,
+    and so to the threads they start later: a viewer that yields to the loop when the host is busy.
+
+    Linux keeps niceness per thread (setpriority on each task of /proc/self/task); a thread started
+    between the listing and its setpriority keeps its creator's value. Raises UserError when bad.
+    """
+    if not 0 <= nice <= 19:
+        raise UserError(f"nice must be within 0..19, got {nice}")
+    if nice == 0:
+        return
+    for task in os.listdir("/proc/self/task"):
+        tid = int(task)
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + nice))
+        except (ProcessLookupError, PermissionError):
+            continue

@@ -23,6 +23,7 @@ from qarm_ros import interface
 from qarm_ros.errors import UserError
 from qarm_ros.launch import DEFAULT_NAMESPACE, run_node
 from qarm_ros.params import declare_all
+from qarm_ros.realtime import lower_priority
 from qarm_ros.topics import RawMirror
 
 PARAMS: dict[str, tuple[Any, str]] = {
@@ -31,6 +32,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "exclude": ([""], "topics (relative or absolute) not served"),
     "latched_every_s": (2.0, "wall seconds between re-sends of latched topics (robot_description)"),
     "loop_qos": interface.LOOP_QOS_PARAM,
+    "nice": (10, "niceness added to this process (0-19): on a busy host the viewer lags and drops, the loop "
+                 "does not (the recorder's recorder_nice likewise)"),
 }
 SUMMARY = "Serves the namespace's topics to Foxglove over its WebSocket protocol (foxglove-sdk)."
 SKIP = {*interface.skipped(), interface.PROGRESS_TOPIC}
@@ -51,6 +54,10 @@ class FoxgloveLiveNode(Node):
             raise UserError(f"foxglove_live: {problem}")
         if not float(p["latched_every_s"]) > 0:
             raise UserError(f"foxglove_live: latched_every_s must be > 0, got {p['latched_every_s']}")
+        try:
+            lower_priority(int(p["nice"]))
+        except UserError as exc:
+            raise UserError(f"foxglove_live: {exc}") from None
         self.foxglove = foxglove
         self.excluded = {self.resolve_topic_name(t) for t in p["exclude"] if t}
         self.fox = foxglove.Context()

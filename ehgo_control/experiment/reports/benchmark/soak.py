@@ -25,7 +25,7 @@ from rosbags.highlevel import AnyReader
 
 from ehgo_control import scenarios
 from ehgo_control.experiment.reports.docs_blocks import replace_block
-from ehgo_control.experiment.run.procs import find_executable
+from ehgo_control.experiment.run.procs import cpu_seconds, find_executable
 from ehgo_control.experiment.run.runner import RunSpec, run_one
 from ehgo_control.recording.cdr_views import Bag
 from ehgo_control.recording.fast_read import STORE
@@ -79,6 +79,15 @@ def _foxglove_port(proc: subprocess.Popen[str], timeout: float = 60.0) -> int:
     raise RuntimeError("foxglove_live did not say its port")
 
 
+def _thread_cpu(thread: threading.Thread) -> float:
+    """CPU seconds of one thread of this process so far (the Foxglove client's), from /proc."""
+    try:
+        fields = Path(f"/proc/self/task/{thread.native_id}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
 def late_per_window(folder: Path, window_s: float) -> list[tuple[float, int]]:
     """(window start in sim s, late commands in it) from the sim's diagnostics recorded in the bag."""
     points: list[tuple[float, int]] = []
@@ -125,6 +134,7 @@ def soak(out: Path, minutes: float, sample_s: float = 5.0) -> dict[str, Any]:
         threading.Thread(target=run, daemon=True).start()
         series: dict[str, list[tuple[float, float]]] = {}
         t0 = time.monotonic()
+        cpu0 = {"foxglove_live": cpu_seconds(fox.pid) or 0.0, "foxglove_client": _thread_cpu(client)}
         pids: dict[str, int] = {}
         while not done.wait(sample_s):
             pids.update(run_processes(folder))
@@ -136,6 +146,9 @@ def soak(out: Path, minutes: float, sample_s: float = 5.0) -> dict[str, Any]:
                     series.setdefault(role, []).append((now, mib))
             sys.stderr.write(f"\r[soak] {now / 60:5.1f} of {minutes:g} min (plus start-up)")
         sys.stderr.write("\n")
+        wall = time.monotonic() - t0
+        viewers = {"foxglove_live": ((cpu_seconds(fox.pid) or 0.0) - cpu0["foxglove_live"]) / wall,
+                   "foxglove_client": (_thread_cpu(client) - cpu0["foxglove_client"]) / wall}
         if "error" in result:
             raise result["error"]
     finally:
@@ -161,6 +174,7 @@ def soak(out: Path, minutes: float, sample_s: float = 5.0) -> dict[str, Any]:
             "recording_complete": metrics["recording_complete"], "bag_messages": sum(metrics["messages"].values()),
             "bag_files": len(bag.files), "bag_chunks": sum(len(s.chunk_indexes) for s in bag.summaries),
             "foxglove_messages": int(sum(client.counts.values())) if client is not None else 0,
+            "cpu_share": {**json.loads((folder / "cpu.json").read_text())["cpu_share"], **viewers},
             "figure": str(figure), "series": {r: [list(p) for p in pts] for r, pts in series.items()},
             "late_per_window": late}
 
@@ -204,6 +218,10 @@ def table(res: dict[str, Any]) -> str:
               f"| bag: messages, complete | {res['bag_messages']}, {'yes' if res['recording_complete'] else 'no'} |",
               f"| bag: files, chunks | {res['bag_files']}, {res['bag_chunks']} |",
               f"| messages the Foxglove client got | {res['foxglove_messages']} |"]
+    if "cpu_share" in res:
+        shares = res["cpu_share"]
+        lines.append(f"| CPU, share of a core (total {sum(shares.values()):.2f} of {os.cpu_count()}) | "
+                     + ", ".join(f"{k} {v:.2f}" for k, v in shares.items()) + " |")
     return "\n".join(lines)
 
 
