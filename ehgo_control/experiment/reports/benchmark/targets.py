@@ -114,11 +114,17 @@ def targets(res: dict[str, Any], suite: dict[str, Any] | None) -> dict[str, dict
         got["benchmark_default_min"] = sum(res["wall_s"].values()) / 60.0
     if suite is not None and "wall_s" in suite:
         got["suite_min"] = float(suite["wall_s"]) / 60.0
+    notes = {}
+    if suite is not None:
+        loaded = ", a CPU-bound process beside it" if suite.get("loaded") else ""
+        notes["suite_min"] = (f"{suite.get('collected', '?')} tests, {suite.get('failed', '?')} failed, "
+                              f"{suite.get('workers', '?')} workers{loaded}, "
+                              f"commit {str(suite.get('commit', '?'))[:12]}, {suite.get('date', '?')}")
     out = {}
     for name, value in got.items():
         target, kind = TARGETS[name]
         out[name] = {"value": value, "target": target, "kind": kind,
-                     "met": value <= target if kind == "max" else value >= target}
+                     "met": value <= target if kind == "max" else value >= target, "note": notes.get(name, "")}
     return out
 
 
@@ -126,5 +132,6 @@ def table(rows: dict[str, dict[str, Any]]) -> str:
     lines = ["| target | measured | target | met |", "|---|---|---|---|"]
     for name, r in rows.items():
         sign = "<=" if r["kind"] == "max" else ">="
-        lines.append(f"| {name} | {r['value']:.3g} | {sign} {r['target']:g} | {'yes' if r['met'] else 'NO'} |")
+        note = f" ({r['note']})" if r.get("note") else ""
+        lines.append(f"| {name} | {r['value']:.3g}{note} | {sign} {r['target']:g} | {'yes' if r['met'] else 'NO'} |")
     return "\n".join(lines)
