@@ -7,3 +7,4 @@
     port: 8765
     exclude: [""]         # topics not served, e.g. [/rosout]
     latched_every_s: 2.0  # robot_description is sent again this often, for late clients
+    nice: 10              # the viewer yields to the loop on a busy host (0: as the loop)

@@ -7,17 +7,19 @@ The controller sees only the measured angles y_k, their time stamps and the refe
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from ehgo_control.control.backstepping import backstepping, saturate, saturate_array
 from ehgo_control.control.gains import JointGains, changed_joints
+from ehgo_control.control.nominal import NominalModel
 from ehgo_control.control.observer import CASCADE_RATIO, CascadeEso, Ehgo, discretise
 from ehgo_control.control.types import Angles, ControlStep, Reference, Vec
 
-MODES = ("ehgo", "no_sigma", "cascade")  # cascade: the law (11) on the cascade ESO's estimates
+MODES = ("ehgo", "no_sigma", "cascade", "model")  # cascade: the law (11) on the cascade ESO's estimates;
+# model: the model-assisted EHGO (a nominal model in the observer and the law, control.nominal)
 BANK_MODES = ("ehgo", "no_sigma")  # what EhgoBank steps, vectorised
 MAX_GAP_NS = 500_000_000  # a silence longer than this restarts the observer
 
@@ -34,12 +36,26 @@ def bridged_states(h_ns: int, period_ns: int) -> int:
 class EhgoController:
     """The decentralised controller; `mode='no_sigma'` forces sigma_hat to 0 in eq. (11); `mode='cascade'`
     estimates with the two-level cascade ESO (observer.CascadeEso, level 2 at `cascade_ratio` times level
-    1's bandwidth) in place of the EHGO."""
+    1's bandwidth) in place of the EHGO.
+
+    `mode='model'`, the model-assisted EHGO (Freidovich & Khalil 2008) on `nominal`: eq. (17) becomes
+    eta2_hat' = b u + phi0(y) + sigma_hat + ..., with b = 1 / mu the model's input gain and phi0 its gravity
+    (held over the period, as u); eq. (11) subtracts sigma_hat + phi0(y). sigma_hat then carries only
+    the model's mismatch. The model's mu replaces the gains' mu, in the observer and the law.
+    """
 
     def __init__(self, gains: Sequence[JointGains], hold: str = "zoh", mode: str = "ehgo",
-                 cascade_ratio: float = CASCADE_RATIO) -> None:
+                 cascade_ratio: float = CASCADE_RATIO, nominal: NominalModel | None = None) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if (mode == "model") != (nominal is not None):
+            raise ValueError("mode 'model' needs a nominal model, and only it takes one")
+        if nominal is not None:
+            if len(nominal.b) != len(gains):
+                raise ValueError(f"the nominal model has {len(nominal.b)} joints, the gains {len(gains)}")
+            gains = [replace(g, mu=float(m)) for g, m in zip(gains, nominal.mu, strict=True)]
+        self.nominal = nominal
+        self._phi_prev: list[float] = [0.0] * len(gains)
         self.gains = list(gains)
         self.mode = mode
         self.observers: list[Ehgo | CascadeEso] = (
@@ -52,7 +68,9 @@ class EhgoController:
         self.restarts = 0
 
     def set_gains(self, joint: int, gains: JointGains) -> None:
-        """Apply new gains to one joint, between two samples."""
+        """Apply new gains to one joint, between two samples (mode model: mu stays the model's)."""
+        if self.nominal is not None:
+            gains = replace(gains, mu=float(self.nominal.mu[joint]))
         self.gains[joint] = gains
         self.observers[joint].set_gains(gains)
 
@@ -80,17 +98,20 @@ class EhgoController:
         u_prev = self._u_prev
         h_ns = 0 if last is None else stamp_ns - last.stamp_ns
         no_sigma = self.mode == "no_sigma"
+        phi = self.nominal.phi0(np.array(ys)).tolist() if self.nominal is not None else self._phi_prev
         cols: list[tuple[float, ...]] = []
         for k in range(self.n):
             obs = self.observers[k]
-            x = obs.reset(ys[k]) if restart else obs.propagate(h_ns, u_prev[k], self._y_prev[k], ys[k])
             g = self.gains[k]
-            law = backstepping(x[0], x[1], 0.0 if no_sigma else x[2], r1[k], r1d[k], r1dd[k], g.alpha1, g.alpha2,
-                               g.mu)
+            u_in = u_prev[k] + g.mu * self._phi_prev[k]  # b u + phi0 = (u + mu phi0) / mu; phi0 = 0 unmodelled
+            x = obs.reset(ys[k]) if restart else obs.propagate(h_ns, u_in, self._y_prev[k], ys[k])
+            law = backstepping(x[0], x[1], 0.0 if no_sigma else x[2] + phi[k], r1[k], r1d[k], r1dd[k], g.alpha1,
+                               g.alpha2, g.mu)
             cols.append((saturate(law.u, g.saturation), law.u, law.e1, law.e2, x[0], x[1], x[2]))
         if restart:
             self.restarts += 1
         self._y_prev = ys
+        self._phi_prev = phi
         u, u_raw, e1, e2, eta1, eta2, sigma = (np.array(c) for c in zip(*cols, strict=True))
         self._u_prev = u.tolist()
         self._last = ControlStep(stamp_ns, u, u_raw, e1, e2, eta1, eta2, sigma, restart)

@@ -18,11 +18,14 @@ from typing import Any, cast
 from ehgo_control.control.baselines import ComputedTorque, PidController, pid_gains_from
 from ehgo_control.control.controller import EhgoController
 from ehgo_control.control.gains import gains_from
+from ehgo_control.control.nominal import load as nominal_load
 from ehgo_control.control.observer import CASCADE_RATIO
 from ehgo_control.control.types import Controller
+from qarm_ros.files import config_dir
 from qarm_sim.twin import QArmTwin, TwinConfig
 
-MODES = ("ehgo", "no_sigma", "cascade", "pid", "computed_torque", "position")
+MODES = ("ehgo", "no_sigma", "cascade", "model", "pid", "computed_torque", "position")
+NOMINAL_MODEL = "nominal_model.yaml"  # the identified model of mode model (scripts/identify writes it)
 # (controller, gains) compared by run_experiment --all and scripts/robustness: the EHGO and the PID
 # with the tuner's gains (config/robust.yaml) and the hand-tuned ones, the paper's gains, then the
 # other baselines on the hand-tuned mu and S.
@@ -69,6 +72,11 @@ def load_factory(spec: str) -> Callable[[], Controller]:
     return cast("Callable[[], Controller]", factory)
 
 
+def nominal_path(name: str) -> Path:
+    """The nominal model's file: `name` as given, or config/NOMINAL_MODEL when empty."""
+    return Path(name) if name else config_dir() / NOMINAL_MODEL
+
+
 def oracle_config(values: Mapping[str, Any]) -> TwinConfig:
     """The twin the computed-torque oracle believes in, from its oracle_* values."""
     return TwinConfig.from_params({sim: values[key] for key, sim in ORACLE_KEYS.items() if key in values})
@@ -81,9 +89,10 @@ def make_controller(mode: str, values: Mapping[str, Any], oracle_twin: QArmTwin 
     controlled; in the node, a model twin fed with ground_truth).
     """
     v = dict(values)
-    if mode in ("ehgo", "no_sigma", "cascade"):
+    if mode in ("ehgo", "no_sigma", "cascade", "model"):
+        nominal = nominal_load(nominal_path(str(v.get("nominal_model", "")))) if mode == "model" else None
         return EhgoController(gains_from(v), hold=str(v.get("observer_hold", "foh")), mode=mode,
-                              cascade_ratio=float(v.get("cascade_ratio", CASCADE_RATIO)))
+                              cascade_ratio=float(v.get("cascade_ratio", CASCADE_RATIO)), nominal=nominal)
     if mode == "pid":
         return PidController(pid_gains_from(v))
     if mode == "computed_torque":

@@ -39,12 +39,15 @@ def _oracle_params() -> dict[str, tuple[Any, str]]:
 
 PARAMS: dict[str, tuple[Any, str]] = {
     "mode": ("ehgo", "ehgo (eqs. 11, 16-19); cascade (eq. 11 on a two-level cascade ESO, Lakomy & Madonski "
-                     "2021, against noise); baselines: no_sigma (sigma_hat = 0 in eq. 11), pid, "
+                     "2021, against noise); model (the model-assisted EHGO on nominal_model, Freidovich & "
+                     "Khalil 2008); baselines: no_sigma (sigma_hat = 0 in eq. 11), pid, "
                      "computed_torque (oracle: exact model and true state from ground_truth), position "
                      "(Dynamixel position mode: publishes joint_position_cmd)"),
     "observer_hold": ("foh", "y between samples in the exact discretisation: foh (linear) or zoh (held)"),
     "cascade_ratio": (CASCADE_RATIO, "mode cascade: level 2's bandwidth over level 1's (level 1 is the EHGO of "
                                      "each joint's epsilon and gammas), > 0"),
+    "nominal_model": ("", "mode model: the identified nominal model's YAML (scripts/identify); empty: "
+                          "config/nominal_model.yaml"),
     "wait_for_reference": (False, "always defer a sample until a reference covering its stamp arrives; the "
                                   "controller also does so whenever it learns that the sim runs in lockstep"),
     "reference_wait_s": (0.5, "wall seconds to wait for the reference before holding"),
@@ -57,7 +60,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     **default_pid_params(),
     **_oracle_params(),
 }
-READ_ONLY = ("mode", "observer_hold", "cascade_ratio", "realtime_priority", "publish_sigma_true", "loop_qos")
+READ_ONLY = ("mode", "observer_hold", "cascade_ratio", "nominal_model", "realtime_priority", "publish_sigma_true",
+             "loop_qos")
 
 
 def start_problem(values: Mapping[str, Any]) -> str | None:

@@ -9,6 +9,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from ehgo_control.experiment.reports.benchmark.targets import table as targets_table
 from ehgo_control.experiment.reports.docs_blocks import replace_block
 from qarm_ros.provenance import docs_dir, git_commit
 
@@ -125,8 +126,6 @@ def update_docs(b: dict[str, Any], docs: Path | None = None) -> None:
 
 def write_targets(docs: Path | None = None) -> None:
     """docs/performance.md's table of targets, from docs/benchmarks/targets.json alone."""
-    from ehgo_control.experiment.reports.benchmark.targets import table
-
     docs = docs or docs_dir()
     record = json.loads((docs / "benchmarks" / "targets.json").read_text())
     prov, res = record["provenance"], record["results"]
@@ -137,7 +136,7 @@ def write_targets(docs: Path | None = None) -> None:
              f"{ur['analyze_run_s']:.1f} s." if ur else "")
     stamp = (f"From `docs/benchmarks/targets.json`: `scripts/benchmark` ({kind}), commit "
              f"{prov['git_commit'][:12]}, {prov['date']}, {prov['cores']} cores.{split}")
-    replace_block(docs / "performance.md", TARGETS_BEGIN, TARGETS_END, f"{stamp}\n\n{table(res['targets'])}")
+    replace_block(docs / "performance.md", TARGETS_BEGIN, TARGETS_END, f"{stamp}\n\n{targets_table(res['targets'])}")
 
 
 def write_table(docs: Path | None = None) -> None:

@@ -39,6 +39,9 @@ SPACES: dict[str, dict[str, tuple[float, float]]] = {
     # level 1's bandwidth and poles as the EHGO's; level 2 at cascade_ratio times it (observer.CascadeEso)
     "cascade": {**{f"{j}.bandwidth": (20.0, 200.0) for j in ARM}, "sigma_ratio": (0.1, 2.0),
                 "alpha1": (5.0, 60.0), "alpha2": (5.0, 60.0), "cascade_ratio": (1.5, 5.0)},
+    # the model-assisted EHGO: sigma carries only the model's mismatch, so lower bandwidths may do
+    "model": {**{f"{j}.bandwidth": (15.0, 200.0) for j in ARM}, "sigma_ratio": (0.1, 2.0),
+              "alpha1": (5.0, 60.0), "alpha2": (5.0, 60.0)},
     "pid": {**{f"{j}.bandwidth": (5.0, 60.0) for j in ARM}, "integral_ratio": (0.05, 1.0),
             "filter_rad_s": (40.0, 400.0)},
 }
@@ -85,7 +88,7 @@ def gain_values(controller: str, params: Mapping[str, float], base: Mapping[str,
     if controller == "own":
         out["params"] = dict(params)
         return out
-    if controller in ("ehgo", "cascade"):
+    if controller in ("ehgo", "cascade", "model"):
         if controller == "cascade":
             out["cascade_ratio"] = float(params["cascade_ratio"])
         g1, g2, g3 = observer_gammas(float(params["sigma_ratio"]))
