@@ -9,10 +9,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-from scipy.signal import periodogram
 
 from ehgo_control.analysis.measure import Measured
-from ehgo_control.analysis.metrics import HIGH_FREQUENCY_HZ
+from ehgo_control.analysis.metrics import HIGH_FREQUENCY_HZ, power_spectrum
 from ehgo_control.analysis.run import Run
 from ehgo_control.recording.run_data import MEASURED_ONLY, RunData
 from qarm_sim.kinematics import tool_points
@@ -104,7 +103,7 @@ def draw_all(loaded: Run, measured: Measured, out: Path, title: str) -> dict[str
     files["fig6_xy"] = str(_save(fig, out / "fig6_xy.png"))
 
     fig, ax = plt.subplots(n, 3, figsize=(15, 2.4 * n), squeeze=False)
-    f, pxx = periodogram(run.u, fs=1.0 / run.period_s, detrend="constant", axis=0)
+    f, pxx = power_spectrum(run.u, 1.0 / run.period_s)
     for k in range(n):
         ax[k][0].plot(t, run.u_raw[:, k], "C7", lw=0.8, label="Gamma (11)")
         ax[k][0].plot(t, run.u[:, k], "C0", lw=1, label="u sent (19)")

@@ -52,13 +52,22 @@ def true_sigma(t: Vec, qdd_prev: Vec, u: Vec, mu: Vec, period_s: float) -> Vec:
 HIGH_FREQUENCY_HZ = 20.0
 
 
+def power_spectrum(x: Vec, rate_hz: float) -> tuple[Vec, Vec]:
+    """One-sided power spectral density of each column, its mean removed (numpy's FFT, boxcar window):
+    scipy.signal.periodogram(x, rate_hz, detrend="constant", axis=0)'s numbers (the tests hold them
+    equal), without importing scipy.signal (1.5 s here, most of analyze_run's own time)."""
+    n = x.shape[0]
+    spec = np.fft.rfft(x - x.mean(axis=0), axis=0)
+    pxx = (np.abs(spec) ** 2) / (rate_hz * n)
+    pxx[1:n // 2 + (n % 2)] *= 2.0  # one-sided: every bin but DC (and Nyquist when n is even) twice
+    return np.fft.rfftfreq(n, 1.0 / rate_hz), pxx
+
+
 def power_share_above(x: Vec, rate_hz: float, f_hz: float = HIGH_FREQUENCY_HZ) -> Vec:
     """Per column, the share of the signal's power (its mean removed) at frequencies above f_hz."""
-    from scipy.signal import periodogram
-
     if x.shape[0] < 4:
         return np.full(x.shape[1], np.nan)
-    f, pxx = periodogram(x, fs=rate_hz, detrend="constant", axis=0)
+    f, pxx = power_spectrum(x, rate_hz)
     total = pxx.sum(axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(total > 0, pxx[f > f_hz].sum(axis=0) / np.where(total > 0, total, 1.0), 0.0)

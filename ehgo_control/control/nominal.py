@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 import yaml
 from numpy.typing import NDArray
-from scipy.signal import savgol_filter
 
 Vec = NDArray[np.float64]
 BASIS = ("1", "sin q2", "cos q2", "sin(q2+q3)", "cos(q2+q3)")
@@ -90,6 +89,8 @@ class Fit:
 
 def derivatives(y: Vec, period_s: float, window_s: float = 0.1) -> tuple[Vec, Vec]:
     """Speed and acceleration of sampled angles y (samples x joints), Savitzky-Golay (cubic, `window_s`)."""
+    from scipy.signal import savgol_filter  # 1.5 s to import: only where a model is identified, not in every node
+
     n = max(5, round(window_s / period_s) | 1)
     qd = savgol_filter(y, n, 3, deriv=1, delta=period_s, axis=0)
     qdd = savgol_filter(y, n, 3, deriv=2, delta=period_s, axis=0)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ehgo_control.analysis.metrics import effort_metrics, power_share_above
+from ehgo_control.analysis.metrics import effort_metrics, power_share_above, power_spectrum
 
 T = 0.002
 JOINTS = ["a", "b"]
@@ -66,3 +66,15 @@ def test_only_samples_after_the_transient_count():
     u[:500] += np.random.default_rng(0).normal(0.0, 5.0, (500, 2))
     m = effort_metrics(JOINTS, t, u, u, np.full(2, 15.0), np.full(2, 0.1), T, 1.0)
     assert m["u_tv_per_s"]["a"] == pytest.approx(4.0, rel=0.01)
+
+
+@pytest.mark.parametrize("n", [1000, 1001])
+def test_the_power_spectrum_is_scipy_s_periodogram(n):
+    """metrics.power_spectrum (numpy's FFT, no scipy.signal import) against scipy's own periodogram."""
+    from scipy.signal import periodogram
+
+    x = np.random.default_rng(n).normal(size=(n, 3)) + np.array([1.0, -2.0, 0.5])
+    f, pxx = power_spectrum(x, 500.0)
+    f_ref, p_ref = periodogram(x, fs=500.0, detrend="constant", axis=0)
+    np.testing.assert_allclose(f, f_ref)
+    np.testing.assert_allclose(pxx, p_ref, rtol=1e-10, atol=1e-15)
