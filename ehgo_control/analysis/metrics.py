@@ -60,7 +60,7 @@ def power_spectrum(x: Vec, rate_hz: float) -> tuple[Vec, Vec]:
     spec = np.fft.rfft(x - x.mean(axis=0), axis=0)
     pxx = (np.abs(spec) ** 2) / (rate_hz * n)
     pxx[1:n // 2 + (n % 2)] *= 2.0  # one-sided: every bin but DC (and Nyquist when n is even) twice
-    return np.fft.rfftfreq(n, 1.0 / rate_hz), pxx
+    return np.asarray(np.fft.rfftfreq(n, 1.0 / rate_hz), dtype=np.float64), pxx
 
 
 def power_share_above(x: Vec, rate_hz: float, f_hz: float = HIGH_FREQUENCY_HZ) -> Vec:

@@ -82,6 +82,22 @@ def test_with_the_tuner_s_gains_the_verdict_compares_the_robust_pair():
     assert matrix.main_gains(rows[2:4]) == "tuned"
 
 
+def test_the_targets_table_is_written_from_the_committed_targets_record(tmp_path):
+    """docs/performance.md's targets (issue 28) come from docs/benchmarks/targets.json alone."""
+    import json
+
+    from ehgo_control.experiment.reports import benchmark_report
+
+    (tmp_path / "benchmarks").mkdir()
+    record = json.loads((REPO / "docs" / "benchmarks" / "targets.json").read_text())
+    (tmp_path / "benchmarks" / "targets.json").write_text(json.dumps(record))
+    shutil.copy(REPO / "docs" / "performance.md", tmp_path / "performance.md")
+    benchmark_report.write_targets(tmp_path)
+    page = (tmp_path / "performance.md").read_text()
+    assert f"commit {record['provenance']['git_commit'][:12]}" in page
+    assert page == (REPO / "docs" / "performance.md").read_text()
+
+
 def test_the_performance_table_is_written_from_the_committed_benchmark_record(tmp_path):
     """docs/performance.md's table comes from docs/benchmarks/latest.json alone, with its provenance."""
     import json
