@@ -110,14 +110,19 @@ def test_sim_rejects_bad_commands_and_keeps_running(ros, names, effort, kind):
     ros.spin_until(lambda: sim.loop.counters.steps > steps + 10, 10, "the sim to keep stepping")
 
 
-def controller_outputs(ros, messages):
-    """The controller's commands for `messages` sent on joint_states, as (stamp, u) in arrival order."""
+def controller_fed(ros):
+    """The tuned controller node, its commands as (stamp, msg) in arrival order, and a joint_states writer."""
     ctl = ros.add(EhgoControllerNode(params("ehgo_tuned.yaml", "ehgo_controller")))
     samples = ros.add(Samples())
-    cmds = samples.arrived["joint_effort_cmd"]
-    pub = samples.create_publisher(JointState, "joint_states", 10)
+    pub = samples.create_publisher(JointState, "joint_states", 100)
     ros.wait_matched(pub, 1)
     ros.wait_matched(samples.subs["joint_effort_cmd"], 1)
+    return ctl, samples.arrived["joint_effort_cmd"], pub
+
+
+def controller_outputs(ros, messages):
+    """The controller's commands for `messages` sent on joint_states, as (stamp, u) in arrival order."""
+    ctl, cmds, pub = controller_fed(ros)
     for i, msg in enumerate(messages):  # one at a time: a reader that answers keeps only the newest
         before = ctl.problems.counts.total()
         pub.publish(msg)
@@ -148,12 +153,7 @@ def test_controller_ignores_velocity_and_effort_and_matches_by_name(ros):
 def test_a_controller_behind_answers_the_newest_state_not_a_queue_of_old_ones(ros):
     """States that came while the controller was busy: it answers the newest and bridges the rest
     (qarm_ros.qos.reader_qos latest), rather than answering each in turn ever later."""
-    ctl = ros.add(EhgoControllerNode(params("ehgo_tuned.yaml", "ehgo_controller")))
-    samples = ros.add(Samples())
-    cmds = samples.arrived["joint_effort_cmd"]
-    pub = samples.create_publisher(JointState, "joint_states", 100)
-    ros.wait_matched(pub, 1)
-    ros.wait_matched(samples.subs["joint_effort_cmd"], 1)
+    ctl, cmds, pub = controller_fed(ros)
     pub.publish(js(0, list(ARM_JOINTS), [0.0] * 4))
     ros.spin_until(lambda: len(cmds) >= 1, 10, "the first command")
     for k in range(1, 31):  # the controller's executor does not run: it is busy

@@ -82,34 +82,21 @@ def test_with_the_tuner_s_gains_the_verdict_compares_the_robust_pair():
     assert matrix.main_gains(rows[2:4]) == "tuned"
 
 
-def test_the_targets_table_is_written_from_the_committed_targets_record(tmp_path):
-    """docs/performance.md's targets (issue 28) come from docs/benchmarks/targets.json alone."""
+@pytest.mark.parametrize("record_name,writer", [("latest.json", "write_table"), ("targets.json", "write_targets")])
+def test_the_performance_tables_are_written_from_the_committed_benchmark_records(tmp_path, record_name, writer):
+    """docs/performance.md's figures (latest.json, a --full run) and targets (targets.json, issue 28) come
+    from their records alone, with their provenance."""
     import json
 
     from ehgo_control.experiment.reports import benchmark_report
 
     (tmp_path / "benchmarks").mkdir()
-    record = json.loads((REPO / "docs" / "benchmarks" / "targets.json").read_text())
-    (tmp_path / "benchmarks" / "targets.json").write_text(json.dumps(record))
+    record = json.loads((REPO / "docs" / "benchmarks" / record_name).read_text())
+    (tmp_path / "benchmarks" / record_name).write_text(json.dumps(record))
     shutil.copy(REPO / "docs" / "performance.md", tmp_path / "performance.md")
-    benchmark_report.write_targets(tmp_path)
+    getattr(benchmark_report, writer)(tmp_path)
     page = (tmp_path / "performance.md").read_text()
     assert f"commit {record['provenance']['git_commit'][:12]}" in page
-    assert page == (REPO / "docs" / "performance.md").read_text()
-
-
-def test_the_performance_table_is_written_from_the_committed_benchmark_record(tmp_path):
-    """docs/performance.md's table comes from docs/benchmarks/latest.json alone, with its provenance."""
-    import json
-
-    from ehgo_control.experiment.reports import benchmark_report
-
-    (tmp_path / "benchmarks").mkdir()
-    record = json.loads((REPO / "docs" / "benchmarks" / "latest.json").read_text())
-    (tmp_path / "benchmarks" / "latest.json").write_text(json.dumps(record))
-    shutil.copy(REPO / "docs" / "performance.md", tmp_path / "performance.md")
-    benchmark_report.write_table(tmp_path)
-    page = (tmp_path / "performance.md").read_text()
-    assert f"commit {record['provenance']['git_commit'][:12]}" in page
-    assert benchmark_report.performance_table(record["results"]) in page
+    if writer == "write_table":
+        assert benchmark_report.performance_table(record["results"]) in page
     assert page == (REPO / "docs" / "performance.md").read_text()  # the committed page is that file's table
