@@ -172,6 +172,7 @@ def test_replay_into_another_namespace_without_the_commands_drives_a_live_contro
     answers the recorded states; none of the recorded commands is republished."""
     from ehgo_control.testing.harness import controller_node
     from qarm_ros.qos import reliable_qos
+    from qarm_ros.stamps import stamp_to_ns
 
     repo = REPO
     run = tmp_path / "run"
@@ -181,7 +182,7 @@ def test_replay_into_another_namespace_without_the_commands_drives_a_live_contro
     ctl = qarm_ros.add(controller_node("ehgo", "tuned", {}, namespace="arm9", wait_for_reference=False))
     probe = qarm_ros.add(Node("cmd_probe", namespace="arm9"))
     cmds: list[int] = []
-    sub = probe.create_subscription(JointState, "joint_effort_cmd", lambda m: cmds.append(m.header.stamp.nanosec),
+    sub = probe.create_subscription(JointState, "joint_effort_cmd", lambda m: cmds.append(stamp_to_ns(m.header.stamp)),
                                     reliable_qos(1000))
     replayer = subprocess.Popen([str(repo / "scripts" / "replay_run"), str(run), "--namespace", "/arm9", "--exclude",
                                  "joint_effort_cmd", "observer_state", "controller_state", "--rate", "2",
@@ -189,12 +190,15 @@ def test_replay_into_another_namespace_without_the_commands_drives_a_live_contro
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         qarm_ros.spin_until(lambda: replayer.poll() is not None, 120, "the replay to finish")
-        qarm_ros.spin_until(lambda: len(cmds) >= 50, 30, "the live controller's commands")
+        # Every replayed state is answered or, where the controller was behind, bridged (it answers the
+        # newest state, qarm_ros.qos.reader_qos latest): the last one is answered, none is missing.
+        qarm_ros.spin_until(lambda: ctl.samples + ctl.bridged >= 751, 30, "the live controller's commands")
     finally:
         if replayer.poll() is None:
             replayer.kill()
     out, err = replayer.communicate()
     assert replayer.returncode == 0, err[-1500:]
-    assert "/qarm/joint_states: 75" in out and "joint_effort_cmd" not in out  # republished, and not that one
+    assert "/qarm/joint_states: 751" in out and "joint_effort_cmd" not in out  # republished, and not that one
     assert sub.get_publisher_count() == 1  # the only command publisher on /arm9 is the live controller
-    assert ctl.samples >= 50
+    assert ctl.samples + ctl.bridged == 751 and ctl.samples >= 1  # 1.5 s of states at 500 Hz
+    assert cmds == sorted(set(cmds)) and cmds[-1] == ctl.last_out.stamp_ns
