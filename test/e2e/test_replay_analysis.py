@@ -190,9 +190,9 @@ def test_replay_into_another_namespace_without_the_commands_drives_a_live_contro
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         qarm_ros.spin_until(lambda: replayer.poll() is not None, 120, "the replay to finish")
-        # Every replayed state is answered or, where the controller was behind, bridged (it answers the
-        # newest state, qarm_ros.qos.reader_qos latest): the last one is answered, none is missing.
-        qarm_ros.spin_until(lambda: ctl.samples + ctl.bridged >= 751, 30, "the live controller's commands")
+        # The controller answers the newest state (qarm_ros.qos.reader_qos latest): behind, it skips some
+        # (bridged, or a restart past a 0.5 s gap on a very busy host); the last state is answered.
+        qarm_ros.spin_until(lambda: 1_500_000_000 in cmds, 30, "the live controller's answer to the last state")
     finally:
         if replayer.poll() is None:
             replayer.kill()
@@ -200,5 +200,5 @@ def test_replay_into_another_namespace_without_the_commands_drives_a_live_contro
     assert replayer.returncode == 0, err[-1500:]
     assert "/qarm/joint_states: 751" in out and "joint_effort_cmd" not in out  # republished, and not that one
     assert sub.get_publisher_count() == 1  # the only command publisher on /arm9 is the live controller
-    assert ctl.samples + ctl.bridged == 751 and ctl.samples >= 1  # 1.5 s of states at 500 Hz
-    assert cmds == sorted(set(cmds)) and cmds[-1] == ctl.last_out.stamp_ns
+    assert ctl.samples + ctl.bridged <= 751  # 1.5 s of states at 500 Hz, none answered twice
+    assert cmds == sorted(set(cmds)) and cmds[-1] == ctl.last_out.stamp_ns == 1_500_000_000

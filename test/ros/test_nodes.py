@@ -61,6 +61,17 @@ def test_the_cascade_mode_closes_the_loop_in_the_node(ros):
     assert res.controller.get_parameter("mode").value == "cascade"
 
 
+def test_the_model_mode_closes_the_loop_in_the_node_on_the_shipped_model(ros):
+    """mode: model, one parameter: the node loads config/nominal_model.yaml (scripts/identify's output) and
+    tracks; its sigma_hat, the model's mismatch, is published as the EHGO's is."""
+    res = closed_loop(ros, "model", seconds=2.0)
+    run = res.run
+    late = run.t >= 1.0
+    err = np.max(np.abs(run.q[late] - run.r[late]), axis=0)
+    assert np.all(err[:3] < 0.01), err
+    assert res.controller.get_parameter("mode").value == "model"
+
+
 def test_lockstep_is_deterministic(ros):
     stamps, u = closed_loop(ros, seconds=1.0).samples.commands()  # the float commands, not quantised states
     first = sorted({(s, tuple(c)) for s, c in zip(stamps.tolist(), u.tolist(), strict=True)})
