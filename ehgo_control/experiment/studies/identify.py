@@ -63,7 +63,7 @@ def twin_truth(twin: QArmTwin, poses: np.ndarray) -> tuple[np.ndarray, np.ndarra
         mujoco.mj_fullM(twin.model, data, full)
         minv = np.linalg.inv(full[np.ix_(twin.dofs, twin.dofs)])
         phi.append(-minv @ data.qfrc_bias[twin.dofs])
-        b.append(np.diag(minv) * twin.motors.torque_per_duty * twin.xi)
+        b.append(twin.input_gain(q))
     return np.array(phi), np.array(b)
 
 

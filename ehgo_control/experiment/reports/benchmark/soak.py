@@ -80,12 +80,8 @@ def _foxglove_port(proc: subprocess.Popen[str], timeout: float = 60.0) -> int:
 
 
 def _thread_cpu(thread: threading.Thread) -> float:
-    """CPU seconds of one thread of this process so far (the Foxglove client's), from /proc."""
-    try:
-        fields = Path(f"/proc/self/task/{thread.native_id}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    except (OSError, ValueError, IndexError):
-        return 0.0
+    """CPU seconds of one thread of this process so far (the Foxglove client's)."""
+    return cpu_seconds(os.getpid(), thread.native_id) or 0.0
 
 
 def late_per_window(folder: Path, window_s: float) -> list[tuple[float, int]]:

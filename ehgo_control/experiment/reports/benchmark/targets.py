@@ -22,8 +22,8 @@ from typing import Any
 
 from mcap.reader import make_reader
 
-from ehgo_control.recording.cdr_views import joint_state_arrays
 from ehgo_control.recording.mcap_files import bag_files
+from ehgo_control.recording.recorder_node import header_stamp
 from qarm_ros.provenance import checkout
 
 SUITE_TIME = "suite_time.json"  # under runs/: the last whole suite's wall time (test/conftest.py)
@@ -57,10 +57,9 @@ def _state_span(folder: Path) -> tuple[float, float]:
     files = bag_files(folder)
     first = last = None
     for file in files:
-        stamps, _pos = joint_state_arrays(file)
-        with open(file, "rb") as f:
-            times = [m.log_time for _s, _c, m in make_reader(f).iter_messages(topics=["/qarm/joint_states"])]
-        stepped = [t for t, s in zip(times, stamps, strict=True) if s > 0]
+        with open(file, "rb") as f:  # one pass: the receive time and the header stamp of each state
+            stepped = [m.log_time for _s, _c, m in make_reader(f).iter_messages(topics=["/qarm/joint_states"])
+                       if header_stamp(m.data) > 0]
         if stepped:
             first = stepped[0] if first is None else first
             last = stepped[-1]
