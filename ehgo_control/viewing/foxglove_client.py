@@ -4,6 +4,11 @@ What Foxglove's app does on connecting, for the tests and the soak benchmark: it
 server's advertisements, subscribes to each channel once, and keeps each channel's first payload
 and its message count. Messages are opcode 1 binary frames: subscription id (u32), log time (u64),
 then the payload (here the ROS 2 CDR bytes foxglove_live serves).
+
+foxglove-sdk's server (rust/foxglove/src/websocket/connected_client.rs, advertise_channels) sends
+an advertisement before it adds the channels to the client's map; a client that answers at once
+can be told "Unknown channel ID: N" for a channel it was just offered. This client subscribes
+again to such a channel, up to RESUBSCRIBE times, and records an error past that.
 """
 
 from __future__ import annotations
@@ -13,6 +18,9 @@ import struct
 import threading
 from collections import Counter
 from typing import Any, cast
+
+RESUBSCRIBE = 20
+UNKNOWN = "Unknown channel ID: "
 
 
 class FoxgloveClient(threading.Thread):
@@ -35,6 +43,11 @@ class FoxgloveClient(threading.Thread):
             with connect(self.url, subprotocols=[cast(Any, "foxglove.sdk.v1")], open_timeout=10, max_size=None,
                          ping_interval=None) as ws:  # no keepalive: a busy host's late pong is no error
                 subscribed: dict[int, str] = {}
+                retries: Counter[int] = Counter()
+
+                def subscribe(ids: list[int]) -> None:
+                    ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": i, "channelId": i} for i in ids]}))
+
                 while not self.stop.is_set():
                     try:
                         msg = ws.recv(timeout=0.2)
@@ -48,8 +61,18 @@ class FoxgloveClient(threading.Thread):
                             new = [c for c in op["channels"] if c["id"] not in self.channels]
                             self.channels.update({c["id"]: c for c in new})
                             subscribed.update({c["id"]: c["topic"] for c in new})
-                            ws.send(json.dumps({"op": "subscribe",
-                                                "subscriptions": [{"id": c["id"], "channelId": c["id"]} for c in new]}))
+                            subscribe([c["id"] for c in new])
+                        elif op["op"] == "unadvertise":
+                            for i in op["channelIds"]:
+                                self.channels.pop(i, None)
+                        elif op["op"] == "status" and str(op.get("message", "")).startswith(UNKNOWN):
+                            cid = int(op["message"][len(UNKNOWN):])
+                            retries[cid] += 1
+                            if cid not in self.channels:
+                                continue  # unadvertised since
+                            if retries[cid] > RESUBSCRIBE:
+                                raise RuntimeError(f"the server kept refusing channel {cid}: {op['message']}")
+                            subscribe([cid])
                     elif msg[0] == 1:
                         (sub,) = struct.unpack_from("<I", msg, 1)
                         topic = subscribed[sub]

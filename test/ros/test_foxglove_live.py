@@ -20,7 +20,8 @@ LOOP_TOPICS = {NS + t for t in ("joint_states", "ground_truth", "pwm_duty", "dia
 
 
 def test_foxglove_live_serves_every_topic_of_a_run_as_ros2_cdr(qarm_ros):
-    live = qarm_ros.add(FoxgloveLiveNode(as_parameters({"port": 0, "exclude": ["led_cmd"]})))
+    # nice 0: in this process the viewer's niceness would lower every test after it
+    live = qarm_ros.add(FoxgloveLiveNode(as_parameters({"port": 0, "exclude": ["led_cmd"], "nice": 0})))
     client = Client(live.port)
     client.start()
     try:
