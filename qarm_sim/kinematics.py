@@ -40,8 +40,12 @@ def forward(phi: Angles) -> Vec:
 
 
 def tool_points(q: NDArray[np.float64]) -> Vec:
-    """forward of each row of joint angles: (n, >= 3) -> (n, 3)."""
-    return np.array([forward(row) for row in q]).reshape(-1, 3)
+    """forward of each row of joint angles, vectorised: (n, >= 3) -> (n, 3)."""
+    q = np.asarray(q, dtype=float)
+    t1, t2, t3 = (q[:, i] + DH_OFFSET[i] for i in range(3))
+    rho = LAMBDA2 * np.cos(t2) - LAMBDA3 * np.sin(t2 + t3)
+    return np.stack([np.cos(t1) * rho, np.sin(t1) * rho,
+                     LAMBDA1 - LAMBDA2 * np.sin(t2) - LAMBDA3 * np.cos(t2 + t3)], axis=1)
 
 
 def _partials(phi: Angles) -> tuple[float, ...]:

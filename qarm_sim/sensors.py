@@ -11,6 +11,9 @@ from numpy.typing import NDArray
 from qarm_sim.specs import ENCODER_RESOLUTION, VELOCITY_UNIT
 
 Vec = NDArray[np.float64]
+# The speed reading's assumed form (ServoSpeed; not documented by ROBOTIS or Quanser, docs/design.md).
+SPEED_FILTER_HZ = 20.0
+SPEED_DELAY_STEPS = 1
 
 
 class Encoder:
@@ -65,17 +68,20 @@ class ServoSpeed:
     it; Quanser reads it with the angles, once per control period. Modelled: the servo's own
     12-bit angle differenced over each period (what its encoder can tell), a first-order low-pass
     at `filter_hz` (discretised exactly: a = exp(-2 pi f T)), reported `delay_steps` periods late,
-    in 0.229 rev/min units. filter_hz 0 takes the difference unfiltered.
+    in 0.229 rev/min units. filter_hz 0 takes the difference unfiltered. The servo's angle carries
+    the encoder's noise (`noise_std`, as the reported angle's: the noise is the sensor's), drawn
+    from a stream of its own seeded by `seed`, so the reported angles' draws are unchanged.
     """
 
     def __init__(self, n: int, period_s: float, filter_hz: float, delay_steps: int,
-                 resolution: float = ENCODER_RESOLUTION) -> None:
+                 resolution: float = ENCODER_RESOLUTION, noise_std: float = 0.0, seed: int = 0) -> None:
         if not (math.isfinite(filter_hz) and filter_hz >= 0.0):
             raise ValueError(f"speed_filter_hz must be finite and >= 0, got {filter_hz}")
         if delay_steps < 0:
             raise ValueError(f"speed_delay_steps must be >= 0, got {delay_steps}")
         self.n, self.period_s, self.resolution = n, period_s, resolution
         self.filter_hz, self.delay_steps = filter_hz, delay_steps
+        self.encoder = Encoder(noise_std, np.random.SeedSequence([seed, 1]).generate_state(1)[0].item(), resolution)
         self._a1 = self._pole(period_s)  # one period's, taken once: update runs every control period
         self.reset(np.zeros(n))
 
@@ -84,7 +90,7 @@ class ServoSpeed:
 
     def reset(self, q: Vec) -> None:
         """At rest at `q`: the filter and the delay line hold zero speed."""
-        self._angle = quantise(np.asarray(q, dtype=float), self.resolution)
+        self._angle = self.encoder.read(np.asarray(q, dtype=float))
         self._filtered = np.zeros(self.n)
         self._line: deque[Vec] = deque([np.zeros(self.n)] * self.delay_steps)
         self.value = np.zeros(self.n)
@@ -92,7 +98,7 @@ class ServoSpeed:
     def update(self, q: Vec, periods: int = 1) -> Vec:
         """The reading after `periods` control periods ending at true angles q."""
         h = periods * self.period_s
-        angle = quantise(np.asarray(q, dtype=float), self.resolution)
+        angle = self.encoder.read(np.asarray(q, dtype=float))
         raw = (angle - self._angle) / h
         self._angle = angle
         a = self._a1 if periods == 1 else self._pole(h)

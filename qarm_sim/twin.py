@@ -24,7 +24,7 @@ from qarm_sim.disturbance import Disturbance
 from qarm_sim.models import model_path
 from qarm_sim.motor import MotorArray
 from qarm_sim.position_mode import PositionServo
-from qarm_sim.sensors import Encoder, ServoSpeed
+from qarm_sim.sensors import SPEED_DELAY_STEPS, SPEED_FILTER_HZ, Encoder, ServoSpeed
 from qarm_sim.specs import ARM_JOINTS, ENCODER_RESOLUTION, N_ARM, PAPER_XI
 
 Vec = NDArray[np.float64]
@@ -46,9 +46,8 @@ class TwinConfig:
     viscous_scale: list[float] = field(default_factory=lambda: [1.0] * N_ARM)  # x the MJCF's damping
     encoder_noise_std: float = 0.0
     encoder_resolution: float = ENCODER_RESOLUTION  # rad per count; 0 reads the exact angle
-    # The speed reading (sensors.ServoSpeed; assumptions, docs/design.md): low-pass of the angle difference
-    speed_filter_hz: float = 20.0
-    speed_delay_steps: int = 1  # periods the speed reading lags the angle
+    speed_filter_hz: float = SPEED_FILTER_HZ  # the speed reading's assumed form (sensors.ServoSpeed, docs/design.md)
+    speed_delay_steps: int = SPEED_DELAY_STEPS  # periods the speed reading lags the angle
     seed: int = 0
     command_delay_steps: int = 0
     initial_pose: list[float] = field(default_factory=lambda: [0.0] * N_ARM)
@@ -173,7 +172,7 @@ class QArmTwin:
         self.any_position = bool(self.position_mask.any())
         self.period_s = self.config.period_ns / NS_PER_S
         self.speed = ServoSpeed(N_ARM, self.period_s, self.config.speed_filter_hz, self.config.speed_delay_steps,
-                                self.config.encoder_resolution)
+                                self.config.encoder_resolution, self.config.encoder_noise_std, self.config.seed)
         self.reset(np.asarray(self.config.initial_pose, dtype=float))
 
     def _apply_mass_changes(self) -> None:
@@ -237,8 +236,11 @@ class QArmTwin:
         return full[np.ix_(self.dofs, self.dofs)]
 
     def measure(self) -> Reading:
-        qd = self.qd
-        return Reading(self.read_encoders(self.q), self.speed.value.copy(), self.motors.current(self._last_duty, qd))
+        return Reading(self.read_encoders(self.q), self.speed_reading(), self.motors.current(self._last_duty, self.qd))
+
+    def speed_reading(self) -> Vec:
+        """What the servos report as their speed now (sensors.ServoSpeed), rad/s."""
+        return self.speed.value.copy()
 
     def read_encoders(self, q: Vec) -> Vec:
         """What the encoders report for true angles q (quantised, with the configured noise)."""

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ehgo_control.analysis.figure_names import FIGURES
 from ehgo_control.analysis.measure import measure
 from ehgo_control.analysis.report import claims_table, markdown_table, summary_row
 from ehgo_control.analysis.run import Run, load
@@ -26,9 +27,9 @@ FAULT_FILE = "fault.txt"  # in a run folder: the one line of the fault that stop
 
 
 def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoOptions | None = None,
-            run: Run | None = None, export: Sequence[str] = ()) -> dict[str, Any]:
+            run: Run | None = None, export: Sequence[str] = (), which: Sequence[str] = FIGURES) -> dict[str, Any]:
     """The whole pipeline for one run (read from `path` unless given): its metrics, with the paths written;
-    `export`: formats of analysis.export to write the run's frame in (RUN/export/)."""
+    `export`: formats of analysis.export to write the run's frame in (RUN/export/); `which`: the figures drawn."""
     run = run or load(path)
     measured = measure(run)
     metrics = measured.values
@@ -42,7 +43,8 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
     if figures:
         from ehgo_control.analysis.figures import draw_all  # matplotlib: loaded only when figures are drawn
 
-        metrics["figures"] = draw_all(run, measured, folder / "figures", f"{metrics['scenario']} / {metrics['gains']}")
+        metrics["figures"] = draw_all(run, measured, folder / "figures", f"{metrics['scenario']} / {metrics['gains']}",
+                                      which)
     if (folder / FAULT_FILE).is_file():  # the runner's: the fault that stopped the run
         metrics["fault"] = (folder / FAULT_FILE).read_text().strip()
     out = folder / "metrics.json"
@@ -105,6 +107,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("runs", nargs="+", type=Path, help="run folders or .mcap files; with --export also results "
                     "(robustness.json, summary.json of --all, verdict.json of tune --compare, or their folders)")
     ap.add_argument("--no-figures", action="store_true")
+    ap.add_argument("--figures", nargs="+", default=list(FIGURES), choices=FIGURES, metavar="FIGURE",
+                    help=f"only these figures (default all: {' '.join(FIGURES)})")
     ap.add_argument("--out", type=Path, default=None, help="where a comparison of several runs goes")
     ap.add_argument("--export", nargs="+", default=[], choices=("parquet", "csv", "mat"), metavar="FORMAT",
                     help="also write the run's samples as parquet (pandas), csv and/or mat (MATLAB) in RUN/export/")
@@ -122,7 +126,8 @@ def main(argv: list[str] | None = None) -> int:
             continue
         try:
             run = load(p)
-            metrics = analyze(p, figures=not args.no_figures, video=video, run=run, export=args.export)
+            metrics = analyze(p, figures=not args.no_figures, video=video, run=run, export=args.export,
+                              which=args.figures)
             results.append((run, metrics))
             if "video_error" in metrics:
                 raise VideoError(metrics["video_error"])

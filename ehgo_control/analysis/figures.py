@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -10,6 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ehgo_control.analysis.figure_names import FIGURES, check_names, figure_path
 from ehgo_control.analysis.measure import Measured
 from ehgo_control.analysis.metrics import HIGH_FREQUENCY_HZ, power_spectrum
 from ehgo_control.analysis.run import Run
@@ -39,69 +42,84 @@ def _mark_parameter_changes(axes: list, run: RunData) -> None:
             break
 
 
-def draw_all(loaded: Run, measured: Measured, out: Path, title: str) -> dict[str, str]:
-    """Fig. 3 (path and its error), 4 (joints), 5 (estimates), 6 (x and y), 8 (control)."""
-    run, sigma = loaded.data, measured.sigma
-    out.mkdir(parents=True, exist_ok=True)
-    p, pr = tool_points(run.q), tool_points(run.r)
-    ee = np.linalg.norm(p - pr, axis=1)
-    t = run.t - run.t[0]
-    n = min(3, len(run.joints))
-    files: dict[str, str] = {}
-    measured_only = run.angles == MEASURED_ONLY  # a real arm's run: no ground truth
-    arm, q_name = ("arm (measured)", "y (measured)") if measured_only else ("twin", "q")
-    if measured_only:
-        title = f"{title} - errors from the measured angles"
+@dataclass
+class _Ctx:
+    """What every figure of a run needs, computed once."""
 
+    run: RunData
+    sigma: np.ndarray
+    title: str
+    t: np.ndarray
+    n: int
+    p: np.ndarray
+    pr: np.ndarray
+    measured_only: bool
+    arm: str
+    q_name: str
+
+
+def _fig3_path(c: _Ctx, path: Path) -> Path:
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
-    ax[0].plot(pr[:, 0], pr[:, 1], "k--", label="desired")
-    ax[0].plot(p[:, 0], p[:, 1], "C0", label=arm)
+    ax[0].plot(c.pr[:, 0], c.pr[:, 1], "k--", label="desired")
+    ax[0].plot(c.p[:, 0], c.p[:, 1], "C0", label=c.arm)
     ax[0].set(xlabel="x (m)", ylabel="y (m)", title="Fig. 3a: tool path", aspect="equal")
     ax[0].legend()
-    ax[1].plot(t, ee * 1000.0)
+    ax[1].plot(c.t, np.linalg.norm(c.p - c.pr, axis=1) * 1000.0)
     ax[1].set(xlabel="t (s)", ylabel="|p - p_d| (mm)", title="Fig. 3b: tool-point error")
-    fig.suptitle(title)
-    files["fig3_path"] = str(_save(fig, out / "fig3_path.png"))
+    fig.suptitle(c.title)
+    return _save(fig, path)
 
+
+def _fig4_joints(c: _Ctx, path: Path) -> Path:
+    run, n, t = c.run, c.n, c.t
     fig, ax = plt.subplots(n + 1, 1, figsize=(9, 2.2 * (n + 1)), sharex=True)
     for k in range(n):
         ax[k].plot(t, run.r[:, k], "k--", label="r")
-        ax[k].plot(t, run.q[:, k], "C0", label=q_name)
+        ax[k].plot(t, run.q[:, k], "C0", label=c.q_name)
         ax[k].set(ylabel=f"{run.joints[k]} (rad)")
         ax[k].legend(loc="upper right")
         ax[n].plot(t, run.q[:, k] - run.r[:, k], label=run.joints[k])
-    ax[n].set(xlabel="t (s)", ylabel=f"{q_name.split()[0]} - r (rad)")
+    ax[n].set(xlabel="t (s)", ylabel=f"{c.q_name.split()[0]} - r (rad)")
     ax[n].legend(loc="upper right")
-    ax[0].set_title(f"Fig. 4: joint tracking - {title}")
+    ax[0].set_title(f"Fig. 4: joint tracking - {c.title}")
     _mark_parameter_changes(list(ax), run)
-    files["fig4_joints"] = str(_save(fig, out / "fig4_joints.png"))
+    return _save(fig, path)
 
+
+def _fig5_estimates(c: _Ctx, path: Path) -> Path:
+    run, n, t = c.run, c.n, c.t
     fig, ax = plt.subplots(2, n, figsize=(4 * n, 6), sharex=True, squeeze=False)
     for k in range(n):
-        ax[0][k].plot(t, run.qd[:, k], "k", lw=1, label="speed reading" if measured_only else "true")
+        ax[0][k].plot(t, run.qd[:, k], "k", lw=1, label="speed reading" if c.measured_only else "true")
         ax[0][k].plot(t, run.eta2[:, k], "C1--", lw=1, label="eta2_hat")
         ax[0][k].set(title=run.joints[k], ylabel="velocity (rad/s)")
-        if not measured_only:
-            ax[1][k].plot(t, sigma[:, k], "k", lw=0.8, label="true sigma")
+        if not c.measured_only:
+            ax[1][k].plot(t, c.sigma[:, k], "k", lw=0.8, label="true sigma")
         ax[1][k].plot(t, run.sigma_hat[:, k], "C3--", lw=1, label="sigma_hat")
         ax[1][k].set(xlabel="t (s)", ylabel="sigma (rad/s^2)")
     ax[0][0].legend()
     ax[1][0].legend()
-    fig.suptitle(f"Fig. 5: EHGO estimates - {title}")
-    files["fig5_estimates"] = str(_save(fig, out / "fig5_estimates.png"))
+    fig.suptitle(f"Fig. 5: EHGO estimates - {c.title}")
+    return _save(fig, path)
 
+
+def _fig6_xy(c: _Ctx, path: Path) -> Path:
+    t = c.t
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for i, name in enumerate(("x", "y")):
-        ax[i].plot(t, pr[:, i], "k--", label="desired")
-        ax[i].plot(t, p[:, i], "C0", label=arm)
+        ax[i].plot(t, c.pr[:, i], "k--", label="desired")
+        ax[i].plot(t, c.p[:, i], "C0", label=c.arm)
         ax[i].set(ylabel=f"{name} (m)")
         ax[i].legend(loc="upper right")
-        ax[2].plot(t, (p[:, i] - pr[:, i]) * 1000.0, label=f"{name} error")
+        ax[2].plot(t, (c.p[:, i] - c.pr[:, i]) * 1000.0, label=f"{name} error")
     ax[2].set(xlabel="t (s)", ylabel="error (mm)")
     ax[2].legend()
-    ax[0].set_title(f"Fig. 6: x and y - {title}")
-    files["fig6_xy"] = str(_save(fig, out / "fig6_xy.png"))
+    ax[0].set_title(f"Fig. 6: x and y - {c.title}")
+    return _save(fig, path)
 
+
+def _fig8_control(c: _Ctx, path: Path) -> Path:
+    run, n, t = c.run, c.n, c.t
     fig, ax = plt.subplots(n, 3, figsize=(15, 2.4 * n), squeeze=False)
     f, pxx = power_spectrum(run.u, 1.0 / run.period_s)
     for k in range(n):
@@ -118,9 +136,35 @@ def draw_all(loaded: Run, measured: Measured, out: Path, title: str) -> dict[str
     ax[n - 1][0].set(xlabel="t (s)")
     ax[n - 1][1].set(xlabel="t (s)")
     ax[n - 1][2].set(xlabel="f (Hz)")
-    ax[0][0].set_title(f"Fig. 8: control signals - {title}")
-    files["fig8_control"] = str(_save(fig, out / "fig8_control.png"))
-    return files
+    ax[0][0].set_title(f"Fig. 8: control signals - {c.title}")
+    return _save(fig, path)
+
+
+DRAW: dict[str, Callable[[_Ctx, Path], Path]] = {
+    "fig3_path": _fig3_path, "fig4_joints": _fig4_joints, "fig5_estimates": _fig5_estimates, "fig6_xy": _fig6_xy,
+    "fig8_control": _fig8_control}
+assert tuple(DRAW) == FIGURES
+
+
+def draw(run: RunData, sigma: np.ndarray, out: Path, title: str,
+         which: Sequence[str] = FIGURES) -> dict[str, str]:
+    """The paper's Fig. 3 (path and its error), 4 (joints), 5 (estimates), 6 (x and y) and 8 (control),
+    those of `which` (names of analysis.figure_names.FIGURES), from a run's data and its true sigma (eq. 3)."""
+    out.mkdir(parents=True, exist_ok=True)
+    measured_only = run.angles == MEASURED_ONLY  # a real arm's run: no ground truth
+    arm, q_name = ("arm (measured)", "y (measured)") if measured_only else ("twin", "q")
+    if measured_only:
+        title = f"{title} - errors from the measured angles"
+    which = check_names(which)
+    c = _Ctx(run, sigma, title, run.t - run.t[0], min(3, len(run.joints)), tool_points(run.q), tool_points(run.r),
+             measured_only, arm, q_name)
+    return {name: str(DRAW[name](c, figure_path(out, name))) for name in which}
+
+
+def draw_all(loaded: Run, measured: Measured, out: Path, title: str,
+             which: Sequence[str] = FIGURES) -> dict[str, str]:
+    """`draw` for a loaded and measured run."""
+    return draw(loaded.data, measured.sigma, out, title, which)
 
 
 def draw_comparison(runs: list[tuple[str, RunData]], out: Path) -> dict[str, str]:

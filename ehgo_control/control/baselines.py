@@ -85,10 +85,17 @@ def pid_gains_from(values: Mapping[str, Any], joints: Sequence[str] = ARM_JOINTS
 
 
 class PidController:
-    """Decentralised PID with feed-forward; anti-windup by conditional integration."""
+    """Decentralised PID with feed-forward; anti-windup by conditional integration.
 
-    def __init__(self, gains: Sequence[PidGains]) -> None:
+    `use_speed`: the derivative term takes the servos' speed reading (through the same first-order
+    filter) in place of the angles' backward difference, the PID equally informed as an observer
+    that fuses the reading (control.kalman). A sample without a reading (NaN) falls back to the
+    difference for that joint.
+    """
+
+    def __init__(self, gains: Sequence[PidGains], use_speed: bool = False) -> None:
         self.gains = list(gains)
+        self.uses_speed = use_speed
         n = len(self.gains)
         self.n = n
         self._last: ControlStep | None = None
@@ -103,7 +110,7 @@ class PidController:
             if any(n.startswith(f"{joint}.") for n in names):
                 self.gains[k] = new[k]
 
-    def step(self, stamp_ns: int, y: Angles, ref: Reference) -> ControlStep:
+    def step(self, stamp_ns: int, y: Angles, ref: Reference, speed: Angles | None = None) -> ControlStep:
         last = self._last
         if last is not None and stamp_ns == last.stamp_ns:
             return last
@@ -116,7 +123,11 @@ class PidController:
             assert last is not None
             h = (stamp_ns - last.stamp_ns) * 1e-9
             a = np.exp(-np.array([g.filter_rad_s for g in self.gains]) * h)
-            self._v = a * self._v + (1.0 - a) * (yv - self._y) / h
+            rate = (yv - self._y) / h
+            if self.uses_speed and speed is not None:
+                read = np.asarray(speed, dtype=float)[: self.n]
+                rate = np.where(np.isfinite(read), read, rate)
+            self._v = a * self._v + (1.0 - a) * rate
         self._y = yv.copy()
         u, u_raw = np.empty(self.n), np.empty(self.n)
         e1 = yv - ref.position

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from ehgo_control.control.controller import EhgoBank
 from ehgo_control.control.gains import JointGains
 from ehgo_control.control.reference import JointReference, SampledReference, paper_circle
-from ehgo_control.control.types import Controller, ControlStep, Reference
+from ehgo_control.control.types import Controller, ControlStep, Reference, SpeedController
 from qarm_sim.twin import QArmTwin
 from qarm_sim.twin_bank import TwinBank
 
@@ -72,7 +72,11 @@ def run_batch(
             twin.set_position_goal(ref.position)
             ctl = _servo_step(stamp, len(y))
         else:
-            ctl = controller.step(stamp, cast("Sequence[float]", y), ref)
+            if getattr(controller, "uses_speed", False):  # a controller that takes the servos' speed reading
+                ctl = cast(SpeedController, controller).step(stamp, cast("Sequence[float]", y), ref,
+                                                             speed=twin.speed_reading())
+            else:
+                ctl = controller.step(stamp, cast("Sequence[float]", y), ref)
             twin.set_u(ctl.u)
         truth = twin.step()
         t[k] = (stamp - t0) * 1e-9

@@ -14,12 +14,14 @@ import numpy as np
 
 from ehgo_control.control.backstepping import backstepping, saturate, saturate_array
 from ehgo_control.control.gains import JointGains, changed_joints
+from ehgo_control.control.kalman import KalmanObserver, KalmanTuning
 from ehgo_control.control.nominal import NominalModel
 from ehgo_control.control.observer import CASCADE_RATIO, CascadeEso, Ehgo, discretise
 from ehgo_control.control.types import Angles, ControlStep, Reference, Vec
 
-MODES = ("ehgo", "no_sigma", "cascade", "model")  # cascade: the law (11) on the cascade ESO's estimates;
-# model: the model-assisted EHGO (a nominal model in the observer and the law, control.nominal)
+MODES = ("ehgo", "no_sigma", "cascade", "model", "kalman")  # cascade: the law (11) on the cascade ESO's
+# estimates; model: the model-assisted EHGO (a nominal model in the observer and the law, control.nominal);
+# kalman: the law (11) on a steady-state Kalman filter that fuses the speed reading (control.kalman)
 BANK_MODES = ("ehgo", "no_sigma")  # what EhgoBank steps, vectorised
 MAX_GAP_NS = 500_000_000  # a silence longer than this restarts the observer
 
@@ -42,12 +44,21 @@ class EhgoController:
     eta2_hat' = b u + phi0(y) + sigma_hat + ..., with b = 1 / mu the model's input gain and phi0 its gravity
     (held over the period, as u); eq. (11) subtracts sigma_hat + phi0(y). sigma_hat then carries only
     the model's mismatch. The model's mu replaces the gains' mu, in the observer and the law.
+
+    `mode='kalman'`: eq. (11) on the estimates of a steady-state Kalman filter per joint
+    (kalman.KalmanObserver, one KalmanTuning per joint) that takes the servo's speed reading beside
+    the angle (`step(..., speed=...)`; `uses_speed` says whether it wants it).
     """
 
     def __init__(self, gains: Sequence[JointGains], hold: str = "zoh", mode: str = "ehgo",
-                 cascade_ratio: float = CASCADE_RATIO, nominal: NominalModel | None = None) -> None:
+                 cascade_ratio: float = CASCADE_RATIO, nominal: NominalModel | None = None,
+                 kalman: Sequence[KalmanTuning] | None = None) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if mode == "kalman":
+            kalman = list(kalman) if kalman is not None else [KalmanTuning()] * len(gains)
+            if len(kalman) != len(gains):
+                raise ValueError(f"mode kalman needs one tuning per joint ({len(gains)}), got {len(kalman)}")
         if (mode == "model") != (nominal is not None):
             raise ValueError("mode 'model' needs a nominal model, and only it takes one")
         if nominal is not None:
@@ -58,9 +69,14 @@ class EhgoController:
         self._phi_prev: list[float] = [0.0] * len(gains)
         self.gains = list(gains)
         self.mode = mode
-        self.observers: list[Ehgo | CascadeEso] = (
-            [CascadeEso(g, cascade_ratio, hold) for g in self.gains] if mode == "cascade"
-            else [Ehgo(g, hold) for g in self.gains])
+        self.observers: list[Ehgo | CascadeEso | KalmanObserver]
+        if mode == "cascade":
+            self.observers = [CascadeEso(g, cascade_ratio, hold) for g in self.gains]
+        elif mode == "kalman":
+            self.observers = [KalmanObserver(g, t) for g, t in zip(self.gains, kalman or (), strict=True)]
+        else:
+            self.observers = [Ehgo(g, hold) for g in self.gains]
+        self.uses_speed = mode == "kalman" and any(t.use_speed for t in kalman or ())
         self.n = len(self.gains)
         self._last: ControlStep | None = None
         self._y_prev: list[float] = [0.0] * self.n
@@ -82,11 +98,12 @@ class EhgoController:
     def reset(self) -> None:
         self._last = None
 
-    def step(self, stamp_ns: int, y: Angles, ref: Reference) -> ControlStep:
+    def step(self, stamp_ns: int, y: Angles, ref: Reference, speed: Angles | None = None) -> ControlStep:
         """One sample: propagate the observers to `stamp_ns`, then evaluate (11) and (19).
 
         A repeated stamp returns the previous output unchanged; a stamp that goes back in
-        time (a sim reset) or a gap over MAX_GAP_NS restarts the observers at y.
+        time (a sim reset) or a gap over MAX_GAP_NS restarts the observers at y. `speed`, the
+        speed reading of each joint (rad/s, NaN where absent), is used in mode kalman only.
         """
         last = self._last
         if last is not None and stamp_ns == last.stamp_ns:
@@ -100,11 +117,16 @@ class EhgoController:
         no_sigma = self.mode == "no_sigma"
         phi = self.nominal.phi0(np.array(ys)).tolist() if self.nominal is not None else self._phi_prev
         cols: list[tuple[float, ...]] = []
+        vs = [float(v) for v in speed] if speed is not None and self.uses_speed else None
         for k in range(self.n):
             obs = self.observers[k]
             g = self.gains[k]
             u_in = u_prev[k] + g.mu * self._phi_prev[k]  # b u + phi0 = (u + mu phi0) / mu; phi0 = 0 unmodelled
-            x = obs.reset(ys[k]) if restart else obs.propagate(h_ns, u_in, self._y_prev[k], ys[k])
+            if isinstance(obs, KalmanObserver):
+                v = vs[k] if vs is not None else None
+                x = obs.reset(ys[k], v) if restart else obs.propagate(h_ns, u_in, self._y_prev[k], ys[k], v)
+            else:
+                x = obs.reset(ys[k]) if restart else obs.propagate(h_ns, u_in, self._y_prev[k], ys[k])
             law = backstepping(x[0], x[1], 0.0 if no_sigma else x[2] + phi[k], r1[k], r1d[k], r1dd[k], g.alpha1,
                                g.alpha2, g.mu)
             cols.append((saturate(law.u, g.saturation), law.u, law.e1, law.e2, x[0], x[1], x[2]))

@@ -18,19 +18,26 @@ from typing import Any, cast
 from ehgo_control.control.baselines import ComputedTorque, PidController, pid_gains_from
 from ehgo_control.control.controller import EhgoController
 from ehgo_control.control.gains import gains_from
+from ehgo_control.control.kalman import KalmanTuning
 from ehgo_control.control.nominal import load as nominal_load
 from ehgo_control.control.observer import CASCADE_RATIO
 from ehgo_control.control.types import Controller
 from qarm_ros.files import config_dir
+from qarm_sim.specs import N_ARM
 from qarm_sim.twin import QArmTwin, TwinConfig
 
-MODES = ("ehgo", "no_sigma", "cascade", "model", "pid", "computed_torque", "position")
+MODES = ("ehgo", "no_sigma", "cascade", "model", "kalman", "pid", "computed_torque", "position")
 NOMINAL_MODEL = "nominal_model.yaml"  # the identified model of mode model (scripts/identify writes it)
 # (controller, gains) compared by run_experiment --all and scripts/robustness: the EHGO and the PID
 # with the tuner's gains (config/robust.yaml) and the hand-tuned ones, the paper's gains, then the
 # other baselines on the hand-tuned mu and S.
 COMPARED = (("ehgo", "robust"), ("pid", "robust"), ("ehgo", "tuned"), ("pid", "tuned"), ("ehgo", "paper"),
             ("no_sigma", "tuned"), ("computed_torque", "tuned"), ("position", "tuned"))
+# Mode kalman's parameters (control.kalman.KalmanTuning), per joint where a list.
+_K = KalmanTuning()
+KALMAN_DEFAULTS: dict[str, Any] = {
+    "kalman_sigma_rate": [_K.sigma_rate] * N_ARM, "kalman_angle_std": _K.angle_std, "kalman_speed_std": _K.speed_std,
+    "kalman_use_speed": _K.use_speed, "kalman_filter_hz": _K.filter_hz, "kalman_delay_steps": _K.delay_steps}
 # The oracle's knowledge of the twin: controller parameter -> sim parameter.
 ORACLE_KEYS = {"oracle_mass_scale": "mass_scale", "oracle_payload_mass": "payload_mass", "oracle_xi": "xi",
                "oracle_coulomb_scale": "coulomb_scale", "oracle_viscous_scale": "viscous_scale",
@@ -77,6 +84,18 @@ def nominal_path(name: str) -> Path:
     return Path(name) if name else config_dir() / NOMINAL_MODEL
 
 
+def kalman_tunings(values: Mapping[str, Any], n: int) -> list[KalmanTuning]:
+    """Mode kalman's tuning per joint from the flat kalman_* values (KALMAN_DEFAULTS where absent)."""
+    v = {**KALMAN_DEFAULTS, **{k: values[k] for k in KALMAN_DEFAULTS if k in values}}
+    rates = list(v["kalman_sigma_rate"])
+    if len(rates) < n:
+        raise ValueError(f"kalman_sigma_rate needs a value per joint ({n}), got {rates}")
+    return [KalmanTuning(sigma_rate=float(rates[k]), angle_std=float(v["kalman_angle_std"]),
+                         speed_std=float(v["kalman_speed_std"]), use_speed=bool(v["kalman_use_speed"]),
+                         filter_hz=float(v["kalman_filter_hz"]), delay_steps=int(v["kalman_delay_steps"]))
+            for k in range(n)]
+
+
 def oracle_config(values: Mapping[str, Any]) -> TwinConfig:
     """The twin the computed-torque oracle believes in, from its oracle_* values."""
     return TwinConfig.from_params({sim: values[key] for key, sim in ORACLE_KEYS.items() if key in values})
@@ -89,12 +108,14 @@ def make_controller(mode: str, values: Mapping[str, Any], oracle_twin: QArmTwin 
     controlled; in the node, a model twin fed with ground_truth).
     """
     v = dict(values)
-    if mode in ("ehgo", "no_sigma", "cascade", "model"):
+    if mode in ("ehgo", "no_sigma", "cascade", "model", "kalman"):
         nominal = nominal_load(nominal_path(str(v.get("nominal_model", "")))) if mode == "model" else None
-        return EhgoController(gains_from(v), hold=str(v.get("observer_hold", "foh")), mode=mode,
-                              cascade_ratio=float(v.get("cascade_ratio", CASCADE_RATIO)), nominal=nominal)
+        gains = gains_from(v)
+        return EhgoController(gains, hold=str(v.get("observer_hold", "foh")), mode=mode,
+                              cascade_ratio=float(v.get("cascade_ratio", CASCADE_RATIO)), nominal=nominal,
+                              kalman=kalman_tunings(v, len(gains)) if mode == "kalman" else None)
     if mode == "pid":
-        return PidController(pid_gains_from(v))
+        return PidController(pid_gains_from(v), use_speed=bool(v.get("pid_use_speed", False)))
     if mode == "computed_torque":
         twin = oracle_twin if oracle_twin is not None else QArmTwin(oracle_config(v))
         return ComputedTorque(twin, gains_from(v), twin.config.xi, twin.config.disturbance)

@@ -48,6 +48,15 @@ class Controller(Protocol):
     def step(self, stamp_ns: int, y: Angles, ref: Reference) -> ControlStep: ...
 
 
+class SpeedController(Protocol):
+    """A controller that also takes the servos' speed reading (rad/s per joint, NaN where absent): it says
+    so by `uses_speed`, and batch mode and the controller node then pass `speed` to its step()."""
+
+    uses_speed: bool
+
+    def step(self, stamp_ns: int, y: Angles, ref: Reference, speed: Angles | None = None) -> ControlStep: ...
+
+
 class Tunable(Controller, Protocol):
     """A shipped controller: it also takes changed gains, from flat `<joint>.<gain>` values (GainError if bad)."""
 

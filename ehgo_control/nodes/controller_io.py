@@ -82,6 +82,18 @@ def measured_angles(msg: Any) -> np.ndarray:
     return y
 
 
+def measured_speeds(msg: Any) -> np.ndarray:
+    """The servos' speed readings of a joint_states message, by joint name: NaN for each joint where the
+    message has none (an empty or short velocity field) or a non-finite one (controllers that use the
+    reading then do without it for that sample). Call after measured_angles accepted the message."""
+    values = getattr(msg, interface.topic("joint_states").fields["speed"])
+    if len(values) != len(msg.name):
+        return np.full(len(ARM_JOINTS), np.nan)
+    index = {n: i for i, n in enumerate(msg.name)}
+    v = np.array([values[index[j]] for j in ARM_JOINTS], dtype=float)
+    return np.where(np.isfinite(v), v, np.nan)
+
+
 def reference_window(msg: Any) -> Window:
     """A reference message as a Window in joint order, checked."""
     try:

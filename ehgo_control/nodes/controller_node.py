@@ -27,13 +27,14 @@ from ehgo_control.control.controller import bridged_states
 from ehgo_control.control.controllers import make_controller, oracle_config
 from ehgo_control.control.gains import GainError, mu_of
 from ehgo_control.control.reference_gate import ReferenceGate
-from ehgo_control.control.types import ControlStep, Tunable
+from ehgo_control.control.types import ControlStep, SpeedController, Tunable
 from ehgo_control.nodes.controller_io import (
     Answers,
     InputRejected,
     StatesWatch,
     loop_status,
     measured_angles,
+    measured_speeds,
     reference_window,
     silence_status,
     true_state,
@@ -50,7 +51,9 @@ from qarm_ros.stamps import set_stamp, stamp_to_ns
 from qarm_ros.topics import publisher, subscription
 from qarm_sim.twin import QArmTwin
 
-SUMMARY = "The paper's EHGO + backstepping output-feedback controller (positions only)."
+SUMMARY = ("The paper's EHGO + backstepping output-feedback controller (positions; mode kalman and the PID's "
+           "pid_use_speed also take the servos' speed reading).")
+SPEEDS_KEPT = 64  # speed readings of samples not yet computed (the reference gate holds a few)
 
 
 class EhgoControllerNode(Node):
@@ -82,6 +85,8 @@ class EhgoControllerNode(Node):
         self.last_out: ControlStep | None = None
         self.last_goal: np.ndarray | None = None  # position mode: the goal sent with last_out
         self.position = self.mode == "position"
+        self.uses_speed = bool(getattr(self.core, "uses_speed", False))  # its step() takes the speed reading
+        self.speeds: dict[int, np.ndarray] = {}  # stamp -> speed reading, until the sample is computed
         self.answers = Answers(self, self.position)
         self.pub_diag = publisher(self, "controller_status")
         self.sigma = (SigmaTrue(publisher(self, "sigma_true"))
@@ -163,6 +168,10 @@ class EhgoControllerNode(Node):
             if self.last_out is not None:  # hold the last command
                 self._publish(stamp, self.last_out)
             return
+        if self.uses_speed:
+            if len(self.speeds) > SPEEDS_KEPT:
+                self.speeds.clear()
+            self.speeds[stamp] = measured_speeds(msg)
         self._sample(stamp, y)
 
     def _sample(self, stamp: int, y: np.ndarray) -> None:
@@ -196,7 +205,10 @@ class EhgoControllerNode(Node):
         else:
             if self.last_out is not None:
                 self.bridged += bridged_states(stamp - self.last_out.stamp_ns, self.period_ns)
-            out = self.core.step(stamp, y, ref)
+            if self.uses_speed:
+                out = cast(SpeedController, self.core).step(stamp, y, ref, speed=self.speeds.pop(stamp, None))
+            else:
+                out = self.core.step(stamp, y, ref)
         if out.restarted and self.last_out is not None and stamp < self.last_out.stamp_ns:
             self.get_logger().info("time went backwards (sim reset): observer restarted")
             self.gate.restarted(y)

@@ -7,7 +7,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from ehgo_control.control.baselines import PID_NAMES, default_pid_values
-from ehgo_control.control.controllers import MODES, ORACLE_KEYS
+from ehgo_control.control.controllers import KALMAN_DEFAULTS, MODES, ORACLE_KEYS, kalman_tunings
 from ehgo_control.control.gains import GAIN_NAMES, changed_joints, default_values
 from ehgo_control.control.observer import CASCADE_RATIO, HOLDS
 from qarm_ros.interface import ARM_JOINTS, LOOP_QOS_PARAM, loop_qos_problem
@@ -40,7 +40,9 @@ def _oracle_params() -> dict[str, tuple[Any, str]]:
 PARAMS: dict[str, tuple[Any, str]] = {
     "mode": ("ehgo", "ehgo (eqs. 11, 16-19); cascade (eq. 11 on a two-level cascade ESO, Lakomy & Madonski "
                      "2021, against noise); model (the model-assisted EHGO on nominal_model, Freidovich & "
-                     "Khalil 2008); baselines: no_sigma (sigma_hat = 0 in eq. 11), pid, "
+                     "Khalil 2008); kalman (eq. 11 on a steady-state Kalman filter of the same extended "
+                     "model that fuses the speed reading, kalman_*); baselines: no_sigma (sigma_hat = 0 in "
+                     "eq. 11), pid, "
                      "computed_torque (oracle: exact model and true state from ground_truth), position "
                      "(Dynamixel position mode: publishes joint_position_cmd)"),
     "observer_hold": ("foh", "y between samples in the exact discretisation: foh (linear) or zoh (held)"),
@@ -48,6 +50,21 @@ PARAMS: dict[str, tuple[Any, str]] = {
                                      "each joint's epsilon and gammas), > 0"),
     "nominal_model": ("", "mode model: the identified nominal model's YAML (scripts/identify); empty: "
                           "config/nominal_model.yaml"),
+    "kalman_sigma_rate": (KALMAN_DEFAULTS["kalman_sigma_rate"], "mode kalman, per joint: how fast sigma may "
+                          "wander (its random walk's intensity, rad/s^3 per sqrt(Hz)), > 0: higher is faster and "
+                          "noisier"),
+    "kalman_angle_std": (KALMAN_DEFAULTS["kalman_angle_std"], "mode kalman: the angle's noise beyond the "
+                         "12-bit quantisation (rad), >= 0"),
+    "kalman_speed_std": (KALMAN_DEFAULTS["kalman_speed_std"], "mode kalman: the speed reading's noise beyond "
+                         "its 0.229 rev/min steps (rad/s), >= 0"),
+    "kalman_use_speed": (KALMAN_DEFAULTS["kalman_use_speed"], "mode kalman: fuse the speed reading "
+                         "(joint_states velocity); false: the angle alone"),
+    "kalman_filter_hz": (KALMAN_DEFAULTS["kalman_filter_hz"], "mode kalman: the speed reading's assumed "
+                         "low-pass (Hz, 0: none), as the twin's speed_filter_hz"),
+    "kalman_delay_steps": (KALMAN_DEFAULTS["kalman_delay_steps"], "mode kalman: periods the speed reading is "
+                           "assumed to lag the angle (0..50), as the twin's speed_delay_steps"),
+    "pid_use_speed": (False, "mode pid: the derivative term on the speed reading (through pid_filter_rad_s) "
+                             "in place of the angles' difference, as informed as mode kalman"),
     "wait_for_reference": (False, "always defer a sample until a reference covering its stamp arrives; the "
                                   "controller also does so whenever it learns that the sim runs in lockstep"),
     "reference_wait_s": (0.5, "wall seconds to wait for the reference before holding"),
@@ -60,7 +77,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     **default_pid_params(),
     **_oracle_params(),
 }
-READ_ONLY = ("mode", "observer_hold", "cascade_ratio", "nominal_model", "realtime_priority", "publish_sigma_true",
+READ_ONLY = ("mode", "observer_hold", "cascade_ratio", "nominal_model", *KALMAN_DEFAULTS, "pid_use_speed",
+             "realtime_priority", "publish_sigma_true",
              "loop_qos")
 
 
@@ -72,6 +90,10 @@ def start_problem(values: Mapping[str, Any]) -> str | None:
         return f"observer_hold must be one of {HOLDS}"
     if not float(values["cascade_ratio"]) > 0.0:
         return f"cascade_ratio must be > 0, got {values['cascade_ratio']}"
+    try:
+        kalman_tunings(values, N_ARM)
+    except ValueError as exc:
+        return str(exc)
     return loop_qos_problem(values["loop_qos"])
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import shutil
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -104,6 +105,23 @@ def test_observer_rerun_offline_reproduces_the_recorded_estimates(short_run):
     assert res.returncode == 0, res.stderr
     line = next(ln for ln in res.stdout.splitlines() if "sigma_vs_recorded_rms" in ln)
     assert float(line.split()[1]) > 1e-3  # other gains, other estimates
+
+
+def test_analyze_run_draws_only_the_figures_asked_for(short_run, tmp_path):
+    out, _res = short_run
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for f in out.glob("*.mcap"):
+        shutil.copy(f, copy)
+    shutil.copy(out / "metadata.yaml", copy)
+    shutil.copytree(out / "params", copy / "params")
+    res = subprocess.run([str(REPO / "scripts" / "analyze_run"), str(copy), "--figures", "fig8_control", "fig3_path"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.name for p in (copy / "figures").iterdir()) == ["fig3_path.png", "fig8_control.png"]
+    assert list(json.loads((copy / "metrics.json").read_text())["figures"]) == ["fig3_path", "fig8_control"]
+    assert json.loads((copy / "metrics.json").read_text())["ee_error_max_m"] == json.loads(
+        (out / "metrics.json").read_text())["ee_error_max_m"]
 
 
 def test_analyze_run_compares_runs(short_run, tmp_path):

@@ -121,9 +121,9 @@ def test_sim_rejects_bad_commands_and_keeps_running(ros, names, effort, kind):
     ros.spin_until(lambda: sim.loop.counters.steps > steps + 10, 10, "the sim to keep stepping")
 
 
-def controller_fed(ros):
+def controller_fed(ros, **overrides):
     """The tuned controller node, its commands as (stamp, msg) in arrival order, and a joint_states writer."""
-    ctl = ros.add(EhgoControllerNode(params("ehgo_tuned.yaml", "ehgo_controller")))
+    ctl = ros.add(EhgoControllerNode(params("ehgo_tuned.yaml", "ehgo_controller", **overrides)))
     samples = ros.add(Samples())
     pub = samples.create_publisher(JointState, "joint_states", 100)
     ros.wait_matched(pub, 1)
@@ -131,9 +131,9 @@ def controller_fed(ros):
     return ctl, samples.arrived["joint_effort_cmd"], pub
 
 
-def controller_outputs(ros, messages):
+def controller_outputs(ros, messages, **overrides):
     """The controller's commands for `messages` sent on joint_states, as (stamp, u) in arrival order."""
-    ctl, cmds, pub = controller_fed(ros)
+    ctl, cmds, pub = controller_fed(ros, **overrides)
     for i, msg in enumerate(messages):  # one at a time: a reader that answers keeps only the newest
         before = ctl.problems.counts.total()
         pub.publish(msg)
@@ -159,6 +159,36 @@ def test_controller_ignores_velocity_and_effort_and_matches_by_name(ros):
                 [p[i] for i in order] + [0.3], [99.0] * 5, [-7.0] * 5) for k, p in enumerate(pos)]
     _c2, cmds2 = controller_outputs(ros, noisy)
     assert [list(c.effort) for _s, c in cmds2] == base
+
+
+def test_the_kalman_mode_fuses_the_speed_reading_and_does_without_it_where_absent(ros):
+    """mode kalman reads joint_states' velocity by joint name; a message without one (an empty field, or a
+    NaN for a joint) is answered from the angle alone, not refused."""
+    pos = [[0.01 * k, -0.02 * k, 0.03 * k, 0.0] for k in range(6)]
+    runs = {}
+    for name, vel in (("none", None), ("zero", [0.0] * 4), ("moving", [5.0, -10.0, 15.0, 0.0]),
+                      ("nan", [float("nan")] * 4)):
+        ctl, cmds = controller_outputs(ros, [js(k * 2_000_000, list(ARM_JOINTS), p, vel) for k, p in enumerate(pos)],
+                                       mode="kalman")
+        assert ctl.uses_speed and ctl.problems.counts.total() == 0
+        runs[name] = [list(c.effort) for _s, c in cmds]
+        ros.reset()
+    assert runs["none"] == runs["nan"]  # no reading: the same angle-only answers
+    assert runs["zero"] != runs["moving"] != runs["none"]
+    reordered = [3, 1, 0, 2]  # by name, as the angles
+    ctl, cmds = controller_outputs(ros, [js(k * 2_000_000, [ARM_JOINTS[i] for i in reordered], [p[i] for i in reordered],
+                                            [[5.0, -10.0, 15.0, 0.0][i] for i in reordered])
+                                         for k, p in enumerate(pos)], mode="kalman")
+    assert [list(c.effort) for _s, c in cmds] == runs["moving"]
+
+
+def test_the_kalman_mode_closes_the_loop_in_the_node(ros):
+    res = closed_loop(ros, "kalman", seconds=2.0)
+    run = res.run
+    late = run.t >= 1.0
+    err = np.max(np.abs(run.q[late] - run.r[late]), axis=0)
+    assert np.all(err[:3] < 0.01), err
+    assert res.controller.get_parameter("mode").value == "kalman"
 
 
 def test_a_controller_behind_answers_the_newest_state_not_a_queue_of_old_ones(ros):

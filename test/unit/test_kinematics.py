@@ -39,6 +39,13 @@ def test_fk_matches_quanser_formula_and_mujoco():
         assert np.allclose(kinematics.forward(phi), data.site("tool").xpos, atol=1e-9)
 
 
+def test_tool_points_is_forward_row_by_row():
+    q = random_poses(200)
+    assert np.allclose(kinematics.tool_points(q), [kinematics.forward(row) for row in q], atol=1e-15)
+    assert np.allclose(kinematics.tool_points(q[:, :3]), kinematics.tool_points(q), atol=0)
+    assert kinematics.tool_points(np.zeros((0, 4))).shape == (0, 3)
+
+
 def test_wrist_does_not_move_tool_point():
     assert np.allclose(kinematics.forward([0.3, 0.2, 0.1, 0.0]), kinematics.forward([0.3, 0.2, 0.1, 1.5]))
 

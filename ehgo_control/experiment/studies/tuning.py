@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from ehgo_control import scenarios
+from ehgo_control.control.controllers import KALMAN_DEFAULTS
 from ehgo_control.experiment.studies import monte_carlo as mc
 from qarm_ros.files import key_text, yaml_mapping
 from qarm_sim.specs import ARM_JOINTS
@@ -42,6 +43,10 @@ SPACES: dict[str, dict[str, tuple[float, float]]] = {
     # the model-assisted EHGO: sigma carries only the model's mismatch, so lower bandwidths may do
     "model": {**{f"{j}.bandwidth": (15.0, 200.0) for j in ARM}, "sigma_ratio": (0.1, 2.0),
               "alpha1": (5.0, 60.0), "alpha2": (5.0, 60.0)},
+    # the Kalman filter that fuses the speed reading (control.kalman): sigma's rate per joint and the noise
+    # levels it assumes; the law's poles as the EHGO's
+    "kalman": {**{f"{j}.sigma_rate": (5.0, 2000.0) for j in ARM}, "angle_std": (1e-5, 1e-2),
+               "speed_std": (1e-3, 2.0), "alpha1": (5.0, 60.0), "alpha2": (5.0, 60.0)},
     "pid": {**{f"{j}.bandwidth": (5.0, 60.0) for j in ARM}, "integral_ratio": (0.05, 1.0),
             "filter_rad_s": (40.0, 400.0)},
 }
@@ -96,6 +101,13 @@ def gain_values(controller: str, params: Mapping[str, float], base: Mapping[str,
             out.update({f"{j}.epsilon": 1.0 / float(params[f"{j}.bandwidth"]), f"{j}.gamma1": g1,
                         f"{j}.gamma2": g2, f"{j}.gamma3": g3, f"{j}.alpha1": float(params["alpha1"]),
                         f"{j}.alpha2": float(params["alpha2"])})
+    elif controller == "kalman":
+        rates = list(out.get("kalman_sigma_rate", KALMAN_DEFAULTS["kalman_sigma_rate"]))
+        for k, j in enumerate(ARM):
+            rates[k] = float(params[f"{j}.sigma_rate"])
+            out.update({f"{j}.alpha1": float(params["alpha1"]), f"{j}.alpha2": float(params["alpha2"])})
+        out.update({"kalman_sigma_rate": rates, "kalman_angle_std": float(params["angle_std"]),
+                    "kalman_speed_std": float(params["speed_std"])})
     elif controller == "pid":
         for j in ARM:
             kp, ki, kd = pid_gains(float(params[f"{j}.bandwidth"]), float(params["integral_ratio"]))
