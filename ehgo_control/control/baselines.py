@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import mujoco
@@ -20,6 +20,7 @@ import numpy as np
 
 from ehgo_control.control.backstepping import backstepping, saturate
 from ehgo_control.control.gains import GainError, GainSet, JointGains, changed_joints
+from ehgo_control.control.nominal import NominalModel
 from ehgo_control.control.observer import sigma_of
 from ehgo_control.control.types import Angles, ControlStep, Reference
 from qarm_ros.interface import ARM_JOINTS
@@ -91,9 +92,18 @@ class PidController:
     filter) in place of the angles' backward difference, the PID equally informed as an observer
     that fuses the reading (control.kalman). A sample without a reading (NaN) falls back to the
     difference for that joint.
+
+    `nominal`: the nominal model of the model-assisted EHGO (control.nominal) as feed-forward, the PID
+    as informed as that variant: u = mu (r_ddot + PID - phi0(y)), with the model's mu.
     """
 
-    def __init__(self, gains: Sequence[PidGains], use_speed: bool = False) -> None:
+    def __init__(self, gains: Sequence[PidGains], use_speed: bool = False, nominal: NominalModel | None = None
+                 ) -> None:
+        if nominal is not None:
+            if len(nominal.b) != len(gains):
+                raise ValueError(f"the nominal model has {len(nominal.b)} joints, the PID gains {len(gains)}")
+            gains = [replace(g, mu=float(m)) for g, m in zip(gains, nominal.mu, strict=True)]
+        self.nominal = nominal
         self.gains = list(gains)
         self.uses_speed = use_speed
         n = len(self.gains)
@@ -108,7 +118,7 @@ class PidController:
         new = pid_gains_from(values)
         for k, joint in enumerate(ARM_JOINTS[: self.n]):
             if any(n.startswith(f"{joint}.") for n in names):
-                self.gains[k] = new[k]
+                self.gains[k] = new[k] if self.nominal is None else replace(new[k], mu=float(self.nominal.mu[k]))
 
     def step(self, stamp_ns: int, y: Angles, ref: Reference, speed: Angles | None = None) -> ControlStep:
         last = self._last
@@ -132,8 +142,9 @@ class PidController:
         u, u_raw = np.empty(self.n), np.empty(self.n)
         e1 = yv - ref.position
         e2 = self._v - ref.velocity
+        phi = self.nominal.phi0(yv) if self.nominal is not None else np.zeros(self.n)
         for k, g in enumerate(self.gains):
-            acc = ref.acceleration[k] - g.kd * e2[k] - g.kp * e1[k] + g.ki * self._i[k]
+            acc = ref.acceleration[k] - g.kd * e2[k] - g.kp * e1[k] + g.ki * self._i[k] - phi[k]
             u_raw[k] = g.mu * acc
             u[k] = saturate(u_raw[k], g.saturation)
             if not restart and (u[k] == u_raw[k] or np.sign(e1[k]) == np.sign(u_raw[k])):

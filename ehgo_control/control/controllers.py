@@ -115,7 +115,8 @@ def make_controller(mode: str, values: Mapping[str, Any], oracle_twin: QArmTwin 
                               cascade_ratio=float(v.get("cascade_ratio", CASCADE_RATIO)), nominal=nominal,
                               kalman=kalman_tunings(v, len(gains)) if mode == "kalman" else None)
     if mode == "pid":
-        return PidController(pid_gains_from(v), use_speed=bool(v.get("pid_use_speed", False)))
+        nominal = nominal_load(nominal_path(str(v.get("nominal_model", "")))) if v.get("pid_nominal") else None
+        return PidController(pid_gains_from(v), use_speed=bool(v.get("pid_use_speed", False)), nominal=nominal)
     if mode == "computed_torque":
         twin = oracle_twin if oracle_twin is not None else QArmTwin(oracle_config(v))
         return ComputedTorque(twin, gains_from(v), twin.config.xi, twin.config.disturbance)

@@ -48,8 +48,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "observer_hold": ("foh", "y between samples in the exact discretisation: foh (linear) or zoh (held)"),
     "cascade_ratio": (CASCADE_RATIO, "mode cascade: level 2's bandwidth over level 1's (level 1 is the EHGO of "
                                      "each joint's epsilon and gammas), > 0"),
-    "nominal_model": ("", "mode model: the identified nominal model's YAML (scripts/identify); empty: "
-                          "config/nominal_model.yaml"),
+    "nominal_model": ("", "mode model (and pid with pid_nominal): the identified nominal model's YAML "
+                          "(scripts/identify); empty: config/nominal_model.yaml"),
     "kalman_sigma_rate": (KALMAN_DEFAULTS["kalman_sigma_rate"], "mode kalman, per joint: how fast sigma may "
                           "wander (its random walk's intensity, rad/s^3 per sqrt(Hz)), > 0: higher is faster and "
                           "noisier"),
@@ -65,6 +65,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
                            "assumed to lag the angle (0..50), as the twin's speed_delay_steps"),
     "pid_use_speed": (False, "mode pid: the derivative term on the speed reading (through pid_filter_rad_s) "
                              "in place of the angles' difference, as informed as mode kalman"),
+    "pid_nominal": (False, "mode pid: nominal_model's gravity as feed-forward (and its mu), as informed as "
+                           "mode model"),
     "wait_for_reference": (False, "always defer a sample until a reference covering its stamp arrives; the "
                                   "controller also does so whenever it learns that the sim runs in lockstep"),
     "reference_wait_s": (0.5, "wall seconds to wait for the reference before holding"),
@@ -78,8 +80,7 @@ PARAMS: dict[str, tuple[Any, str]] = {
     **_oracle_params(),
 }
 READ_ONLY = ("mode", "observer_hold", "cascade_ratio", "nominal_model", *KALMAN_DEFAULTS, "pid_use_speed",
-             "realtime_priority", "publish_sigma_true",
-             "loop_qos")
+             "pid_nominal", "realtime_priority", "publish_sigma_true", "loop_qos")
 
 
 def start_problem(values: Mapping[str, Any]) -> str | None:

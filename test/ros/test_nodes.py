@@ -176,9 +176,10 @@ def test_the_kalman_mode_fuses_the_speed_reading_and_does_without_it_where_absen
     assert runs["none"] == runs["nan"]  # no reading: the same angle-only answers
     assert runs["zero"] != runs["moving"] != runs["none"]
     reordered = [3, 1, 0, 2]  # by name, as the angles
-    ctl, cmds = controller_outputs(ros, [js(k * 2_000_000, [ARM_JOINTS[i] for i in reordered], [p[i] for i in reordered],
-                                            [[5.0, -10.0, 15.0, 0.0][i] for i in reordered])
-                                         for k, p in enumerate(pos)], mode="kalman")
+    moving = [5.0, -10.0, 15.0, 0.0]
+    msgs = [js(k * 2_000_000, [ARM_JOINTS[i] for i in reordered], [p[i] for i in reordered],
+               [moving[i] for i in reordered]) for k, p in enumerate(pos)]
+    ctl, cmds = controller_outputs(ros, msgs, mode="kalman")
     assert [list(c.effort) for _s, c in cmds] == runs["moving"]
 
 

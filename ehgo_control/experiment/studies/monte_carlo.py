@@ -171,15 +171,18 @@ def score(res: BatchResult, mode: str, values: Mapping[str, Any], xi: Sequence[f
     """One twin's numbers: max errors after the transient, effort, and whether it meets `claims`."""
     sel = res.t >= transient_s
     joint_err = np.max(np.abs(res.q[sel, :ARM] - res.r[sel, :ARM]), axis=0)
-    ee = float(np.max(np.linalg.norm(res.tool[sel] - tool_ref[sel], axis=1)))
-    out: dict[str, Any] = {"ee_error_max_m": ee, "joint_error_max_rad": [float(v) for v in joint_err],
-                           "u_tv_per_s": None}
+    ee_all = np.linalg.norm(res.tool[sel] - tool_ref[sel], axis=1)
+    ee = float(np.max(ee_all))
+    out: dict[str, Any] = {"ee_error_max_m": ee, "ee_error_rms_m": float(np.sqrt(np.mean(ee_all ** 2))),
+                           "joint_error_max_rad": [float(v) for v in joint_err], "u_tv_per_s": None,
+                           "u_power_above_20hz": None}
     if mode != "position":
         sat = np.array([float(values.get(f"{j}.saturation", math.inf)) for j in ARM_JOINTS])
         period = res.t[1] - res.t[0]
         eff = effort_metrics(list(ARM_JOINTS), res.t, res.u, res.u_raw, sat, np.asarray(xi, dtype=float),
                              float(period), transient_s)
         out["u_tv_per_s"] = eff["u_tv_per_s"]["total"]
+        out["u_power_above_20hz"] = eff["u_power_above_20hz"]["total"]
     measured = {"ee_error_max_m": ee, "joint_error_max_rad": float(joint_err.max())}
     out["meets_claims"] = all(measured.get(k, math.inf) < b for k, b in claims.items())
     return out

@@ -1,0 +1,57 @@
+"""scripts/noise_study: its points, its intervals, its line-up, and a small study end to end."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from ehgo_control.experiment.studies import noise
+from qarm_sim.specs import ENCODER_RESOLUTION
+
+
+def test_the_points_sweep_noise_at_the_twin_s_delay_then_the_delay_at_two_counts():
+    pts = noise.points(["nominal"])
+    assert [(p.noise_counts, p.delay_steps) for p in pts] == [(0.0, 1), (0.5, 1), (1.0, 1), (2.0, 1), (3.0, 1),
+                                                              (2.0, 0), (2.0, 2), (2.0, 4)]
+    dist = noise.distributions(noise.Point("disturbance", 2.0, 4), 10, 10.0, 2.0)
+    twins = dist.twins(10)
+    assert all(t["encoder_noise_std"] == 2.0 * ENCODER_RESOLUTION and t["speed_delay_steps"] == 4 for t in twins)
+    assert all(t["disturbance_enabled"] == [True, True, True, False] for t in twins)
+    assert len({t["seed"] for t in twins}) == 10 and 1 not in {t["seed"] for t in twins}  # not the tuner's seed
+
+
+def test_the_interval_is_student_s_t_over_the_seeds():
+    x = [1.0, 2.0, 4.0, 3.5, 2.2]
+    got = noise.interval(x)
+    low, high = stats.t.interval(0.95, 4, loc=np.mean(x), scale=np.std(x, ddof=1) / np.sqrt(5))
+    assert got["mean"] == pytest.approx(np.mean(x)) and (got["low"], got["high"]) == pytest.approx((low, high))
+    assert noise.interval([2.0, 2.0]) == {"mean": 2.0, "low": 2.0, "high": 2.0, "n": 2}
+
+
+def test_a_bad_line_up_is_refused_in_one_line():
+    with pytest.raises(ValueError, match="the mode must be one of"):
+        noise.parse_controllers(["warp/tuned"])
+    with pytest.raises(ValueError, match="share a label"):
+        noise.parse_controllers(["a=ehgo/tuned", "a=pid/tuned"])
+    with pytest.raises(ValueError, match="nor a file"):
+        noise.parse_controllers(["ehgo/no_such_gains"])
+    assert noise.parse_controllers(["k=kalman/tuned"]) == [noise.Entry("k", "kalman", "tuned")]
+
+
+def test_a_small_study_writes_its_table_json_and_figure(tmp_path, capsys):
+    rc = noise.main(["--controllers", "ehgo/tuned", "kalman=kalman/tuned", "--seeds", "2", "--duration", "2.5",
+                     "--levels", "1", "--delays", "1", "--scenarios", "nominal", "--out", str(tmp_path),
+                     "--no-progress"])
+    assert rc == 0
+    data = json.loads((tmp_path / "noise.json").read_text())
+    key = "nominal/noise 1/delay 1"
+    assert list(data["results"][key]) == ["ehgo/tuned", "kalman"]
+    for r in data["results"][key].values():
+        assert r["ee_error_max_mm"]["n"] == 2 and r["ee_error_max_mm"]["mean"] > r["ee_error_rms_mm"]["mean"] > 0
+        assert r["u_tv_per_s"]["mean"] > 0 and 0 <= r["u_power_above_20hz"]["mean"] <= 1
+    assert (tmp_path / "noise.png").stat().st_size > 5_000
+    out = capsys.readouterr().out
+    assert "| nominal | 1 | 1 |" in out and out.count("**") == 2  # the best of the row in bold
