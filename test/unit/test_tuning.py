@@ -15,7 +15,7 @@ from ehgo_control.control.controllers import make_controller
 from ehgo_control.control.gain_files import controller_values
 from ehgo_control.control.gains import JointGains, gains_from
 from ehgo_control.experiment.studies import tune, tuning
-from qarm_ros.files import params_file_values
+from qarm_ros.files import config_dir, params_file_values
 
 
 @pytest.mark.parametrize("rho", [0.1, 0.5, 1.0, 2.0])
@@ -138,6 +138,27 @@ def test_compare_writes_both_picks_and_the_verdict(tmp_path, tiny, capsys):
     assert values["arm_joint.pid_kp"] == pytest.approx(kp)
     assert "ehgo: study ehgo" in gains.read_text() and "pid: study pid" in gains.read_text()
     assert (tmp_path / "cmp" / "fronts.png").is_file()
+
+
+def test_compare_pairs_a_variant_with_the_equally_informed_pid(tmp_path, tiny, capsys):
+    """The Kalman filter's study against a PID tuned on the speed reading: the file holds both picks and
+    what the PID knew (pid_use_speed, from its study's base), and the verdict names the variant."""
+    assert _tune(tmp_path, "--controller", "kalman", "--trials", "2", "--study", "k") == 0
+    assert _tune(tmp_path, "--controller", "pid", "--trials", "2", "--study", "ps",
+                 "--base", str(config_dir() / "tuning" / "pid_speed.yaml")) == 0
+    gains = tmp_path / "kalman_robust.yaml"
+    assert _tune(tmp_path, "--compare", "--studies", "k", "ps", "--write", str(gains), "--out",
+                 str(tmp_path / "cmp")) == 0
+    assert "| scenario | Kalman filter tool error (mm) |" in capsys.readouterr().out
+    values = params_file_values(gains, "ehgo_controller")
+    storage = f"sqlite:///{tmp_path / 'studies.db'}"
+    studies = {n: optuna.load_study(study_name=n, storage=storage) for n in ("k", "ps")}
+    assert values["pid_use_speed"] is True
+    rates = values["kalman_sigma_rate"]
+    trials = studies["k"].trials
+    assert any(rates[:3] == pytest.approx([t.params[f"{j}.sigma_rate"] for j in tuning.ARM]) for t in trials)
+    assert make_controller("pid", {**controller_values("tuned"), **values}).uses_speed  # type: ignore[union-attr]
+    assert make_controller("kalman", {**controller_values("tuned"), **values}) is not None
 
 
 def test_bad_options_are_one_line_errors(tmp_path, tiny, capsys):

@@ -137,9 +137,12 @@ def front_of(study: optuna.Study) -> dict[str, Any]:
             "compromise": done[tuning.best_compromise(points, idx)]}
 
 
-def write_gains(path: Path, picks: dict[str, tuple[optuna.Study, Any]], base_file: str = "tuned") -> None:
-    """A params file: the base gain set with each tuned controller's gains from its picked trial."""
+def write_gains(path: Path, picks: dict[str, tuple[optuna.Study, Any]], base_file: str = "tuned",
+                informed: dict[str, Any] | None = None) -> None:
+    """A params file: the base gain set with each tuned controller's gains from its picked trial, and what the
+    PID was tuned knowing (`informed`: its base's pid_use_speed, pid_nominal, nominal_model)."""
     values = controller_values(base_file)
+    values.update({k: v for k, v in (informed or {}).items() if k in INFORMED})
     header = ["# Gains tuned by ./scripts/tune (Optuna, experiment/tuning.py) for every training scenario at",
               "# once: objectives, the worst case over the scenarios of the max tool error and of the total",
               f"# variation of u per second. Base: {base_file}; the wrist keeps the base's gains.",
@@ -155,6 +158,11 @@ def write_gains(path: Path, picks: dict[str, tuple[optuna.Study, Any]], base_fil
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(header) + "\n" + yaml.safe_dump({NODE: {"ros__parameters": params}},
                                                                sort_keys=False))
+
+
+FAMILY = ("ehgo", "cascade", "model", "kalman")  # the observers the PID is compared with
+INFORMED = ("pid_use_speed", "pid_nominal", "nominal_model")
+NAMES = {"ehgo": "EHGO", "cascade": "cascade ESO", "model": "model-assisted EHGO", "kalman": "Kalman filter"}
 
 
 def plot_xy(values: Sequence[float]) -> tuple[float, float]:
@@ -190,13 +198,17 @@ def draw_fronts(fronts: dict[str, dict[str, Any]], path: Path, marks: dict[str, 
 
 
 def compare(args: argparse.Namespace) -> int:
-    """The EHGO's and the PID's fronts; the EHGO at the PID's effort, per scenario."""
+    """The fronts of an EHGO-family study (ehgo, cascade, model, kalman) and of a PID study; the former at
+    the PID's effort, per scenario."""
     studies = {}
     for name in args.studies:
         study = optuna.load_study(study_name=name, storage=storage_url(name, args.storage))
         studies[study.user_attrs["controller"]] = study
-    if set(studies) != {"ehgo", "pid"}:
-        raise tuning.TrainingError(f"--compare needs one ehgo and one pid study, got {sorted(studies)}")
+    family = [c for c in studies if c != "pid"]
+    if "pid" not in studies or len(family) != 1 or family[0] not in FAMILY:
+        raise tuning.TrainingError(f"--compare needs one study of {FAMILY} and one pid study, got {sorted(studies)}")
+    observer = family[0]
+    studies = {"ehgo": studies[observer], "pid": studies["pid"]}  # the family's study under the EHGO's key
     fronts = {c: front_of(s) for c, s in studies.items()}
     pid = fronts["pid"]["compromise"]
     e = fronts["ehgo"]
@@ -204,7 +216,7 @@ def compare(args: argparse.Namespace) -> int:
     ehgo = e["all"][idx] if idx is not None else e["all"][min(e["front"], key=lambda i: e["points"][i][1])]
     matched = idx is not None
     rows = verdict_rows(ehgo, pid)
-    text = verdict_text(studies, ehgo, pid, rows, matched)
+    text = verdict_text(studies, ehgo, pid, rows, matched, NAMES[observer])
     print(text)
     out = Path(args.out or Path("runs") / "tuning")
     out.mkdir(parents=True, exist_ok=True)
@@ -214,14 +226,17 @@ def compare(args: argparse.Namespace) -> int:
                                                   "ehgo_trial": ehgo.number, "pid_trial": pid.number}, indent=1))
     print(f"fronts: {figure}")
     if args.write:
-        write_gains(Path(args.write), {"ehgo": (studies["ehgo"], ehgo), "pid": (studies["pid"], pid)})
+        write_gains(Path(args.write), {observer: (studies["ehgo"], ehgo), "pid": (studies["pid"], pid)},
+                    informed=controller_values(str(studies["pid"].user_attrs.get("base", "tuned"))))
         print(f"gains written: {args.write} (--gains {args.write}; both controllers)")
     if args.update_docs:
         docs = docs_dir()
         (docs / "figures").mkdir(parents=True, exist_ok=True)
-        (docs / "figures" / "tuning_fronts.png").write_bytes(figure.read_bytes())
-        replace_block(docs / "tuning.md", BEGIN, END,
-                      f"\n{text}\n\n![the two fronts](figures/tuning_fronts.png)\n")
+        tag = "" if observer == "ehgo" else f"_{observer}"  # the EHGO's verdict block, or its variant's own
+        (docs / "figures" / f"tuning_fronts{tag}.png").write_bytes(figure.read_bytes())
+        begin, end = (BEGIN, END) if not tag else (f"<!-- tuning{tag}:begin -->", f"<!-- tuning{tag}:end -->")
+        replace_block(docs / "tuning.md", begin, end,
+                      f"\n{text}\n\n![the two fronts](figures/tuning_fronts{tag}.png)\n")
         print("docs/tuning.md updated")
     return 0
 
@@ -233,7 +248,7 @@ def verdict_rows(ehgo: Any, pid: Any) -> list[dict[str, Any]]:
 
 
 def verdict_text(studies: dict[str, optuna.Study], ehgo: Any, pid: Any, rows: Sequence[dict[str, Any]],
-                 matched: bool) -> str:
+                 matched: bool, name: str = "EHGO") -> str:
     wins = sum(r["ehgo_mm"] <= r["pid_mm"] for r in rows)
     calmer = sum(r["ehgo_tv"] <= r["pid_tv"] for r in rows)
     head = [f"{generated_by('./scripts/tune --compare')} from studies {studies['ehgo'].study_name} "
@@ -241,19 +256,19 @@ def verdict_text(studies: dict[str, optuna.Study], ehgo: Any, pid: Any, rows: Se
             f"({len(studies['pid'].trials)} trials).", "",
             f"The PID's best compromise (trial {pid.number}) sets the effort: worst-case TV(u) "
             f"{pid.values[1]:.0f}/s. " + (
-                f"The EHGO's most accurate front point within that effort is trial {ehgo.number} "
+                f"The {name}'s most accurate front point within that effort is trial {ehgo.number} "
                 f"(worst-case TV(u) {ehgo.values[1]:.0f}/s)." if matched else
-                f"No EHGO front point is that calm; the calmest (trial {ehgo.number}, {ehgo.values[1]:.0f}/s) "
+                f"No {name} front point is that calm; the calmest (trial {ehgo.number}, {ehgo.values[1]:.0f}/s) "
                 "is shown."), "",
-            "| scenario | EHGO tool error (mm) | PID tool error (mm) | EHGO TV(u) (1/s) | PID TV(u) (1/s) |",
+            f"| scenario | {name} tool error (mm) | PID tool error (mm) | {name} TV(u) (1/s) | PID TV(u) (1/s) |",
             "|---|---|---|---|---|"]
     body = [f"| {r['scenario']} | {r['ehgo_mm']:.2f} | {r['pid_mm']:.2f} | {r['ehgo_tv']:.0f} | {r['pid_tv']:.0f} |"
             for r in rows]
-    tail = ["", f"At matched effort the EHGO's tool error is at or below the PID's in {wins} of {len(rows)} "
+    tail = ["", f"At matched effort the {name}'s tool error is at or below the PID's in {wins} of {len(rows)} "
             f"scenarios, with a total variation of u no higher in {calmer} of {len(rows)}."]
     best = {c: min((t for t in s.trials if t.values), key=lambda t: t.values[0]) for c, s in studies.items()}
     tail.append("Where each family stops (the most accurate point of each front): " + "; ".join(
-        f"{c.upper() if c == 'pid' else 'EHGO'} {t.values[0]:.2f} mm worst case at TV(u) {t.values[1]:.0f}/s "
+        f"{c.upper() if c == 'pid' else name} {t.values[0]:.2f} mm worst case at TV(u) {t.values[1]:.0f}/s "
         f"(trial {t.number})" for c, t in best.items()) + ".")
     return "\n".join(head + body + tail)
 

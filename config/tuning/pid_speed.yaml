@@ -1,0 +1,40 @@
+# Base of the PID's tuning with the speed reading (./scripts/tune --controller pid --study pid_speed
+# --base config/tuning/pid_speed.yaml): the hand-tuned mu and S, the derivative on the servos' speed
+# reading (pid_use_speed), as informed as mode kalman (issue 26).
+/**/ehgo_controller:
+  ros__parameters:
+    mode: pid
+    observer_hold: foh
+    base_joint.alpha1: 30.0
+    base_joint.alpha2: 30.0
+    base_joint.epsilon: 0.0066666667
+    base_joint.gamma1: 3.0
+    base_joint.gamma2: 3.0
+    base_joint.gamma3: 1.0
+    base_joint.mu: 0.3822
+    base_joint.saturation: 15.0
+    shoulder_joint.alpha1: 30.0
+    shoulder_joint.alpha2: 30.0
+    shoulder_joint.epsilon: 0.0066666667
+    shoulder_joint.gamma1: 3.0
+    shoulder_joint.gamma2: 3.0
+    shoulder_joint.gamma3: 1.0
+    shoulder_joint.mu: 0.4858
+    shoulder_joint.saturation: 15.0
+    arm_joint.alpha1: 30.0
+    arm_joint.alpha2: 30.0
+    arm_joint.epsilon: 0.0066666667
+    arm_joint.gamma1: 3.0
+    arm_joint.gamma2: 3.0
+    arm_joint.gamma3: 1.0
+    arm_joint.mu: 0.2167
+    arm_joint.saturation: 7.0
+    wrist_joint.alpha1: 30.0
+    wrist_joint.alpha2: 30.0
+    wrist_joint.epsilon: 0.0066666667
+    wrist_joint.gamma1: 3.0
+    wrist_joint.gamma2: 3.0
+    wrist_joint.gamma3: 1.0
+    wrist_joint.mu: 0.0504
+    wrist_joint.saturation: 4.0
+    pid_use_speed: true
