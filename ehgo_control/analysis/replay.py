@@ -29,9 +29,11 @@ from rosgraph_msgs.msg import Clock
 
 from ehgo_control.analysis.metrics import rms, true_sigma
 from ehgo_control.analysis.run import load
+from ehgo_control.control.controller import MODES as OBSERVER_MODES
+from ehgo_control.control.controller import EhgoController
+from ehgo_control.control.controllers import make_controller
 from ehgo_control.control.gain_files import file_values
-from ehgo_control.control.gains import gains_from
-from ehgo_control.control.observer import CASCADE_RATIO, CascadeEso, Ehgo
+from ehgo_control.control.kalman import KalmanObserver
 from ehgo_control.recording.mcap_files import RunReadError, readable_bag
 from qarm_ros.topics import msg_class
 
@@ -135,28 +137,40 @@ def replay(path: Path, rate: float = 1.0, topics: list[str] | None = None, exclu
 
 
 def observer_only(path: Path, gains_file: Path | None = None) -> dict[str, Any]:
-    """Re-run the observer offline (the EHGO, or the cascade ESO of a cascade run) on the recorded y and u;
-    compare with recorded and true values."""
+    """Re-run the recorded mode's observer offline (the EHGO, the cascade ESO, the model-assisted EHGO with its
+    gravity input, or the Kalman filter on the recorded speed reading) on the recorded y and u, built as the
+    controller builds it (controllers.make_controller); compare with recorded and true values."""
     loaded = load(path)
     run, params = loaded.data, loaded.controller_params
     if gains_file is not None:  # the controller's own section only, as ros2 would apply it
         params = {**params, **file_values(gains_file)}
-    gains = gains_from(params)
-    hold = str(params.get("observer_hold", "foh"))
-    observers: list[Ehgo | CascadeEso] = (
-        [CascadeEso(g, float(params.get("cascade_ratio", CASCADE_RATIO)), hold) for g in gains]
-        if params.get("mode") == "cascade" else [Ehgo(g, hold) for g in gains])
+    mode = str(params.get("mode", "ehgo"))
+    ctl = make_controller(mode if mode in OBSERVER_MODES else "ehgo", {"observer_hold": "foh", **params})
+    assert isinstance(ctl, EhgoController)
+    mu = np.array([g.mu for g in ctl.gains])
+    speed = run.signals.get("joint_states", {}).get("speed") if ctl.uses_speed else None
     est = np.zeros((len(run.t), 3, len(run.joints)))
     stamps = np.round(run.t * 1e9).astype(np.int64)
     for k in range(len(stamps)):
-        for j, obs in enumerate(observers):
+        phi = ctl.nominal.phi0(run.y[k - 1]) if ctl.nominal is not None and k > 0 else np.zeros(len(run.joints))
+        for j, obs in enumerate(ctl.observers):
+            v = float(speed[k, j]) if speed is not None else None
             if k == 0:
-                obs.reset(float(run.y[0, j]))
-            else:  # the same propagation the controller did, with the u it recorded as sent
-                obs.propagate(int(stamps[k] - stamps[k - 1]), float(run.u[k - 1, j]), float(run.y[k - 1, j]),
-                              float(run.y[k, j]))
+                if isinstance(obs, KalmanObserver):
+                    obs.reset(float(run.y[0, j]), v)
+                else:
+                    obs.reset(float(run.y[0, j]))
+                est[k, :, j] = obs.estimates()
+                continue
+            # the same propagation the controller did, with the u it recorded as sent (and its gravity input)
+            h, u_in, y0, y1 = int(stamps[k] - stamps[k - 1]), float(run.u[k - 1, j] + mu[j] * phi[j]), \
+                float(run.y[k - 1, j]), float(run.y[k, j])
+            if isinstance(obs, KalmanObserver):
+                obs.propagate(h, u_in, y0, y1, v)
+            else:
+                obs.propagate(h, u_in, y0, y1)
             est[k, :, j] = obs.estimates()
-    sigma = true_sigma(run.t, run.qdd_prev, run.u, gains.mu, run.period_s)
+    sigma = true_sigma(run.t, run.qdd_prev, run.u, mu, run.period_s)
 
     pairs = {"eta2_vs_recorded_rms": est[:, 1] - run.eta2, "sigma_vs_recorded_rms": est[:, 2] - run.sigma_hat,
              "eta2_vs_truth_rms": est[:, 1] - run.qd, "sigma_vs_truth_rms": est[:, 2] - sigma,

@@ -139,15 +139,24 @@ def test_analyze_run_compares_runs(short_run, tmp_path):
 
 
 def test_lockstep_runs_are_bit_identical_in_processes_and_composed(tmp_path):
-    """Three processes, or the three nodes composed in closed_loop: the same samples, bit for bit."""
+    """Three processes, or the three nodes composed in closed_loop: the same samples, bit for bit. The
+    controller is mode kalman on a noisy twin, so that the speed reading goes over the wire as well; the
+    offline re-run of its filter on the recorded angles, commands and speed readings gives its estimates."""
     a, b = tmp_path / "a", tmp_path / "b"
     for out, layout in ((a, []), (b, ["--composed"])):
-        res = run_experiment("--duration", "1.5", "--scenario", "nominal", "--out", str(out), *layout)
+        res = run_experiment("--duration", "1.5", "--scenario", "encoder-noise", "--controller", "kalman",
+                             "--out", str(out), *layout)
         assert res.returncode == 0, res.stdout + res.stderr
     assert (b / "logs" / "closed_loop.log").is_file() and not (b / "logs" / "qarm_sim.log").exists()
     ua, ub = load_run(a).u, load_run(b).u  # the float commands (joint_effort_cmd's effort), not the encoders
     assert ua.shape == ub.shape and ua.shape[0] >= 750
     assert np.array_equal(ua, ub)
+    res = subprocess.run([str(REPO / "scripts" / "replay_run"), str(a), "--observer-only"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    for key in ("eta2_vs_recorded_rms", "sigma_vs_recorded_rms"):
+        line = next(ln for ln in res.stdout.splitlines() if key in ln)
+        assert all(float(v) < 1e-9 for v in line.split()[1:]), line
 
 
 def test_a_node_that_dies_is_named_and_the_recording_is_kept(tmp_path):
