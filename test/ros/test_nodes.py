@@ -61,15 +61,16 @@ def test_the_cascade_mode_closes_the_loop_in_the_node(ros):
     assert res.controller.get_parameter("mode").value == "cascade"
 
 
-def test_the_model_mode_closes_the_loop_in_the_node_on_the_shipped_model(ros):
-    """mode: model, one parameter: the node loads config/nominal_model.yaml (scripts/identify's output) and
-    tracks; its sigma_hat, the model's mismatch, is published as the EHGO's is."""
-    res = closed_loop(ros, "model", seconds=2.0)
+@pytest.mark.parametrize("mode", ["model", "kalman"])
+def test_the_model_and_kalman_modes_close_the_loop_in_the_node(ros, mode):
+    """One parameter each: mode model loads config/nominal_model.yaml (scripts/identify's output), mode kalman
+    its filter with the default noise levels; both track."""
+    res = closed_loop(ros, mode, seconds=2.0)
     run = res.run
     late = run.t >= 1.0
     err = np.max(np.abs(run.q[late] - run.r[late]), axis=0)
     assert np.all(err[:3] < 0.01), err
-    assert res.controller.get_parameter("mode").value == "model"
+    assert res.controller.get_parameter("mode").value == mode
 
 
 def test_lockstep_is_deterministic(ros):
@@ -181,15 +182,6 @@ def test_the_kalman_mode_fuses_the_speed_reading_and_does_without_it_where_absen
                [moving[i] for i in reordered]) for k, p in enumerate(pos)]
     ctl, cmds = controller_outputs(ros, msgs, mode="kalman")
     assert [list(c.effort) for _s, c in cmds] == runs["moving"]
-
-
-def test_the_kalman_mode_closes_the_loop_in_the_node(ros):
-    res = closed_loop(ros, "kalman", seconds=2.0)
-    run = res.run
-    late = run.t >= 1.0
-    err = np.max(np.abs(run.q[late] - run.r[late]), axis=0)
-    assert np.all(err[:3] < 0.01), err
-    assert res.controller.get_parameter("mode").value == "kalman"
 
 
 def test_a_controller_behind_answers_the_newest_state_not_a_queue_of_old_ones(ros):
