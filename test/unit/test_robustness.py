@@ -120,8 +120,10 @@ def test_the_command_writes_its_results_and_the_worst_twins_scenarios(tmp_path, 
 def test_bad_options_are_one_line_errors(tmp_path, capsys):
     assert robustness.main(["--twins", "0", "--out", str(tmp_path)]) == 2
     assert robustness.main(["--controllers", "lqr", "--out", str(tmp_path)]) == 2
+    assert robustness.main(["--controllers", "kalman/no_such_gains.yaml", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 2 and "--twins" in err[0] and "lqr" in err[1]
+    assert len(err) == 3 and "--twins" in err[0] and "lqr" in err[1] and "no_such_gains" in err[2]
+    assert robustness._controllers(["kalman/tuned", "pid"]) == [("kalman", "tuned"), ("pid", "tuned")]
 
 
 def test_update_docs_writes_the_table_the_figure_and_the_readme_line(tmp_path):

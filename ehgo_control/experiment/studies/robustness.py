@@ -25,7 +25,7 @@ from typing import Any
 import yaml
 from tqdm import tqdm
 
-from ehgo_control.control.controllers import COMPARED, load_factory
+from ehgo_control.control.controllers import COMPARED, MODES, load_factory
 from ehgo_control.control.gain_files import controller_values
 from ehgo_control.experiment.reports.docs_blocks import replace_block
 from ehgo_control.experiment.studies import monte_carlo as mc
@@ -257,8 +257,9 @@ def _controllers(names: list[str] | None) -> list[tuple[str, str]]:
     out = []
     for name in names:
         c, _, g = name.partition("/")
-        if c not in {x for x, _ in COMPARED}:
-            raise ValueError(f"--controllers: unknown controller {c!r}; known: {sorted({x for x, _ in COMPARED})}")
+        if c not in MODES:
+            raise ValueError(f"--controllers: unknown controller {c!r}; known: {list(MODES)}")
+        controller_values(g or "tuned")  # a gain set that does not exist is refused here, in one line
         out.append((c, g or "tuned"))
     return out
 
