@@ -1,7 +1,7 @@
 # Gains tuned by ./scripts/tune (Optuna, experiment/tuning.py) for every training scenario at
 # once: objectives, the worst case over the scenarios of the max tool error and of the total
 # variation of u per second. Base: tuned; the wrist keeps the base's gains.
-# Written 2026-12-18T08:18:08+00:00.
+# Written 2026-12-18T08:19:14+00:00.
 # kalman: study kalman_robust, 100 trials, trial 61: worst tool error 2.55 mm, worst TV(u) 1991/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay
 #   kalman params: base_joint.sigma_rate 67.86, shoulder_joint.sigma_rate 10.26, arm_joint.sigma_rate 213.9, angle_std 0.007479, speed_std 0.01879, alpha1 29.64, alpha2 36.07
 # pid: study pid_speed, 100 trials, trial 88: worst tool error 3.37 mm, worst TV(u) 2045/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay

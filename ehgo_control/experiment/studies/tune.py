@@ -221,7 +221,7 @@ def compare(args: argparse.Namespace) -> int:
     out = Path(args.out or Path("runs") / "tuning")
     out.mkdir(parents=True, exist_ok=True)
     figure = out / "fronts.png"
-    draw_fronts(fronts, figure, {"ehgo": ehgo, "pid": pid})
+    draw_fronts({observer: fronts["ehgo"], "pid": fronts["pid"]}, figure, {observer: ehgo, "pid": pid})
     (out / "verdict.json").write_text(json.dumps({"rows": rows, "matched_effort": matched,
                                                   "ehgo_trial": ehgo.number, "pid_trial": pid.number}, indent=1))
     print(f"fronts: {figure}")
