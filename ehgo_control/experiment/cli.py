@@ -50,8 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gains", default="tuned", help="paper, tuned or a params YAML file (default tuned)")
     ap.add_argument("--controller", default="ehgo", choices=CONTROLLERS,
                     help="ehgo (default), cascade (eq. 11 on the cascade ESO), model (the model-assisted EHGO on "
-                    "config/nominal_model.yaml) or a baseline: no_sigma, pid, "
-                    "computed_torque (oracle), position")
+                    "config/nominal_model.yaml), kalman (a Kalman filter that fuses the speed reading) or a "
+                    "baseline: no_sigma, pid, computed_torque (oracle), position")
     ap.add_argument("--controller-exe", default=None, metavar="COMMAND",
                     help="your own controller: the command that starts its node (e.g. \"ros2 run my_pkg my_ctl\" "
                     "or \"python my_ctl.py\"); it gets --ros-args -r __ns:=NAMESPACE appended")
