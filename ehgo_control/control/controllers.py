@@ -15,7 +15,8 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, cast
 
-from ehgo_control.control.baselines import ComputedTorque, PidController, pid_gains_from
+from ehgo_control.control.baselines import PidController, pid_gains_from
+from ehgo_control.control.computed_torque import ComputedTorque
 from ehgo_control.control.controller import EhgoController
 from ehgo_control.control.gains import gains_from
 from ehgo_control.control.kalman import KalmanTuning

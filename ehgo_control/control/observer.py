@@ -20,7 +20,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import expm
 
 from ehgo_control.control.gains import JointGains
 
@@ -52,6 +51,8 @@ def exact_discretisation(f: Vec, bu: Vec, by: Vec, scale: Vec, h: float, hold: s
         raise ValueError(f"sample gap must be > 0, got {h}")
     if hold not in HOLDS:
         raise ValueError(f"hold must be one of {HOLDS}, got {hold!r}")
+    from scipy.linalg import expm  # scipy.linalg (0.3 s): loaded by the first discretisation, not by the analysis
+
     n = len(scale)
     # Van Loan block: states (zeta, u, y0, ramp) with ramp' = 1/h, so ramp(h) = 1.
     big = np.zeros((n + 4, n + 4))

@@ -25,7 +25,6 @@ from numpy.typing import NDArray
 from ehgo_control.recording.run_data import RunData
 from qarm_sim.kinematics import tool_points
 from qarm_sim.models import model_path
-from qarm_sim.scene import REFERENCE_RGBA, TRACE_RGBA, ArmScene
 
 Vec = NDArray[np.float64]
 BACKENDS = ("egl", "osmesa")
@@ -126,6 +125,8 @@ def _render(job: VideoJob) -> None:
     import mediapy
     import mujoco
     from tqdm import tqdm
+
+    from qarm_sim.scene import REFERENCE_RGBA, TRACE_RGBA, ArmScene  # MuJoCo: here, after MUJOCO_GL is set
 
     arm = ArmScene(model=_studio_model())
     try:

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import ast
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 from conftest import REPO
@@ -128,3 +130,12 @@ def test_every_file_of_the_packages_reads_in_one_sitting():
     sizes = {str(p.relative_to(REPO)): len(p.read_text().splitlines()) for p in modules().values()}
     long = {p: n for p, n in sizes.items() if n > MAX_LINES}
     assert not long, long
+
+
+def test_the_analysis_loads_no_physics_engine_and_no_linear_algebra_it_does_not_use():
+    """analyze_run waits for its imports: MuJoCo (the video renders in a process of its own, the oracle is
+    control.computed_torque) and scipy.linalg (the observers' discretisation) stay out of it."""
+    code = ("import sys, ehgo_control.analysis.analyze; "
+            "print(sorted(m for m in ('mujoco', 'scipy.linalg', 'matplotlib', 'rclpy') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO)
+    assert out.stdout.strip() == "[]", out.stdout

@@ -7,8 +7,9 @@ import pytest
 from conftest import REPO
 
 from ehgo_control.analysis.loop_figures import figures
-from ehgo_control.control.baselines import DEFAULT_PID, ComputedTorque, PidController, PidGains
+from ehgo_control.control.baselines import DEFAULT_PID, PidController, PidGains
 from ehgo_control.control.batch import run_batch
+from ehgo_control.control.computed_torque import ComputedTorque
 from ehgo_control.control.controller import EhgoController
 from ehgo_control.control.gains import DEFAULT_MU, DEFAULT_SATURATION, GainError, JointGains
 from ehgo_control.control.reference import paper_circle

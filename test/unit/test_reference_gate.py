@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ehgo_control.control.baselines import ComputedTorque, PidController, default_pid_values, pid_gains_from
+from ehgo_control.control.baselines import PidController, default_pid_values, pid_gains_from
+from ehgo_control.control.computed_torque import ComputedTorque
 from ehgo_control.control.controller import EhgoController
 from ehgo_control.control.gain_files import controller_values
 from ehgo_control.control.gains import GainError, gains_from

@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from ehgo_control.control.baselines import ComputedTorque
 from ehgo_control.control.batch import BatchResult, run_batch, run_sweep, sampled_circle
+from ehgo_control.control.computed_torque import ComputedTorque
 from ehgo_control.control.gains import DEFAULT_MU, DEFAULT_SATURATION, JointGains
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.twin import QArmTwin, TwinConfig
