@@ -143,8 +143,9 @@ def test_compare_writes_both_picks_and_the_verdict(tmp_path, tiny, capsys):
 def test_compare_pairs_a_variant_with_the_equally_informed_pid(tmp_path, tiny, capsys):
     """The Kalman filter's study against a PID tuned on the speed reading: the file holds both picks and
     what the PID knew (pid_use_speed, from its study's base), and the verdict names the variant."""
-    assert _tune(tmp_path, "--controller", "kalman", "--trials", "2", "--study", "k") == 0
-    assert _tune(tmp_path, "--controller", "pid", "--trials", "2", "--study", "ps",
+    assert _tune(tmp_path, "--controller", "kalman", "--trials", "2", "--study", "k",
+                 "--out", str(tmp_path / "k.yaml")) == 0
+    assert _tune(tmp_path, "--controller", "pid", "--trials", "2", "--study", "ps", "--out", str(tmp_path / "ps.yaml"),
                  "--base", str(config_dir() / "tuning" / "pid_speed.yaml")) == 0
     gains = tmp_path / "kalman_robust.yaml"
     assert _tune(tmp_path, "--compare", "--studies", "k", "ps", "--write", str(gains), "--out",
