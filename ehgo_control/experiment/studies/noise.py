@@ -90,6 +90,12 @@ def parse_controllers(specs: Sequence[str]) -> list[Entry]:
     return out
 
 
+def _shown(gains: str) -> str:
+    """A gain set as the docs name it: a file of config/ by its name, anything else as given."""
+    path = Path(gains)
+    return path.name if path.parent == config_dir() else gains
+
+
 def points(scenario_names: Sequence[str], levels: Sequence[float] = LEVELS, delays: Sequence[int] = DELAYS,
            delay_noise: float = DELAY_NOISE) -> list[Point]:
     """The noise levels at the twin's own speed delay, then the delays at `delay_noise` counts."""
@@ -248,7 +254,8 @@ def main(argv: list[str] | None = None) -> int:
     with dask_client(args.workers, args.scheduler) as client:
         results = run(entries, pts, args.seeds, args.duration, 2.0, client, progress=not args.no_progress)
     data = {"commit": git_commit(), "seeds": args.seeds, "duration_s": args.duration, "transient_s": 2.0,
-            "controllers": [e.label for e in entries], "gain_sets": {e.label: f"{e.mode}/{e.gains}" for e in entries},
+            "controllers": [e.label for e in entries],
+            "gain_sets": {e.label: f"{e.mode}/{_shown(e.gains)}" for e in entries},
             "points": [{"key": p.key, "scenario": p.scenario, "noise_counts": p.noise_counts,
                         "delay_steps": p.delay_steps} for p in pts],
             "results": results, "wall_s": time.perf_counter() - t0}
