@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -115,6 +116,17 @@ def test_the_command_writes_its_results_and_the_worst_twins_scenarios(tmp_path, 
     printed = capsys.readouterr().out
     assert f"--scenario {worst['scenario_file']} --controller ehgo --gains tuned" in printed
     assert "| ehgo/tuned |" in printed
+
+
+def test_a_gain_set_given_as_a_file_names_its_worst_twins_by_the_file(tmp_path):
+    out = tmp_path / "mc"
+    gains = str(REPO / "config" / "kalman_robust.yaml")
+    assert robustness.main(["--twins", "3", "--duration", "1.0", "--controllers", f"kalman/{gains}", "--out",
+                            str(out), "--no-progress"]) == 0
+    worst = json.loads((out / "robustness.json").read_text())["summary"][f"kalman/{gains}"]["worst"]
+    assert [Path(w["scenario_file"]).parent for w in worst] == [out / "worst"] * 3
+    assert all(Path(w["scenario_file"]).name.startswith("kalman_kalman_robust_twin") for w in worst)
+    assert len(json.loads((out / "scores.json").read_text())[f"kalman/{gains}"]) == 3
 
 
 def test_bad_options_are_one_line_errors(tmp_path, capsys):

@@ -94,6 +94,8 @@ def _results(work: list[Job], values: dict[tuple[str, str], dict[str, Any]], dis
 def report(dist: mc.Distributions, n: int, results: dict[tuple[str, str], list[dict[str, Any]]],
            out: Path, wall_s: float, layout: str) -> dict[str, Any]:
     """Write robustness.json, the CDF figure, the table and the worst twins' scenario files."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scores.json").write_text(json.dumps({f"{c}/{g}": s for (c, g), s in results.items()}))  # first: kept
     sims = dist.twins(n)
     worst_dir = out / "worst"
     worst_dir.mkdir(parents=True, exist_ok=True)
@@ -103,7 +105,7 @@ def report(dist: mc.Distributions, n: int, results: dict[tuple[str, str], list[d
         entry = mc.summarise(scores)
         entry["worst"] = []
         for i in mc.worst(scores, WORST):
-            path = worst_dir / f"{c}_{g}_twin{i}.yaml"
+            path = worst_dir / f"{c}_{Path(g).stem if g.endswith('.yaml') else g}_twin{i}.yaml"  # a file: its name
             path.write_text(yaml.safe_dump(mc.scenario_for(sims[i], f"twin {i}", dist), sort_keys=False))
             how = (f"--controller-exe '<the command that starts your {g} node>'" if c == "own" else
                    f"--controller {c} --gains {g}")
