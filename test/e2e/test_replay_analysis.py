@@ -21,6 +21,7 @@ from ehgo_control.analysis.metrics import check_claims, missing_samples, trackin
 from ehgo_control.analysis.replay import replay
 from ehgo_control.recording.bag_reader import load_run
 from ehgo_control.recording.bag_writer import BagWriter
+from ehgo_control.recording.cdr_views import Bag
 from ehgo_control.recording.mcap_files import RunReadError
 
 JOINTS = ["base_joint", "shoulder_joint", "arm_joint", "wrist_joint"]
@@ -198,7 +199,10 @@ def test_replay_into_another_namespace_without_the_commands_drives_a_live_contro
             replayer.kill()
     out, err = replayer.communicate()
     assert replayer.returncode == 0, err[-1500:]
-    assert "/qarm/joint_states: 751" in out and "joint_effort_cmd" not in out  # republished, and not that one
+    # Every recorded state republished (a lockstep state the controller was slow to answer goes out again,
+    # and is recorded again, on a busy host), and no command.
+    recorded = Bag(sorted(run.glob("*.mcap"))).counts()["/qarm/joint_states"]
+    assert recorded >= 751 and f"/qarm/joint_states: {recorded}" in out and "joint_effort_cmd" not in out
     assert sub.get_publisher_count() == 1  # the only command publisher on /arm9 is the live controller
     assert ctl.samples + ctl.bridged <= 751  # 1.5 s of states at 500 Hz, none answered twice
     assert cmds == sorted(set(cmds)) and cmds[-1] == ctl.last_out.stamp_ns == 1_500_000_000
