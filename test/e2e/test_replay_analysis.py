@@ -204,5 +204,7 @@ def test_replay_into_another_namespace_without_the_commands_drives_a_live_contro
     recorded = Bag(sorted(run.glob("*.mcap"))).counts()["/qarm/joint_states"]
     assert recorded >= 751 and f"/qarm/joint_states: {recorded}" in out and "joint_effort_cmd" not in out
     assert sub.get_publisher_count() == 1  # the only command publisher on /arm9 is the live controller
-    assert ctl.samples + ctl.bridged <= 751  # 1.5 s of states at 500 Hz, none answered twice
-    assert cmds == sorted(set(cmds)) and cmds[-1] == ctl.last_out.stamp_ns == 1_500_000_000
+    # In order; a state the recording holds twice is answered twice, with the same stamp. The distinct states
+    # answered and those bridged are at most the run's 751 (1.5 s at 500 Hz).
+    assert cmds == sorted(cmds) and cmds[-1] == ctl.last_out.stamp_ns == 1_500_000_000
+    assert ctl.samples + ctl.bridged <= recorded and len(set(cmds)) + ctl.bridged <= 751
