@@ -1,10 +1,17 @@
 """ament_python package qarm_ehgo: a QArm digital twin and the EHGO controller."""
 
+import os
+import sys
+import sysconfig
 from glob import glob
 
 from setuptools import find_packages, setup
 
 PACKAGE = "qarm_ehgo"
+# Gymnasium >= 1.0 loads no plugins: this .pth in site-packages registers qarm_ehgo/QArmTrack-v0 when
+# gymnasium is imported (ehgo_control/experiment/gym_registration.py). Where the prefix's
+# site-packages is not a site directory (a colcon install), it is inert.
+SITE_PACKAGES = os.path.relpath(sysconfig.get_path("purelib"), sys.prefix)
 EXECUTABLES = ["qarm_sim", "qarm_hil", "ehgo_controller", "trajectory", "recorder", "closed_loop", "foxglove_live"]
 
 setup(
@@ -25,9 +32,11 @@ setup(
         # ros2 run looks for <prefix>/lib/<package>/<executable>; pip ignores
         # install_scripts, so the launchers travel as data files.
         (f"lib/{PACKAGE}", [f"scripts/{exe}" for exe in EXECUTABLES]),
+        (SITE_PACKAGES, ["resource/qarm_ehgo_gym.pth"]),
     ],
     install_requires=["setuptools"],
-    entry_points={"pytest11": ["qarm_ehgo = ehgo_control.testing.plugin"]},
+    entry_points={"pytest11": ["qarm_ehgo = ehgo_control.testing.plugin"],
+                  "gymnasium.envs": ["qarm_ehgo = ehgo_control.experiment.gym_registration:register"]},
     zip_safe=False,
     maintainer="qarm_ehgo developers",
     maintainer_email="qarm-ehgo@example.org",

@@ -2,9 +2,10 @@
 through everything the package judges its controllers by.
 
     import gymnasium as gym
-    import ehgo_control.experiment.gym_env  # registers qarm_ehgo/QArmTrack-v0
     env = gym.make("qarm_ehgo/QArmTrack-v0", scenario="disturbance")
-    # or, importing it on the way: gym.make("ehgo_control.experiment.gym_env:qarm_ehgo/QArmTrack-v0")
+
+(registered when gymnasium is imported, in the package's pip install: experiment.gym_registration;
+elsewhere import this module first, or gym.make("ehgo_control.experiment.gym_env:qarm_ehgo/QArmTrack-v0")).
 
 The twin (qarm_sim.twin) in batch mode at its control rate (500 Hz), one step() per period:
 - observation (a Dict): `y`, the encoder angles (rad, 4); `reference`, the reference window the
@@ -40,12 +41,13 @@ from numpy.typing import NDArray
 from ehgo_control import scenarios
 from ehgo_control.control.gains import DEFAULT_SATURATION
 from ehgo_control.control.types import ControlStep, Reference
+from ehgo_control.experiment.gym_registration import ENV_ID as ENV_ID
+from ehgo_control.experiment.gym_registration import register
 from ehgo_control.experiment.studies import monte_carlo as mc
 from qarm_sim.kinematics import forward
 from qarm_sim.specs import JOINT_LOWER, JOINT_UPPER, N_ARM
 from qarm_sim.twin import QArmTwin
 
-ENV_ID = "qarm_ehgo/QArmTrack-v0"
 Vec = NDArray[np.float64]
 Observation = dict[str, Vec]
 Policy = Callable[[Observation], Sequence[float] | Vec]
@@ -151,12 +153,6 @@ class PolicyController:
         first, self.started = not self.started, True
         nan = np.full(len(u), np.nan)
         return ControlStep(stamp_ns, u, u_raw, ref.position - obs["y"], nan, obs["y"], nan, nan, first)
-
-
-def register() -> None:
-    """Register qarm_ehgo/QArmTrack-v0 (once)."""
-    if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point=cast("Any", QArmTrackEnv))
 
 
 register()

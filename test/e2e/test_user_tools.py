@@ -7,7 +7,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -139,6 +141,34 @@ def test_the_notebook_runs_against_runs_made_here(runs):
                 os.environ[k] = v
     text = "".join(str(o.get("text", "")) for c in nb.cells for o in c.get("outputs", []))
     assert "disturbance ehgo" in text and "twins drawn from" in text
+
+
+def python_blocks(doc: Path, heading: str) -> list[str]:
+    """The ```python blocks of one section of a doc, as a user would paste them."""
+    text = doc.read_text()
+    start = text.index(heading)
+    end = text.find("\n## ", start + len(heading))
+    return re.findall(r"```python\n(.*?)```", text[start:end if end > 0 else None], flags=re.S)
+
+
+def test_the_docs_python_examples_run_as_written_in_a_fresh_interpreter(runs, tmp_path):
+    """reference.md's "Your data in your tools" and own_controller.md's policy section, pasted into a fresh
+    interpreter (nothing imported first: the Gymnasium id is registered by the install), on runs made here."""
+    blocks = python_blocks(REPO / "docs" / "reference.md", "## Your data in your tools")
+    blocks += python_blocks(REPO / "docs" / "own_controller.md", "## 4. A policy")
+    assert len(blocks) == 2 and "load_run(" in blocks[0] and "QArmTrack-v0" in blocks[1]
+    code = blocks[0].replace("runs/<run>", str(runs["ehgo"])).replace('"runs/sweep"', repr(str(runs["ehgo"].parent)))
+    code += "\nprint('worst', sweep[sweep.t_s >= 2].groupby('run')['ee_error_m'].max().to_dict())\n"
+    code += blocks[1] + "\nprint('policy', truncated, info['tool_error_m'])\n"
+    env = {**os.environ, "PYTHONPATH": str(REPO / "docs" / "examples" / "pd_gravity")}
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path,
+                         env=env)
+    assert res.returncode == 0, res.stderr[-3000:]
+    worst = load_runs(runs["ehgo"].parent)
+    expected = worst[worst.t_s >= 2].groupby("run")["ee_error_m"].max().to_dict()
+    assert f"worst {expected}" in res.stdout
+    policy = res.stdout.split("policy ")[1].split()
+    assert policy[0] == "True" and float(policy[1]) < 0.02
 
 
 def test_a_policy_runs_through_run_experiment_as_batch_mode_runs_it(tmp_path):

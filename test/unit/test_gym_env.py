@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.metadata
+import subprocess
 import sys
 
 import gymnasium as gym
@@ -12,7 +14,7 @@ from gymnasium.utils.env_checker import check_env
 
 from ehgo_control.control.batch import run_batch
 from ehgo_control.control.controllers import load_factory
-from ehgo_control.experiment import gym_env
+from ehgo_control.experiment import gym_env, gym_registration
 from ehgo_control.experiment.studies import monte_carlo as mc
 from qarm_sim.kinematics import forward
 from qarm_sim.twin import QArmTwin, TwinConfig
@@ -27,6 +29,42 @@ def test_it_passes_gymnasium_s_checker_and_is_made_by_its_id():
                      duration_s=0.1)
     obs, _info = other.reset(seed=1)
     assert obs["reference"].shape == (3, 3, 4) and {"q", "qd", "y"} <= set(obs)
+
+
+def _fresh(code: str, **env: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                          cwd=REPO.parent, env={**__import__("os").environ, **env})
+
+
+def test_the_hook_registers_the_id_when_gymnasium_is_imported_and_imports_nothing_before():
+    res = _fresh(
+        "import sys\n"
+        "from ehgo_control.experiment import gym_registration as g\n"
+        "g.install_hook(); g.install_hook()\n"
+        "assert not {'gymnasium', 'numpy', 'mujoco', 'typing'} & set(sys.modules), sorted(sys.modules)\n"
+        "import gymnasium\n"
+        "assert g.ENV_ID in gymnasium.registry and 'mujoco' not in sys.modules\n"
+        "assert sum(isinstance(f, g._AfterGymnasium) for f in sys.meta_path) == 0\n"
+        "env = gymnasium.make(g.ENV_ID, duration_s=0.01)\n"
+        "print(type(env.unwrapped).__name__, env.reset(seed=3)[0]['y'].shape)\n",
+        PYTHONPATH=str(REPO), PYTHONNOUSERSITE="1")
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["QArmTrackEnv", "(4,)"]
+
+
+def test_the_installed_package_registers_the_id_in_a_fresh_interpreter():
+    """The issue's `gymnasium.make("qarm_ehgo/QArmTrack-v0")` with nothing imported first: the .pth the pip
+    install puts in site-packages, and the `gymnasium.envs` entry point for Gymnasium releases that load them."""
+    dist = importlib.metadata.distribution("qarm_ehgo")
+    points = [e for e in dist.entry_points if e.group == "gymnasium.envs"]
+    assert [(e.name, e.value) for e in points] == [("qarm_ehgo", "ehgo_control.experiment.gym_registration:register")]
+    assert any(str(f).endswith("qarm_ehgo_gym.pth") for f in dist.files or [])
+    res = _fresh("import gymnasium as gym\n"
+                 "env = gym.make('qarm_ehgo/QArmTrack-v0', scenario='disturbance', duration_s=0.02)\n"
+                 "obs, info = env.reset(seed=0)\n"
+                 "print(env.spec.entry_point, sorted(obs))\n")
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == [gym_registration.ENTRY_POINT, "['reference',", "'y']"]
 
 
 def test_a_seed_gives_the_same_episode_and_robustness_twin_i_is_scripts_robustness_s():

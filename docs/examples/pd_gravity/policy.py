@@ -1,7 +1,7 @@
 """The PD-with-gravity example as a policy (observation -> u), as a learned policy would be given, with no
 training: the Gymnasium environment runs it, and PolicyController puts it through everything else.
 
-    env = gym.make("qarm_ehgo/QArmTrack-v0")         # after import ehgo_control.experiment.gym_env
+    env = gym.make("qarm_ehgo/QArmTrack-v0")         # registered when gymnasium is imported
     obs, _ = env.reset(seed=0); u = policy(obs)      # a policy sees what the controller node sees
 
     ./scripts/robustness --twins 16 --controller-class docs/examples/pd_gravity/policy.py:make_controller
