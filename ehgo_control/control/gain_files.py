@@ -15,13 +15,16 @@ NODE = "ehgo_controller"
 
 
 def gains_path(gains: str) -> Path:
-    """config/<file> for a named gain set (paper, tuned, robust), else `gains` as a path to a params file."""
+    """config/<file> for a named gain set (paper, tuned, robust), else `gains` as a path to a params file,
+    else a file of config/ by its name (kalman_robust.yaml)."""
     if gains in GAINS_FILES:
         return config_dir() / GAINS_FILES[gains]
     path = Path(gains)
-    if not path.is_file():
-        raise GainError(f"gains {gains!r}: neither {' nor '.join(GAINS_FILES)} nor a file")
-    return path
+    if path.is_file():
+        return path
+    if path.name == gains and (config_dir() / gains).is_file():
+        return config_dir() / gains
+    raise GainError(f"gains {gains!r}: neither {' nor '.join(GAINS_FILES)} nor a file (here or in config/)")
 
 
 def file_values(path: Path) -> dict[str, Any]:

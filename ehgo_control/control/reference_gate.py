@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from ehgo_control.control.reference_buffer import ReferenceBuffer, Window
 from ehgo_control.control.types import Reference, Vec
@@ -23,10 +24,17 @@ WALL_WAIT_S = 0.04  # on the wall clock, the longest a sample waits for its refe
 LOCKSTEP, WALL = "lockstep", "wall"
 
 
-@dataclass
-class Pending:
+class Sample(NamedTuple):
+    """A measurement to compute: its stamp, the angles y and, where the arm sent one, the speed reading."""
+
     stamp_ns: int
     y: Vec
+    speed: Vec | None = None
+
+
+@dataclass
+class Pending:
+    sample: Sample
     since: float  # when the first sample that had to wait arrived
 
 
@@ -70,23 +78,23 @@ class ReferenceGate:
             return False
         return self.wait_for_reference or self.clock_mode != WALL
 
-    def add(self, window: Window) -> tuple[int, Vec] | None:
+    def add(self, window: Window) -> Sample | None:
         """A reference window arrived; the pending sample, if it now has its reference."""
         self.refs.add(window)
-        if self.pending is not None and self.refs.covers(self.pending.stamp_ns):
-            out = (self.pending.stamp_ns, self.pending.y)
+        if self.pending is not None and self.refs.covers(self.pending.sample.stamp_ns):
+            out = self.pending.sample
             self.pending = None
             return out
         return None
 
-    def sample(self, stamp_ns: int, y: Vec, now: float) -> tuple[int, Vec] | None:
-        """A measurement arrived: (stamp, y) to compute now, or None while it waits."""
+    def sample(self, stamp_ns: int, y: Vec, now: float, speed: Vec | None = None) -> Sample | None:
+        """A measurement arrived: the sample to compute now, or None while it waits (the newest one waits)."""
         if self.refs.covers(stamp_ns) or not self.should_wait() or self.stale_reference:
-            return stamp_ns, y
-        self.pending = Pending(stamp_ns, y, self.pending.since if self.pending is not None else now)
+            return Sample(stamp_ns, y, speed)
+        self.pending = Pending(Sample(stamp_ns, y, speed), self.pending.since if self.pending is not None else now)
         return self.check(now)
 
-    def check(self, now: float) -> tuple[int, Vec] | None:
+    def check(self, now: float) -> Sample | None:
         """The waiting sample, once it has waited its longest; else None."""
         if self.pending is None:
             return None
@@ -99,7 +107,7 @@ class ReferenceGate:
             limit = min(limit, WALL_WAIT_S)
         if now - self.pending.since <= limit:
             return None
-        out = (self.pending.stamp_ns, self.pending.y)
+        out = self.pending.sample
         self.pending = None
         if self.clock_mode is None:
             self.clock_mode = WALL  # no arm said: do not wait on every sample

@@ -53,7 +53,6 @@ from qarm_sim.twin import QArmTwin
 
 SUMMARY = ("The paper's EHGO + backstepping output-feedback controller (positions; mode kalman and the PID's "
            "pid_use_speed also take the servos' speed reading).")
-SPEEDS_KEPT = 64  # speed readings of samples not yet computed (the reference gate holds a few)
 
 
 class EhgoControllerNode(Node):
@@ -86,7 +85,6 @@ class EhgoControllerNode(Node):
         self.last_goal: np.ndarray | None = None  # position mode: the goal sent with last_out
         self.position = self.mode == "position"
         self.uses_speed = bool(getattr(self.core, "uses_speed", False))  # its step() takes the speed reading
-        self.speeds: dict[int, np.ndarray] = {}  # stamp -> speed reading, until the sample is computed
         self.answers = Answers(self, self.position)
         self.pub_diag = publisher(self, "controller_status")
         self.sigma = (SigmaTrue(publisher(self, "sigma_true"))
@@ -168,18 +166,14 @@ class EhgoControllerNode(Node):
             if self.last_out is not None:  # hold the last command
                 self._publish(stamp, self.last_out)
             return
-        if self.uses_speed:
-            if len(self.speeds) > SPEEDS_KEPT:
-                self.speeds.clear()
-            self.speeds[stamp] = measured_speeds(msg)
-        self._sample(stamp, y)
+        self._sample(stamp, y, measured_speeds(msg) if self.uses_speed else None)
 
-    def _sample(self, stamp: int, y: np.ndarray) -> None:
+    def _sample(self, stamp: int, y: np.ndarray, speed: np.ndarray | None = None) -> None:
         now = time.monotonic()
         back = self.watch.seen(now)
         if back:
             self.get_logger().info(back)
-        ready = self.gate.sample(stamp, y, now)
+        ready = self.gate.sample(stamp, y, now, speed)
         if ready is not None:
             self._compute(*ready)
 
@@ -196,7 +190,7 @@ class EhgoControllerNode(Node):
             self._compute(*ready)
 
     # -- control ---------------------------------------------------------------------------
-    def _compute(self, stamp: int, y: np.ndarray) -> None:
+    def _compute(self, stamp: int, y: np.ndarray, speed: np.ndarray | None = None) -> None:
         ref = self.gate.reference_for(stamp, y)
         if self.core is None:  # position mode: the servo controls, the goal is the reference
             zeros, nan = np.zeros(len(ARM_JOINTS)), np.full(len(ARM_JOINTS), np.nan)
@@ -206,7 +200,7 @@ class EhgoControllerNode(Node):
             if self.last_out is not None:
                 self.bridged += bridged_states(stamp - self.last_out.stamp_ns, self.period_ns)
             if self.uses_speed:
-                out = cast(SpeedController, self.core).step(stamp, y, ref, speed=self.speeds.pop(stamp, None))
+                out = cast(SpeedController, self.core).step(stamp, y, ref, speed=speed)
             else:
                 out = self.core.step(stamp, y, ref)
         if out.restarted and self.last_out is not None and stamp < self.last_out.stamp_ns:

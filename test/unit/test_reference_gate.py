@@ -47,6 +47,16 @@ def test_in_lockstep_a_sample_waits_for_its_reference_however_long():
     assert ("info", "the sim runs in lockstep: each sample waits for its reference") in said
 
 
+def test_a_waiting_sample_keeps_its_speed_reading_and_the_newest_sample_replaces_it():
+    g, _said = gate()
+    g.learn_clock("lockstep")
+    assert g.sample(0, Y, now=0.0, speed=Y + 0.5) is None
+    assert g.sample(2_000_000, Y + 1.0, now=0.0, speed=Y + 2.0) is None  # the newest waits
+    stamp, y, speed = g.add(window(0))
+    assert stamp == 2_000_000 and np.array_equal(y, Y + 1.0) and np.array_equal(speed, Y + 2.0)
+    assert g.sample(4_000_000, Y, now=0.0, speed=Y - 1.0).speed is not None  # covered: at once, with it
+
+
 def test_on_the_wall_clock_a_sample_waits_at_most_a_few_periods():
     g, _said = gate(wait_for_reference=True)
     g.learn_clock("wall")
@@ -65,8 +75,8 @@ def test_with_no_arm_and_no_reference_it_holds_the_present_pose_and_stops_waitin
     assert ("warning", "no reference arrived: holding the present pose until one does") in said
     held = g.reference_for(0, Y)
     assert np.array_equal(held.position, Y) and not held.velocity.any()
-    stamp, y = g.sample(2_000_000, Y + 1.0, now=0.7)  # no more waiting
-    assert stamp == 2_000_000 and np.array_equal(y, Y + 1.0)
+    stamp, y, speed = g.sample(2_000_000, Y + 1.0, now=0.7)  # no more waiting
+    assert stamp == 2_000_000 and np.array_equal(y, Y + 1.0) and speed is None
     assert np.array_equal(g.reference_for(2_000_000, Y + 1.0).position, Y)  # the first pose, held
     assert g.samples_before_first_reference == 2
 

@@ -33,7 +33,6 @@ from ehgo_control.experiment.reports.docs_blocks import replace_block
 from ehgo_control.experiment.studies import monte_carlo as mc
 from ehgo_control.experiment.studies.cluster import dask_client, layout
 from ehgo_control.experiment.studies.robustness import evaluate
-from qarm_ros.files import config_dir
 from qarm_ros.provenance import docs_dir, generated_by, git_commit
 from qarm_sim.specs import ENCODER_RESOLUTION
 from qarm_sim.twin import TwinConfig
@@ -73,7 +72,7 @@ class Entry:
 
 
 def parse_controllers(specs: Sequence[str]) -> list[Entry]:
-    """LABEL=MODE/GAINS (or MODE/GAINS) each; a bare file name is looked for in config/. ValueError if bad."""
+    """LABEL=MODE/GAINS (or MODE/GAINS) each, GAINS as gain_files.gains_path takes it. ValueError if bad."""
     out = []
     for spec in specs:
         label, _, rest = spec.rpartition("=")
@@ -81,19 +80,11 @@ def parse_controllers(specs: Sequence[str]) -> list[Entry]:
         if mode not in MODES or mode == "position":
             raise ValueError(f"--controllers {spec!r}: the mode must be one of {[m for m in MODES if m != 'position']}")
         gains = gains or "tuned"
-        if gains.endswith(".yaml") and not Path(gains).is_file():
-            gains = str(config_dir() / gains)
         controller_values(gains)  # refused now, in one line
         out.append(Entry(label or f"{mode}/{Path(gains).stem}", mode, gains))
     if len({e.label for e in out}) != len(out):
         raise ValueError("--controllers: two controllers share a label")
     return out
-
-
-def _shown(gains: str) -> str:
-    """A gain set as the docs name it: a file of config/ by its name, anything else as given."""
-    path = Path(gains)
-    return path.name if path.parent == config_dir() else gains
 
 
 def points(scenario_names: Sequence[str], levels: Sequence[float] = LEVELS, delays: Sequence[int] = DELAYS,
@@ -137,14 +128,13 @@ def summarise(scores: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return {k: interval(v) for k, v in values.items()}
 
 
-def run(entries: Sequence[Entry], pts: Sequence[Point], seeds: int, duration_s: float, transient_s: float,
-        client: Any = None, progress: bool = True) -> dict[str, dict[str, Any]]:
-    """point key -> label -> summarise() of its seeds."""
+def run(entries: Sequence[Entry], dists: Sequence[mc.Distributions], seeds: int, client: Any = None,
+        progress: bool = True) -> dict[str, dict[str, Any]]:
+    """point key (each distributions()'s source) -> label -> summarise() of its seeds."""
     out: dict[str, dict[str, Any]] = {}
-    for p in pts:
-        dist = distributions(p, seeds, duration_s, transient_s)
+    for dist in dists:
         scores = evaluate(dist, seeds, [(e.mode, e.gains) for e in entries], client, progress=progress)
-        out[p.key] = {e.label: summarise(scores[(e.mode, e.gains)]) for e in entries}
+        out[dist.source] = {e.label: summarise(scores[(e.mode, e.gains)]) for e in entries}
     return out
 
 
@@ -241,8 +231,7 @@ def main(argv: list[str] | None = None) -> int:
         for s in args.scenarios:
             scenarios.load(s)
         pts = points(args.scenarios, args.levels, args.delays)
-        for p in pts:
-            distributions(p, args.seeds, args.duration, 2.0)
+        dists = [distributions(p, args.seeds, args.duration, 2.0) for p in pts]
     except (ValueError, scenarios.ScenarioError) as exc:
         print(f"noise_study: error: {exc}", file=sys.stderr)
         return 2
@@ -252,10 +241,10 @@ def main(argv: list[str] | None = None) -> int:
           f"each, {layout(args.workers, args.scheduler)}; results in {out}", flush=True)
     t0 = time.perf_counter()
     with dask_client(args.workers, args.scheduler) as client:
-        results = run(entries, pts, args.seeds, args.duration, 2.0, client, progress=not args.no_progress)
+        results = run(entries, dists, args.seeds, client, progress=not args.no_progress)
     data = {"commit": git_commit(), "seeds": args.seeds, "duration_s": args.duration, "transient_s": 2.0,
             "controllers": [e.label for e in entries],
-            "gain_sets": {e.label: f"{e.mode}/{_shown(e.gains)}" for e in entries},
+            "gain_sets": {e.label: f"{e.mode}/{e.gains}" for e in entries},
             "points": [{"key": p.key, "scenario": p.scenario, "noise_counts": p.noise_counts,
                         "delay_steps": p.delay_steps} for p in pts],
             "results": results, "wall_s": time.perf_counter() - t0}
