@@ -56,6 +56,7 @@ def short_run(tmp_path_factory):
     return out, res
 
 
+@pytest.mark.xdist_group("short_run")  # one worker: the module's run is made once
 def test_short_run_records_and_meets_the_tuned_bounds(short_run):
     out, res = short_run
     assert res.returncode == 0, res.stdout + res.stderr
@@ -90,6 +91,7 @@ def test_short_run_records_and_meets_the_tuned_bounds(short_run):
     assert info["mjcf_sha256"] and info["scenario"] == "disturbance"
 
 
+@pytest.mark.xdist_group("short_run")  # one worker: the module's run is made once
 def test_observer_rerun_offline_reproduces_the_recorded_estimates(short_run):
     out, _res = short_run
     res = subprocess.run([str(REPO / "scripts" / "replay_run"), str(out), "--observer-only"],
@@ -107,6 +109,7 @@ def test_observer_rerun_offline_reproduces_the_recorded_estimates(short_run):
     assert float(line.split()[1]) > 1e-3  # other gains, other estimates
 
 
+@pytest.mark.xdist_group("short_run")  # one worker: the module's run is made once
 def test_analyze_run_draws_only_the_figures_asked_for(short_run, tmp_path):
     out, _res = short_run
     copy = tmp_path / "copy"
@@ -124,6 +127,7 @@ def test_analyze_run_draws_only_the_figures_asked_for(short_run, tmp_path):
         (out / "metrics.json").read_text())["ee_error_max_m"]
 
 
+@pytest.mark.xdist_group("short_run")  # one worker: the module's run is made once
 def test_analyze_run_compares_runs(short_run, tmp_path):
     out, _res = short_run
     other = tmp_path / "paper"

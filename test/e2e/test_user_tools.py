@@ -21,6 +21,9 @@ from conftest import REPO, RUN
 from ehgo_control.analysis.export import export_run, read_parquet_info, results_rows
 from ehgo_control.analysis.runs import COLUMNS, JOINT_COLUMNS, load_run, load_runs
 
+# One worker takes them all (pytest-xdist's loadgroup): the runs they share are made once.
+pytestmark = pytest.mark.xdist_group("user_tools")
+
 ANALYZE = RUN.replace("run_experiment", "analyze_run")
 ROBUSTNESS = RUN.replace("run_experiment", "robustness")
 
