@@ -13,10 +13,9 @@ import importlib.util
 import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 from ehgo_control.control.baselines import PidController, pid_gains_from
-from ehgo_control.control.computed_torque import ComputedTorque
 from ehgo_control.control.controller import EhgoController
 from ehgo_control.control.gains import gains_from
 from ehgo_control.control.kalman import KalmanTuning
@@ -25,7 +24,9 @@ from ehgo_control.control.observer import CASCADE_RATIO
 from ehgo_control.control.types import Controller
 from qarm_ros.files import config_dir
 from qarm_sim.specs import N_ARM
-from qarm_sim.twin import QArmTwin, TwinConfig
+
+if TYPE_CHECKING:
+    from qarm_sim.twin import QArmTwin, TwinConfig
 
 MODES = ("ehgo", "no_sigma", "cascade", "model", "kalman", "pid", "computed_torque", "position")
 NOMINAL_MODEL = "nominal_model.yaml"  # the identified model of mode model (scripts/identify writes it)
@@ -99,6 +100,8 @@ def kalman_tunings(values: Mapping[str, Any], n: int) -> list[KalmanTuning]:
 
 def oracle_config(values: Mapping[str, Any]) -> TwinConfig:
     """The twin the computed-torque oracle believes in, from its oracle_* values."""
+    from qarm_sim.twin import TwinConfig  # MuJoCo: only the oracle needs it (0.2 s of a node's start)
+
     return TwinConfig.from_params({sim: values[key] for key, sim in ORACLE_KEYS.items() if key in values})
 
 
@@ -119,6 +122,9 @@ def make_controller(mode: str, values: Mapping[str, Any], oracle_twin: QArmTwin 
         nominal = nominal_load(nominal_path(str(v.get("nominal_model", "")))) if v.get("pid_nominal") else None
         return PidController(pid_gains_from(v), use_speed=bool(v.get("pid_use_speed", False)), nominal=nominal)
     if mode == "computed_torque":
+        from ehgo_control.control.computed_torque import ComputedTorque  # MuJoCo, as oracle_config
+        from qarm_sim.twin import QArmTwin  # as oracle_config
+
         twin = oracle_twin if oracle_twin is not None else QArmTwin(oracle_config(v))
         return ComputedTorque(twin, gains_from(v), twin.config.xi, twin.config.disturbance)
     if mode == "position":

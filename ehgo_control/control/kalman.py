@@ -27,7 +27,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import expm, solve_discrete_are
 
 from ehgo_control.control.gains import JointGains
 from qarm_sim.sensors import SPEED_DELAY_STEPS, SPEED_FILTER_HZ
@@ -78,6 +77,8 @@ class KalmanModel:
 
 def extended_model(mu: float, t: KalmanTuning) -> tuple[Vec, Vec, Vec]:
     """(Ad, Bd, Qd) of (eta1, eta2, sigma) over one period: exact ZOH, Van Loan's process noise."""
+    from scipy.linalg import expm  # 0.4 s of import: a controller node of another mode starts without it
+
     h = t.period_s
     a = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
     b = np.array([0.0, 1.0 / mu, 0.0])
@@ -94,6 +95,10 @@ def extended_model(mu: float, t: KalmanTuning) -> tuple[Vec, Vec, Vec]:
 
 
 def kalman_model(mu: float, t: KalmanTuning) -> KalmanModel:
+    """The extended model augmented with the servo's speed reading (its low-pass and delay line), and its
+    steady-state filter gains from the discrete Riccati equation, with the reading and without."""
+    from scipy.linalg import solve_discrete_are  # as in extended_model
+
     ad, bd, qd = extended_model(mu, t)
     d = t.delay_steps
     n = 4 + d

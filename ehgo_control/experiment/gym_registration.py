@@ -38,6 +38,8 @@ def register() -> None:
 class _AfterGymnasium:
     """A meta-path finder that lets the other finders find `gymnasium`, then registers after its body ran."""
 
+    qarm_ehgo_gym = True  # what install_hook recognises it by (a forgotten module's class is another object)
+
     def find_spec(self, fullname: str, path: Sequence[str] | None, target: ModuleType | None = None
                   ) -> ModuleSpec | None:
         if fullname != HOOKED:
@@ -68,9 +70,17 @@ class _AfterGymnasium:
         return spec
 
 
-def install_hook() -> None:
-    """Register ENV_ID when Gymnasium is imported (at once if it already is); the `.pth` file's call."""
+def install_hook(forget: bool = False) -> None:
+    """Register ENV_ID when Gymnasium is imported (at once if it already is); the `.pth` file's call.
+
+    `forget` (the .pth's) takes this module and its packages out of sys.modules again, so that the
+    interpreter's later imports of ehgo_control find the copy its sys.path names then (a checkout
+    before the installed package), not the one site-packages gave at start.
+    """
     if HOOKED in sys.modules:
         register()
-    elif not any(isinstance(f, _AfterGymnasium) for f in sys.meta_path):
+    elif not any(getattr(f, "qarm_ehgo_gym", False) for f in sys.meta_path):
         sys.meta_path.insert(0, _AfterGymnasium())
+    if forget:
+        for name in (__name__, __name__.rpartition(".")[0], __name__.partition(".")[0]):
+            sys.modules.pop(name, None)

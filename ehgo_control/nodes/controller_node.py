@@ -24,7 +24,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from ehgo_control.control.controller import bridged_states
-from ehgo_control.control.controllers import make_controller, oracle_config
+from ehgo_control.control.controllers import make_controller
 from ehgo_control.control.gains import GainError, mu_of
 from ehgo_control.control.reference_gate import ReferenceGate
 from ehgo_control.control.types import ControlStep, SpeedController, Tunable
@@ -49,7 +49,6 @@ from qarm_ros.params import declare_all, set_sim_time_default
 from qarm_ros.realtime import set_realtime_priority
 from qarm_ros.stamps import set_stamp, stamp_to_ns
 from qarm_ros.topics import publisher, subscription
-from qarm_sim.twin import QArmTwin
 
 SUMMARY = ("The paper's EHGO + backstepping output-feedback controller (positions; mode kalman and the PID's "
            "pid_use_speed also take the servos' speed reading).")
@@ -64,12 +63,13 @@ class EhgoControllerNode(Node):
         if problem:
             raise UserError(f"ehgo_controller: {problem}")
         self.mode = str(self.values["mode"])
-        self.oracle_twin = QArmTwin(oracle_config(self.values)) if self.mode == "computed_torque" else None
         try:
-            self.core = cast("Tunable | None", make_controller(self.mode, self.values, self.oracle_twin))
+            self.core = cast("Tunable | None", make_controller(self.mode, self.values))
             self.mu = mu_of(self.values)  # the input gains in effect (eq. 3), kept with the parameters
         except (GainError, ValueError) as exc:
             raise UserError(f"ehgo_controller: {exc}") from None
+        # computed_torque's model twin, fed with ground_truth (made by make_controller: MuJoCo only for it)
+        self.oracle_twin = getattr(self.core, "twin", None) if self.mode == "computed_torque" else None
         self.add_on_set_parameters_callback(self._on_set)
         self.problems = ThrottledLog(self.get_logger())
         self.say = leveled(self.get_logger())

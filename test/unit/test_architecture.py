@@ -139,3 +139,12 @@ def test_the_analysis_loads_no_physics_engine_and_no_linear_algebra_it_does_not_
             "print(sorted(m for m in ('mujoco', 'scipy.linalg', 'matplotlib', 'rclpy') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_the_controller_node_starts_without_the_physics_engine_and_the_riccati_solver():
+    """Start-up (issue 28): MuJoCo (0.2 s of import) is for the computed-torque oracle and scipy.linalg (0.4 s)
+    for mode kalman's gains; a controller node of the other modes imports neither."""
+    code = ("import sys, ehgo_control.nodes.controller_node; "
+            "print(sorted(m for m in ('mujoco', 'scipy.linalg', 'matplotlib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO)
+    assert out.stdout.strip() == "[]", out.stdout
