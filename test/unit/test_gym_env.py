@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import importlib.metadata
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -31,9 +33,9 @@ def test_it_passes_gymnasium_s_checker_and_is_made_by_its_id():
     assert obs["reference"].shape == (3, 3, 4) and {"q", "qd", "y"} <= set(obs)
 
 
-def _fresh(code: str, **env: str) -> subprocess.CompletedProcess[str]:
+def _fresh(code: str, cwd: Path = REPO.parent, **env: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
-                          cwd=REPO.parent, env={**__import__("os").environ, **env})
+                          cwd=cwd, env={**os.environ, **env})
 
 
 def test_the_hook_registers_the_id_when_gymnasium_is_imported_and_imports_nothing_before():
@@ -65,6 +67,10 @@ def test_the_installed_package_registers_the_id_in_a_fresh_interpreter():
                  "print(env.spec.entry_point, sorted(obs))\n")
     assert res.returncode == 0, res.stderr
     assert res.stdout.split() == [gym_registration.ENTRY_POINT, "['reference',", "'y']"]
+    # what the .pth imported at start is forgotten: in the checkout, python imports the checkout's package
+    res = _fresh("import ehgo_control, gymnasium\n"
+                 "print(ehgo_control.__file__, 'qarm_ehgo/QArmTrack-v0' in gymnasium.registry)", cwd=REPO)
+    assert res.returncode == 0 and res.stdout.split() == [str(REPO / "ehgo_control" / "__init__.py"), "True"], res
 
 
 def test_a_seed_gives_the_same_episode_and_robustness_twin_i_is_scripts_robustness_s():
