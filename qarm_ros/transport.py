@@ -1,5 +1,5 @@
 """DDS transport settings every process of the package starts with: non-blocking UDP sends, and
-the isolation of a run's graph (its own domain, localhost-only discovery)."""
+the isolation of a run's graph (its own domain, localhost-only discovery, quick announcements)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import os
 import random
 import time
 from collections.abc import MutableMapping
+from pathlib import Path
 
 # Fast DDS's own transports (shared memory and UDPv4), with UDP sends that never wait: on a full
 # socket the datagram counts as lost and reliable topics repair it. With the default blocking
@@ -14,12 +15,32 @@ from collections.abc import MutableMapping
 # answer ARP holds the socket's whole send buffer), and the arm's loop with it. (Under
 # ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST rmw_fastrtps picks a loopback UDP transport of its own.)
 NONBLOCKING_TRANSPORTS = ("FASTDDS_BUILTIN_TRANSPORTS", "DEFAULT?non_blocking=true")
-TRANSPORT_SETTINGS = ("FASTDDS_BUILTIN_TRANSPORTS", "FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+PROFILE_FILES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")  # Fast DDS 2.x, 3.x
+TRANSPORT_SETTINGS = ("FASTDDS_BUILTIN_TRANSPORTS", *PROFILE_FILES)
+DISCOVERY_PROFILE = "fastdds_discovery.xml"  # config/: participants announce every 0.25 s (not 3 s)
+
+
+def discovery_profile() -> str:
+    """The package's own Fast DDS profile (DISCOVERY_PROFILE): it configures discovery, not transports."""
+    from qarm_ros.files import config_dir  # YAML and the ament index: not for every node's start
+
+    return str(config_dir() / DISCOVERY_PROFILE)
+
+
+def quick_discovery(env: MutableMapping[str, str]) -> bool:
+    """Point Fast DDS at DISCOVERY_PROFILE in `env` (before rclpy.init) unless a profile file is set there
+    (the user's own); True if set. A run's nodes then find each other within 0.25 s of starting."""
+    if any(k in env for k in PROFILE_FILES):
+        return False
+    env.update(dict.fromkeys(PROFILE_FILES, discovery_profile()))
+    return True
 
 
 def nonblocking_sends(env: MutableMapping[str, str]) -> bool:
-    """Set NONBLOCKING_TRANSPORTS in `env` (before rclpy.init) unless transports are configured there; True if set."""
-    if any(k in env for k in TRANSPORT_SETTINGS):
+    """Set NONBLOCKING_TRANSPORTS in `env` (before rclpy.init) unless transports are configured there; True if set.
+    The package's own discovery profile configures no transport, so it does not count."""
+    if any(k in env and not (k in PROFILE_FILES and Path(env[k]).name == DISCOVERY_PROFILE)
+           for k in TRANSPORT_SETTINGS):
         return False
     env[NONBLOCKING_TRANSPORTS[0]] = NONBLOCKING_TRANSPORTS[1]
     return True
@@ -42,7 +63,8 @@ def isolated_env(env: MutableMapping[str, str], low: int = 110, high: int = 200,
                  discovery: str = "LOCALHOST") -> MutableMapping[str, str]:
     """`env` for a private DDS graph: a random ROS_DOMAIN_ID in [low, high] (unless one is set and
     `keep_domain`), discovery limited to `discovery` (set only if absent, unless `keep_domain` is
-    False) and no static peers from outside. Changed in place and returned."""
+    False), no static peers from outside and quick announcements (quick_discovery). Changed in place
+    and returned."""
     if not keep_domain or "ROS_DOMAIN_ID" not in env:
         env["ROS_DOMAIN_ID"] = str(random_domain(low, high))
     if keep_domain:
@@ -51,4 +73,5 @@ def isolated_env(env: MutableMapping[str, str], low: int = 110, high: int = 200,
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery
         env.pop("ROS_STATIC_PEERS", None)
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    quick_discovery(env)
     return env

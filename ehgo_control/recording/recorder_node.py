@@ -62,6 +62,9 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "loop_qos": LOOP_QOS_PARAM,
 }
 SUMMARY = "Records the namespace's topics to a rosbag2-compatible MCAP bag."
+TICK_S = 0.05  # discovery and recorder_status: at this period for the first START_TICKS,
+START_TICKS = 200  # (10 s: the graph coming up)
+SLOW_TICKS = 10  # then every 10th (0.5 s)
 
 
 def default_output_dir(scenario: str) -> Path:
@@ -123,9 +126,8 @@ class RecorderNode(Node):
         self.pub_progress = publisher(self, PROGRESS_TOPIC)
         self.pub_status = publisher(self, "recorder_status")
         self.mirror = RawMirror(self, self._open)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(0.5, self._discover, clock=steady)
-        self.create_timer(0.5, self._status, clock=steady)
+        self.ticks = 0
+        self.create_timer(TICK_S, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _write_run_info(self, p: dict[str, Any]) -> None:
         try:
@@ -177,6 +179,14 @@ class RecorderNode(Node):
         self.taken[slot] += 1
         if sum(self.taken) % PROGRESS_EVERY == 0:
             self.pub_progress.publish(UInt64MultiArray(data=list(self.taken)))
+
+    def _tick(self) -> None:
+        """Discover and say what is matched: every TICK_S while the run starts (the sim and the runner wait
+        on it, so each tick of latency is start-up time), every SLOW_TICKS after."""
+        self.ticks += 1
+        if self.ticks <= START_TICKS or self.ticks % SLOW_TICKS == 0:
+            self._discover()
+            self._status()
 
     def _discover(self) -> None:
         if self.parent_pid and os.getppid() != self.parent_pid:

@@ -107,13 +107,25 @@ def test_where_a_tool_is_missing_the_reason_is_one_line(monkeypatch):
 
 
 def test_our_nodes_send_without_blocking_unless_transports_are_configured():
-    from qarm_ros.transport import NONBLOCKING_TRANSPORTS, TRANSPORT_SETTINGS, nonblocking_sends
+    from qarm_ros.transport import (
+        NONBLOCKING_TRANSPORTS,
+        PROFILE_FILES,
+        TRANSPORT_SETTINGS,
+        nonblocking_sends,
+        quick_discovery,
+    )
 
     env: dict[str, str] = {}
     assert nonblocking_sends(env) and env == dict([NONBLOCKING_TRANSPORTS])
     for key in TRANSPORT_SETTINGS:  # the user's own transport set-up is left alone
         env = {key: "theirs"}
         assert not nonblocking_sends(env) and env == {key: "theirs"}
+    env = {}  # the package's discovery profile configures no transport: the sends are still made non-blocking
+    assert quick_discovery(env) and set(env) == set(PROFILE_FILES) and Path(env[PROFILE_FILES[0]]).is_file()
+    assert nonblocking_sends(env) and env[NONBLOCKING_TRANSPORTS[0]] == NONBLOCKING_TRANSPORTS[1]
+    for key in PROFILE_FILES:  # a profile of the user's own is theirs: neither is touched
+        env = {key: "theirs.xml"}
+        assert not quick_discovery(env) and not nonblocking_sends(env) and env == {key: "theirs.xml"}
 
 
 def _nonblocking_udp_sockets(extra_env: dict[str, str]) -> int:

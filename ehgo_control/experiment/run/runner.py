@@ -53,7 +53,7 @@ from ehgo_control.viewing.video import VideoOptions
 from qarm_ros.files import config_dir, params_file, params_file_values
 from qarm_ros.interface import HIL_ARM
 from qarm_ros.provenance import git_commit, utc_stamp
-from qarm_ros.transport import isolated_env
+from qarm_ros.transport import PROFILE_FILES, isolated_env
 from qarm_sim.hil.settings import PARAMS as HIL_PARAMS
 
 __all__ = ["ARMS", "ExperimentError", "RunSpec", "find_executable", "run_one"]
@@ -193,7 +193,8 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
         files[arm] = node_params(cfg / "qarm_hil.yaml", arm, hil_twin_params(sim_over, twin_file))
     env = dict(isolated_env(os.environ.copy()))
     env["QARM_EHGO_RUN_INFO"] = json.dumps(run_info)
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", *PROFILE_FILES)
+                       if k in env})
     procs: list[NodeProc] = []
     watcher: GraphWatcher | None = None
     fault: RunFault | None = None
