@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ehgo_control.analysis.figure_names import FIGURES
+from ehgo_control.analysis.figure_pool import FigurePool
 from ehgo_control.analysis.measure import measure
 from ehgo_control.analysis.report import claims_table, markdown_table, summary_row
 from ehgo_control.analysis.run import Run, load
@@ -27,9 +28,11 @@ FAULT_FILE = "fault.txt"  # in a run folder: the one line of the fault that stop
 
 
 def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoOptions | None = None,
-            run: Run | None = None, export: Sequence[str] = (), which: Sequence[str] = FIGURES) -> dict[str, Any]:
+            run: Run | None = None, export: Sequence[str] = (), which: Sequence[str] = FIGURES,
+            pool: FigurePool | None = None) -> dict[str, Any]:
     """The whole pipeline for one run (read from `path` unless given): its metrics, with the paths written;
-    `export`: formats of analysis.export to write the run's frame in (RUN/export/); `which`: the figures drawn."""
+    `export`: formats of analysis.export to write the run's frame in (RUN/export/); `which`: the figures drawn;
+    `pool`: worker processes that draw them (analysis.figure_pool), else this process does."""
     run = run or load(path)
     measured = measure(run)
     metrics = measured.values
@@ -41,10 +44,13 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
         rec = RecordedRun(run, measured)
         metrics["exports"] = [str(export_run(rec, fmt)) for fmt in export]
     if figures:
-        from ehgo_control.analysis.figures import draw_all  # matplotlib: loaded only when figures are drawn
+        title = f"{metrics['scenario']} / {metrics['gains']}"
+        if pool is not None:
+            metrics["figures"] = pool.draw(run.data, measured.sigma, folder / "figures", title, which)
+        else:
+            from ehgo_control.analysis.figures import draw_all  # matplotlib: loaded only when figures are drawn
 
-        metrics["figures"] = draw_all(run, measured, folder / "figures", f"{metrics['scenario']} / {metrics['gains']}",
-                                      which)
+            metrics["figures"] = draw_all(run, measured, folder / "figures", title, which)
     if (folder / FAULT_FILE).is_file():  # the runner's: the fault that stopped the run
         metrics["fault"] = (folder / FAULT_FILE).read_text().strip()
     out = folder / "metrics.json"

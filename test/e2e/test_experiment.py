@@ -7,6 +7,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -125,6 +126,45 @@ def test_analyze_run_draws_only_the_figures_asked_for(short_run, tmp_path):
     assert list(json.loads((copy / "metrics.json").read_text())["figures"]) == ["fig3_path", "fig8_control"]
     assert json.loads((copy / "metrics.json").read_text())["ee_error_max_m"] == json.loads(
         (out / "metrics.json").read_text())["ee_error_max_m"]
+
+
+POOLED = """
+import os, sys
+from pathlib import Path
+from ehgo_control.analysis import figure_pool
+from ehgo_control.analysis.analyze import analyze
+pool = figure_pool.FigurePool()
+pool.warm()
+if sys.argv[2] == "kill":  # the workers die before drawing: this process draws them
+    pids = [pool._pool.submit(figure_pool._ready).result() for _ in range(pool.workers)]
+    for pid in set(pids):
+        os.kill(pid, 9)
+analyze(Path(sys.argv[1]), quiet=True, pool=pool)
+print("workers", pool.workers)
+"""
+
+
+@pytest.mark.xdist_group("short_run")  # one worker: the module's run is made once
+@pytest.mark.parametrize("workers", ["live", "kill"])
+def test_figures_drawn_by_workers_are_the_ones_drawn_here(short_run, tmp_path, workers):
+    """analysis.figure_pool (run_experiment's): the same files byte for byte; dead workers cost only time."""
+    if (os.cpu_count() or 1) < 2:
+        pytest.skip("one core: the figures are drawn in the process itself")
+    out, _res = short_run
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for f in [*out.glob("*.mcap"), out / "metadata.yaml"]:
+        shutil.copy(f, copy)
+    shutil.copytree(out / "params", copy / "params")
+    res = subprocess.run([sys.executable, "-c", POOLED, str(copy), workers], capture_output=True, text=True,
+                         timeout=180, cwd=REPO)
+    assert res.returncode == 0, res.stderr[-3000:]
+    if workers == "live":
+        assert "workers 2" in res.stdout and "drawn in this process" not in res.stderr
+    else:
+        assert "drawn in this process" in res.stderr
+    for name in ("fig3_path", "fig4_joints", "fig5_estimates", "fig6_xy", "fig8_control"):
+        assert (copy / "figures" / f"{name}.png").read_bytes() == (out / "figures" / f"{name}.png").read_bytes(), name
 
 
 @pytest.mark.xdist_group("short_run")  # one worker: the module's run is made once

@@ -24,6 +24,7 @@ from typing import Any
 
 import yaml
 
+from ehgo_control.analysis import figure_pool
 from ehgo_control.analysis.analyze import FAULT_FILE, analyze
 from ehgo_control.control.controllers import MODES, ORACLE_KEYS
 from ehgo_control.control.gain_files import GAINS_FILES as GAINS
@@ -226,6 +227,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             wait_first_answer(watcher, "joint_position_cmd" if spec.controller == "position" else "joint_effort_cmd",
                               procs)
             watcher.unpause()
+            figure_pool.shared().warm()  # its workers import matplotlib while the loop steps
         except ExperimentError as exc:  # a wait that failed is named by the node behind it, when one is
             fault = exc if isinstance(exc, RunFault) else fault_of(procs)
             if fault is None:
@@ -257,7 +259,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             # The run itself completed and its bag is finished; say so, but keep the results.
             sys.stderr.write(f"warning: node {p.name} did not stop cleanly on SIGINT "
                              f"(exit code {p.proc.returncode}); its log: {p.log}\n")
-    metrics = analyze(folder, figures=True, quiet=True, video=spec.video)
+    metrics = analyze(folder, figures=True, quiet=True, video=spec.video, pool=figure_pool.shared())
     return folder, metrics
 
 

@@ -1,0 +1,119 @@
+"""A run's figures drawn side by side in worker processes that were made ready while the run stepped.
+
+Drawing the five figures of a run (analysis.figures) takes about 2.7 s on one core, and importing
+matplotlib about 0.8 s more; after a run the cores are free. `FigurePool.warm()` starts a forkserver
+that imports analysis.figures (and matplotlib) and its workers, in the background, while the loop
+steps; `draw()` then gives each worker figures to draw, and the caller waits only for the slowest.
+A worker that fails (or a pool that cannot start) costs nothing but the time: the figures are then
+drawn here, one after another, as without a pool.
+
+multiprocessing's workers import the caller's main module again (as __mp_main__): a script without a
+main guard would run twice. So the pool runs only under the package's own commands (`python -m
+ehgo_control...`, guarded) or where the main module is no file (`python -c`, a notebook).
+"""
+
+from __future__ import annotations
+
+import atexit
+import multiprocessing
+import os
+import sys
+from collections.abc import Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from ehgo_control.analysis.figure_names import FIGURES
+
+PRELOAD = "ehgo_control.analysis.figures"
+WORKERS = 2
+
+
+def _ready() -> int:
+    """A worker's first task: it exists, with matplotlib imported (the forkserver's preload)."""
+    return os.getpid()
+
+
+def _draw_one(run: Any, sigma: Any, out: Path, title: str, name: str) -> dict[str, str]:
+    from ehgo_control.analysis.figures import draw  # the preload: already imported in a worker
+
+    return draw(run, sigma, out, title, [name])
+
+
+def main_is_safe() -> bool:
+    """Whether workers may import the main module again (see the module's docstring)."""
+    main = sys.modules.get("__main__")
+    name = str(getattr(getattr(main, "__spec__", None), "name", "") or "")
+    return name.startswith("ehgo_control.") or (main is not None and not hasattr(main, "__file__"))
+
+
+class FigurePool:
+    """Up to WORKERS processes for a run's figures (none on a machine with one core)."""
+
+    def __init__(self, workers: int = WORKERS) -> None:
+        self.workers = max(0, min(workers, (os.cpu_count() or 1)))
+        self._pool: ProcessPoolExecutor | None = None
+
+    def warm(self) -> None:
+        """Start the workers now (they import matplotlib in the background); at most once."""
+        if self._pool is not None or self.workers < 2:
+            return
+        if not main_is_safe():
+            self.workers = 0
+            return
+        try:
+            ctx = multiprocessing.get_context("forkserver")
+            ctx.set_forkserver_preload([PRELOAD])
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx)
+            for _ in range(self.workers):
+                self._pool.submit(_ready)
+        except (OSError, ValueError, RuntimeError) as exc:
+            sys.stderr.write(f"note: figures drawn in this process ({exc})\n")
+            self.workers, self._pool = 0, None
+
+    def draw(self, run: Any, sigma: Any, out: Path, title: str, which: Sequence[str] = FIGURES) -> dict[str, str]:
+        """analysis.figures.draw, each figure in a worker (in this process without a pool, or if one fails)."""
+        from ehgo_control.analysis.figure_names import check_names
+
+        names = check_names(which)
+        self.warm()
+        if self._pool is None or len(names) < 2:
+            from ehgo_control.analysis.figures import draw  # matplotlib: here only without workers
+
+            return draw(run, sigma, out, title, names)
+        out.mkdir(parents=True, exist_ok=True)
+        futures: dict[str, Future[dict[str, str]]] = {}
+        drawn: dict[str, str] = {}
+        try:
+            for n in names:
+                futures[n] = self._pool.submit(_draw_one, run, sigma, out, title, n)
+        except Exception as exc:  # a pool already broken: no more workers
+            sys.stderr.write(f"note: figures drawn in this process (workers: {exc})\n")
+            self.close(wait=False)
+        for name in names:
+            try:
+                drawn.update(futures[name].result())
+            except Exception as exc:  # not submitted, or its worker failed: drawn here
+                if name in futures:
+                    sys.stderr.write(f"note: figure {name} drawn in this process (worker: {exc})\n")
+                from ehgo_control.analysis.figures import draw  # as above
+
+                drawn.update(draw(run, sigma, out, title, [name]))
+        return {n: drawn[n] for n in names}
+
+    def close(self, wait: bool = True) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=wait, cancel_futures=True)
+            self._pool, self.workers = None, 0
+
+
+_SHARED: FigurePool | None = None
+
+
+def shared() -> FigurePool:
+    """This process's pool (one for every run it makes), closed when the process exits."""
+    global _SHARED
+    if _SHARED is None:
+        _SHARED = FigurePool()
+        atexit.register(_SHARED.close)
+    return _SHARED
