@@ -23,7 +23,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from ehgo_control.analysis.figure_names import FIGURES
+from ehgo_control.analysis.figure_names import FIGURES, check_names
 
 PRELOAD = "ehgo_control.analysis.figures"
 WORKERS = 2
@@ -73,8 +73,6 @@ class FigurePool:
 
     def draw(self, run: Any, sigma: Any, out: Path, title: str, which: Sequence[str] = FIGURES) -> dict[str, str]:
         """analysis.figures.draw, each figure in a worker (in this process without a pool, or if one fails)."""
-        from ehgo_control.analysis.figure_names import check_names
-
         names = check_names(which)
         self.warm()
         if self._pool is None or len(names) < 2:
