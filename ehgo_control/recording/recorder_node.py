@@ -62,9 +62,10 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "loop_qos": LOOP_QOS_PARAM,
 }
 SUMMARY = "Records the namespace's topics to a rosbag2-compatible MCAP bag."
-TICK_S = 0.05  # discovery and recorder_status: at this period for the first START_TICKS,
-START_TICKS = 200  # (10 s: the graph coming up)
-SLOW_TICKS = 10  # then every 10th (0.5 s)
+TICK_S = 0.05  # discovery and recorder_status: at this period while the graph comes up (at most
+START_TICKS = 200  # 10 s, and until STEPPING messages of the loop's topics were taken),
+STEPPING = 200
+SLOW_TICKS = 10  # then every 10th (0.5 s): the loop's CPU is not spent on them
 
 
 def default_output_dir(scenario: str) -> Path:
@@ -182,9 +183,10 @@ class RecorderNode(Node):
 
     def _tick(self) -> None:
         """Discover and say what is matched: every TICK_S while the run starts (the sim and the runner wait
-        on it, so each tick of latency is start-up time), every SLOW_TICKS after."""
+        on it, so each tick of latency is start-up time), every SLOW_TICKS once the loop steps."""
         self.ticks += 1
-        if self.ticks <= START_TICKS or self.ticks % SLOW_TICKS == 0:
+        starting = self.ticks <= START_TICKS and sum(self.taken) < STEPPING
+        if starting or self.ticks % SLOW_TICKS == 0:
             self._discover()
             self._status()
 
