@@ -8,7 +8,8 @@ then the payload (here the ROS 2 CDR bytes foxglove_live serves).
 foxglove-sdk's server (rust/foxglove/src/websocket/connected_client.rs, advertise_channels) sends
 an advertisement before it adds the channels to the client's map; a client that answers at once
 can be told "Unknown channel ID: N" for a channel it was just offered. This client subscribes
-again to such a channel, up to RESUBSCRIBE times, and records an error past that.
+again to such a channel, RETRY_S apart (the server's map may be filled only after the client's next
+few messages), up to RESUBSCRIBE times, and records an error past that.
 """
 
 from __future__ import annotations
@@ -16,10 +17,12 @@ from __future__ import annotations
 import json
 import struct
 import threading
+import time
 from collections import Counter
 from typing import Any, cast
 
-RESUBSCRIBE = 20
+RESUBSCRIBE = 200
+RETRY_S = 0.01  # 20 immediate retries were once all refused in a quiet suite run: a 2 s window instead
 UNKNOWN = "Unknown channel ID: "
 
 
@@ -72,6 +75,7 @@ class FoxgloveClient(threading.Thread):
                                 continue  # unadvertised since
                             if retries[cid] > RESUBSCRIBE:
                                 raise RuntimeError(f"the server kept refusing channel {cid}: {op['message']}")
+                            time.sleep(RETRY_S)
                             subscribe([cid])
                     elif msg[0] == 1:
                         (sub,) = struct.unpack_from("<I", msg, 1)
