@@ -34,10 +34,11 @@ def _ready() -> int:
     return os.getpid()
 
 
-def _draw_one(run: Any, sigma: Any, out: Path, title: str, name: str) -> dict[str, str]:
-    from ehgo_control.analysis.figures import draw  # the preload: already imported in a worker
+def _draw_here(run: Any, sigma: Any, out: Path, title: str, names: Sequence[str]) -> dict[str, str]:
+    """analysis.figures.draw in this process: a worker's task, or the fallback without one."""
+    from ehgo_control.analysis.figures import draw  # matplotlib: preloaded in a worker, here only when needed
 
-    return draw(run, sigma, out, title, [name])
+    return draw(run, sigma, out, title, names)
 
 
 def main_is_safe() -> bool:
@@ -76,15 +77,13 @@ class FigurePool:
         names = check_names(which)
         self.warm()
         if self._pool is None or len(names) < 2:
-            from ehgo_control.analysis.figures import draw  # matplotlib: here only without workers
-
-            return draw(run, sigma, out, title, names)
+            return _draw_here(run, sigma, out, title, names)
         out.mkdir(parents=True, exist_ok=True)
         futures: dict[str, Future[dict[str, str]]] = {}
         drawn: dict[str, str] = {}
         try:
             for n in names:
-                futures[n] = self._pool.submit(_draw_one, run, sigma, out, title, n)
+                futures[n] = self._pool.submit(_draw_here, run, sigma, out, title, [n])
         except Exception as exc:  # a pool already broken: no more workers
             sys.stderr.write(f"note: figures drawn in this process (workers: {exc})\n")
             self.close(wait=False)
@@ -94,9 +93,7 @@ class FigurePool:
             except Exception as exc:  # not submitted, or its worker failed: drawn here
                 if name in futures:
                     sys.stderr.write(f"note: figure {name} drawn in this process (worker: {exc})\n")
-                from ehgo_control.analysis.figures import draw  # as above
-
-                drawn.update(draw(run, sigma, out, title, [name]))
+                drawn.update(_draw_here(run, sigma, out, title, [name]))
         return {n: drawn[n] for n in names}
 
     def close(self, wait: bool = True) -> None:

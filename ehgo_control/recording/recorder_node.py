@@ -128,6 +128,7 @@ class RecorderNode(Node):
         self.pub_status = publisher(self, "recorder_status")
         self.mirror = RawMirror(self, self._open)
         self.ticks = 0
+        self.starting = True  # quick ticks, until the loop steps or START_TICKS passed (then for good)
         self.create_timer(TICK_S, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _write_run_info(self, p: dict[str, Any]) -> None:
@@ -185,8 +186,8 @@ class RecorderNode(Node):
         """Discover and say what is matched: every TICK_S while the run starts (the sim and the runner wait
         on it, so each tick of latency is start-up time), every SLOW_TICKS once the loop steps."""
         self.ticks += 1
-        starting = self.ticks <= START_TICKS and sum(self.taken) < STEPPING
-        if starting or self.ticks % SLOW_TICKS == 0:
+        self.starting = self.starting and self.ticks <= START_TICKS and sum(self.taken) < STEPPING
+        if self.starting or self.ticks % SLOW_TICKS == 0:
             self._discover()
             self._status()
 

@@ -22,6 +22,7 @@ from ehgo_control.recording.bag_reader import load_run
 from ehgo_control.testing.harness import ros_session
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
+SHORT_RUN = pytest.mark.xdist_group("short_run")  # tests of the module's run: one worker, one run
 
 
 def run_experiment(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
@@ -57,7 +58,7 @@ def short_run(tmp_path_factory):
     return out, res
 
 
-@pytest.mark.xdist_group("short_run")  # one worker: the module's run is made once
+@SHORT_RUN
 def test_short_run_records_and_meets_the_tuned_bounds(short_run):
     out, res = short_run
     assert res.returncode == 0, res.stdout + res.stderr
@@ -92,7 +93,7 @@ def test_short_run_records_and_meets_the_tuned_bounds(short_run):
     assert info["mjcf_sha256"] and info["scenario"] == "disturbance"
 
 
-@pytest.mark.xdist_group("short_run")  # one worker: the module's run is made once
+@SHORT_RUN
 def test_observer_rerun_offline_reproduces_the_recorded_estimates(short_run):
     out, _res = short_run
     res = subprocess.run([str(REPO / "scripts" / "replay_run"), str(out), "--observer-only"],
@@ -110,7 +111,7 @@ def test_observer_rerun_offline_reproduces_the_recorded_estimates(short_run):
     assert float(line.split()[1]) > 1e-3  # other gains, other estimates
 
 
-@pytest.mark.xdist_group("short_run")  # one worker: the module's run is made once
+@SHORT_RUN
 def test_analyze_run_draws_only_the_figures_asked_for(short_run, tmp_path):
     out, _res = short_run
     copy = tmp_path / "copy"
@@ -133,6 +134,7 @@ import os, sys
 from pathlib import Path
 from ehgo_control.analysis import figure_pool
 from ehgo_control.analysis.analyze import analyze
+
 pool = figure_pool.FigurePool()
 pool.warm()
 if sys.argv[2] == "kill":  # the workers die before drawing: this process draws them
@@ -144,7 +146,7 @@ print("workers", pool.workers)
 """
 
 
-@pytest.mark.xdist_group("short_run")  # one worker: the module's run is made once
+@SHORT_RUN
 @pytest.mark.parametrize("workers", ["live", "kill"])
 def test_figures_drawn_by_workers_are_the_ones_drawn_here(short_run, tmp_path, workers):
     """analysis.figure_pool (run_experiment's): the same files byte for byte; dead workers cost only time."""
@@ -167,7 +169,7 @@ def test_figures_drawn_by_workers_are_the_ones_drawn_here(short_run, tmp_path, w
         assert (copy / "figures" / f"{name}.png").read_bytes() == (out / "figures" / f"{name}.png").read_bytes(), name
 
 
-@pytest.mark.xdist_group("short_run")  # one worker: the module's run is made once
+@SHORT_RUN
 def test_analyze_run_compares_runs(short_run, tmp_path):
     out, _res = short_run
     other = tmp_path / "paper"

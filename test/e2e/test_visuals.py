@@ -28,6 +28,8 @@ from qarm_sim.models import model_path
 from qarm_sim.scene import ArmScene
 from qarm_sim.specs import ARM_JOINTS, GRIPPER_JOINT, JOINT_LOWER, JOINT_UPPER
 
+VISUALS_RUN = pytest.mark.xdist_group("visuals_run")  # tests of the module's run: one worker, one run
+
 URDF = REPO / "qarm_sim" / "models" / "qarm.urdf"
 LAYOUT = REPO / "config" / "foxglove" / "qarm.json"
 
@@ -135,7 +137,7 @@ def stamp(msg) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-@pytest.mark.xdist_group("visuals_run")  # one worker: the module's run is made once
+@VISUALS_RUN
 def test_robot_markers_draw_the_true_arm_at_30_hz_of_sim_time(run):
     markers = messages(run, "/qarm/robot_markers")
     truth = {stamp(m): np.array(m.points[0].positions) for _t, m in messages(run, "/qarm/ground_truth")}
@@ -165,7 +167,7 @@ def test_robot_markers_draw_the_true_arm_at_30_hz_of_sim_time(run):
         assert np.min(np.linalg.norm(ref_path - [p.x, p.y, p.z], axis=1)) < 1e-3  # a point of the reference
 
 
-@pytest.mark.xdist_group("visuals_run")  # one worker: the module's run is made once
+@VISUALS_RUN
 def test_robot_description_is_the_urdf_recorded_latched(run):
     got = messages(run, "/qarm/robot_description")
     assert len(got) == 1 and got[0][1].data == URDF.read_text()
@@ -177,7 +179,7 @@ def test_robot_description_is_the_urdf_recorded_latched(run):
     assert qos[0]["durability"] == "transient_local"
 
 
-@pytest.mark.xdist_group("visuals_run")  # one worker: the module's run is made once
+@VISUALS_RUN
 def test_pwm_duty_is_xi_times_the_command_and_disturbance_of_the_period_and_sigma_true_is_eq_3(run):
     loaded = load(run)
     data = loaded.data
@@ -220,7 +222,7 @@ def panel_ids(node) -> set[str]:
     return {node} if isinstance(node, str) else panel_ids(node["first"]) | panel_ids(node["second"])
 
 
-@pytest.mark.xdist_group("visuals_run")  # one worker: the module's run is made once
+@VISUALS_RUN
 def test_every_topic_and_message_path_of_the_foxglove_layout_is_in_a_recorded_run(run):
     layout = json.loads(LAYOUT.read_text())
     assert panel_ids(layout["layout"]) == set(layout["configById"])
@@ -255,7 +257,7 @@ def video_frames(path: Path) -> tuple[dict, np.ndarray]:
     return meta, np.array([np.frombuffer(f, np.uint8).reshape(h, w, 3) for f in reader])
 
 
-@pytest.mark.xdist_group("visuals_run")  # one worker: the module's run is made once
+@VISUALS_RUN
 def test_run_experiment_video_is_h264_of_every_frame_and_not_blank(run):
     meta, frames = video_frames(run / "video.mp4")
     assert meta["codec"] == "h264" and meta["pix_fmt"].startswith("yuv420p")
@@ -291,7 +293,7 @@ def test_video_options_are_checked():
 
 
 @pytest.mark.skipif(ctypes.util.find_library("OSMesa") is not None, reason="OSMesa is installed here")
-@pytest.mark.xdist_group("visuals_run")  # one worker: the module's run is made once
+@VISUALS_RUN
 def test_a_missing_gl_backend_is_one_line_naming_it(run):
     res = subprocess.run([str(REPO / "scripts" / "analyze_run"), str(run), "--no-figures", "--video", "--gl",
                           "osmesa", "--video-out", str(run / "none.mp4")], capture_output=True, text=True, timeout=120)
