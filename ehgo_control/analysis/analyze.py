@@ -16,15 +16,14 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ehgo_control.analysis import figure_pool
 from ehgo_control.analysis.figure_names import FIGURES
 from ehgo_control.analysis.figure_pool import FigurePool
 from ehgo_control.analysis.measure import measure
 from ehgo_control.analysis.report import claims_table, markdown_table, summary_row
 from ehgo_control.analysis.run import Run, load
-from ehgo_control.recording.mcap_files import RunReadError
-from ehgo_control.viewing.video import BACKENDS, VideoError, VideoOptions, parse_size, write_video
-
-FAULT_FILE = "fault.txt"  # in a run folder: the one line of the fault that stopped the run (experiment.run.runner)
+from ehgo_control.recording.mcap_files import FAULT_FILE, RunReadError
+from ehgo_control.viewing.video import VideoError, VideoOptions, add_video_options, video_options, write_video
 
 
 def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoOptions | None = None,
@@ -76,25 +75,6 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
     return metrics
 
 
-def add_video_options(ap: argparse.ArgumentParser) -> None:
-    g = ap.add_argument_group("video (MuJoCo offscreen, from ground_truth)")
-    g.add_argument("--video", action="store_true", help="render RUN/video.mp4 (or --video-out)")
-    g.add_argument("--video-out", type=Path, default=None, help="video file, .mp4 (H.264) or .gif")
-    g.add_argument("--fps", type=float, default=30.0, help="frames per second of sim time (default 30)")
-    g.add_argument("--size", default="640x480", help="WIDTHxHEIGHT, even (default 640x480)")
-    g.add_argument("--from", dest="video_from", type=float, default=None, help="first sim second drawn")
-    g.add_argument("--to", dest="video_to", type=float, default=None, help="last sim second drawn")
-    g.add_argument("--gl", default="auto", choices=("auto", *BACKENDS), help="auto (EGL, then OSMesa), egl or osmesa")
-
-
-def video_options(args: argparse.Namespace, progress: bool = True) -> VideoOptions | None:
-    """The parsed video options (sizes checked now, before any work), or None without --video."""
-    if not args.video:
-        return None
-    return VideoOptions(args.video_out, args.fps, parse_size(args.size), args.video_from, args.video_to, args.gl,
-                        progress)
-
-
 def export_results(path: Path, formats: Sequence[str]) -> bool:
     """Export `path` as a results table when it is one (analysis.export.results_file); False otherwise."""
     from ehgo_control.analysis import export  # pandas and pyarrow: only for exports
@@ -127,13 +107,17 @@ def main(argv: list[str] | None = None) -> int:
     except VideoError as exc:
         print(f"analyze_run: error: {exc}", file=sys.stderr)
         return 1
+    pool = None
+    if not args.no_figures and len(args.figures) > 1:
+        pool = figure_pool.shared()
+        pool.warm()  # its workers import matplotlib while this process reads the first run
     for p in args.runs:
         if args.export and export_results(p, args.export):  # a table of results: exported, nothing to analyse
             continue
         try:
             run = load(p)
             metrics = analyze(p, figures=not args.no_figures, video=video, run=run, export=args.export,
-                              which=args.figures)
+                              which=args.figures, pool=pool)
             results.append((run, metrics))
             if "video_error" in metrics:
                 raise VideoError(metrics["video_error"])

@@ -12,15 +12,12 @@ from pathlib import Path
 from typing import Any
 
 from ehgo_control import scenarios
-from ehgo_control.analysis.analyze import add_video_options, video_options
 from ehgo_control.analysis.report import claims_table
-from ehgo_control.experiment.reports.matrix import run_matrix
 from ehgo_control.experiment.run.procs import ExperimentError
 from ehgo_control.experiment.run.runner import ARMS, CONTROLLERS, RunSpec, run_one
-from ehgo_control.experiment.studies import recovery
 from ehgo_control.recording.mcap_files import RunReadError
 from ehgo_control.scenarios import ScenarioError
-from ehgo_control.viewing.video import VideoError
+from ehgo_control.viewing.video import VideoError, add_video_options, video_options
 from qarm_ros.interface import LOOP_QOS
 
 INCOMPLETE = 3  # exit code of a run whose recording lacks messages: its claims are not judged
@@ -90,9 +87,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         video = video_options(args, progress=not args.no_progress)  # checked before the run
         if args.recovery:
+            from ehgo_control.experiment.studies import recovery  # batch mode and MuJoCo: only for the sweep
+
             rec_args = ["--alpha", str(args.alpha), "--duration", str(args.duration or 4.0)]
             return recovery.main(rec_args + (["--out", str(args.out)] if args.out else []))
         if args.all:
+            from ehgo_control.experiment.reports.matrix import run_matrix  # the controllers' cores: only for --all
+
             return run_matrix(args)
         scen = scenarios.load(args.scenario)
         spec = RunSpec(scen, args.gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,

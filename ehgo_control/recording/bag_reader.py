@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rosbags.highlevel import AnyReader
 
 from ehgo_control.recording.cdr_views import Bag, channel_messages
 from ehgo_control.recording.fast_read import STORE, NoFastPath, few_messages, read_topics, sim_time_order
@@ -105,6 +104,8 @@ def load_fast(path: Path, files: list[Path]) -> RunData:
 
 def load_messages(path: Path, files: list[Path], recovered: bool) -> RunData:
     """load_run message by message, with rosbags: any bag, resets and recovered copies included."""
+    from rosbags.highlevel import AnyReader  # the rosbag2 reader: only off the fast path
+
     run_info, params = read_metadata(files)
     file = files[0]
     series: dict[str, dict[int, Any]] = {}

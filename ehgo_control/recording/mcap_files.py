@@ -16,6 +16,8 @@ from mcap.stream_reader import StreamReader
 
 from ehgo_control.recording.bag_writer import BagWriter
 
+FAULT_FILE = "fault.txt"  # in a run folder: the one line of the fault that stopped the run (experiment.run.runner)
+
 
 class RunReadError(Exception):
     """A recording that cannot be read; the message says what is wrong, in one line."""

@@ -129,6 +129,7 @@ class RecorderNode(Node):
         self.mirror = RawMirror(self, self._open)
         self.ticks = 0
         self.starting = True  # quick ticks, until the loop steps or START_TICKS passed (then for good)
+        self.taken_at_tick = self.taken_at_status = 0  # sum(taken) at the last tick, at the last status
         self.create_timer(TICK_S, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _write_run_info(self, p: dict[str, Any]) -> None:
@@ -184,12 +185,18 @@ class RecorderNode(Node):
 
     def _tick(self) -> None:
         """Discover and say what is matched: every TICK_S while the run starts (the sim and the runner wait
-        on it, so each tick of latency is start-up time), every SLOW_TICKS once the loop steps."""
+        on it, so each tick of latency is start-up time), every SLOW_TICKS once the loop steps; the counts
+        also at the first tick after the loop's topics stopped coming (the end of a lockstep run, a pause:
+        the runner waits on them then)."""
         self.ticks += 1
-        self.starting = self.starting and self.ticks <= START_TICKS and sum(self.taken) < STEPPING
+        taken = sum(self.taken)
+        self.starting = self.starting and self.ticks <= START_TICKS and taken < STEPPING
         if self.starting or self.ticks % SLOW_TICKS == 0:
             self._discover()
             self._status()
+        elif taken == self.taken_at_tick != self.taken_at_status:
+            self._status()
+        self.taken_at_tick = taken
 
     def _discover(self) -> None:
         if self.parent_pid and os.getppid() != self.parent_pid:
@@ -253,6 +260,7 @@ class RecorderNode(Node):
             return False
 
     def _status(self) -> None:
+        self.taken_at_status = sum(self.taken)
         st = DiagnosticStatus(name=RECORDER_STATUS, hardware_id="qarm_ehgo")
         if self.writer is None:
             st.level, st.message = DiagnosticStatus.ERROR, self.failed or "not recording"

@@ -11,6 +11,7 @@ fresh (spawned) process with MUJOCO_GL set: EGL first, then OSMesa.
 
 from __future__ import annotations
 
+import argparse
 import itertools
 import multiprocessing
 import os
@@ -228,3 +229,22 @@ def write_video(run: RunData, folder: Path, options: VideoOptions) -> Path:
     o = options
     render(job_for(run, out, o.fps, o.size, o.start, o.end, progress=o.progress), o.backend)
     return out
+
+
+def add_video_options(ap: argparse.ArgumentParser) -> None:
+    g = ap.add_argument_group("video (MuJoCo offscreen, from ground_truth)")
+    g.add_argument("--video", action="store_true", help="render RUN/video.mp4 (or --video-out)")
+    g.add_argument("--video-out", type=Path, default=None, help="video file, .mp4 (H.264) or .gif")
+    g.add_argument("--fps", type=float, default=30.0, help="frames per second of sim time (default 30)")
+    g.add_argument("--size", default="640x480", help="WIDTHxHEIGHT, even (default 640x480)")
+    g.add_argument("--from", dest="video_from", type=float, default=None, help="first sim second drawn")
+    g.add_argument("--to", dest="video_to", type=float, default=None, help="last sim second drawn")
+    g.add_argument("--gl", default="auto", choices=("auto", *BACKENDS), help="auto (EGL, then OSMesa), egl or osmesa")
+
+
+def video_options(args: argparse.Namespace, progress: bool = True) -> VideoOptions | None:
+    """The parsed video options (sizes checked now, before any work), or None without --video."""
+    if not args.video:
+        return None
+    return VideoOptions(args.video_out, args.fps, parse_size(args.size), args.video_from, args.video_to, args.gl,
+                        progress)

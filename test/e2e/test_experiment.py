@@ -91,6 +91,11 @@ def test_short_run_records_and_meets_the_tuned_bounds(short_run):
         assert (out / "figures" / f"{fig}.png").stat().st_size > 5_000
     info = metrics["run_info"]
     assert info["mjcf_sha256"] and info["scenario"] == "disturbance"
+    # The graph as matched (what each message was delivered to): the benchmark's step split reads it.
+    graph = json.loads((out / "graph.json").read_text())["subscriptions"]
+    assert graph["/qarm/joint_states"] == ["ehgo_controller", "recorder", "trajectory"]
+    assert graph["/qarm/joint_effort_cmd"] == ["qarm_sim", "recorder"]
+    assert graph["/clock"] == ["ehgo_controller", "recorder", "trajectory"]  # their sim time; the recording
 
 
 @SHORT_RUN

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from ehgo_control.experiment.reports.benchmark import step_cost
 from ehgo_control.experiment.reports.benchmark.targets import TARGETS, table, targets
 
 
@@ -39,3 +40,39 @@ def test_what_was_not_measured_is_left_out():
     assert "monte_carlo_over_sweep_per_twin_step" not in got and "benchmark_default_min" not in got
     assert "suite_min" not in got
     assert got["run_experiment_wall_over_stepping"]["met"]
+
+
+def _graph() -> dict[str, list[str]]:
+    return {"/qarm/joint_states": ["ehgo_controller", "recorder", "trajectory"],
+            "/clock": ["ehgo_controller", "recorder", "trajectory"],
+            "/qarm/ground_truth": ["ehgo_controller", "recorder"], "/qarm/pwm_duty": ["recorder"],
+            "/qarm/joint_effort_cmd": ["qarm_sim", "recorder"], "/qarm/observer_state": ["recorder"],
+            "/qarm/controller_state": ["recorder"], "/qarm/sigma_true": ["recorder"],
+            "/qarm/diagnostics": ["recorder"], "/qarm/reference": ["ehgo_controller", "recorder"]}
+
+
+COSTS = {"publish_us_base": 40.0, "publish_us_per_reader": 10.0, "take_us_per_message": 60.0, "take_us_per_wake": 50.0}
+
+
+def test_the_step_split_counts_each_subscription_and_each_wake_up():
+    s = step_cost.split(_graph(), COSTS, {"a": 0.5, "b": 0.5}, steps_per_s=500.0, controller_step_us=20.0,
+                        sim_step_us=30.0, cores=2)
+    rows = {r["topic"]: r for r in s["rows"]}
+    assert set(rows) == {"joint_states", "/clock", "ground_truth", "pwm_duty", "joint_effort_cmd", "observer_state",
+                         "controller_state", "sigma_true"}  # per step only: not diagnostics, not the windows
+    assert rows["/clock"]["send_us"] == 70.0 and rows["/clock"]["take_us"] == 180.0  # 3 subscriptions
+    assert {t for t, r in rows.items() if r["analysis_only"]} == {"ground_truth", "pwm_duty", "observer_state",
+                                                                 "controller_state", "sigma_true"}
+    # The reader processes of each publisher: the arm's 3 (controller, recorder, trajectory), the controller's 2.
+    assert s["wakes"] == 5
+    messages = sum(40 + 10 * n + 60 * n for n in (3, 3, 2, 1, 2, 1, 1, 1))
+    assert s["messages_us"] == pytest.approx(messages)
+    assert s["modelled_us"] == pytest.approx(messages + 5 * 50)
+    assert s["measured_us"] == pytest.approx(2000.0)  # one core's worth at 500 steps/s
+    assert s["rest_us"] == pytest.approx(2000.0 - messages - 250)
+    # The state to 3 readers and its command to 2, each taken after a wake-up, and both steps.
+    assert s["critical_path_us"] == pytest.approx(2 * 40 + 10 * 5 + 2 * 110 + 50)
+    assert s["cpu_bound_steps_per_s"] == pytest.approx(1000.0)
+    text = step_cost.table(s, 3000.0)
+    assert "| sigma_true (analysis only) | ehgo_controller | 1: recorder | 50 | 60 | 110 |" in text
+    assert "0.4 of it (1200 steps/s) needs at most 1667 us of CPU per step on 2 cores" in text

@@ -9,6 +9,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from ehgo_control.experiment.reports.benchmark.step_cost import table as step_table
 from ehgo_control.experiment.reports.benchmark.targets import table as targets_table
 from ehgo_control.experiment.reports.docs_blocks import replace_block
 from qarm_ros.provenance import docs_dir, git_commit
@@ -136,7 +137,11 @@ def write_targets(docs: Path | None = None) -> None:
              f"{ur['analyze_run_s']:.1f} s." if ur else "")
     stamp = (f"From `docs/benchmarks/targets.json`: `scripts/benchmark` ({kind}), commit "
              f"{prov['git_commit'][:12]}, {prov['date']}, {prov['cores']} cores.{split}")
-    replace_block(docs / "performance.md", TARGETS_BEGIN, TARGETS_END, f"{stamp}\n\n{targets_table(res['targets'])}")
+    text = f"{stamp}\n\n{targets_table(res['targets'])}"
+    if "step" in res:
+        floor = res.get("echo", {}).get("round_trips_per_s")
+        text += f"\n\nThe lockstep step (processes), split (step_cost.py):\n\n{step_table(res['step'], floor)}"
+    replace_block(docs / "performance.md", TARGETS_BEGIN, TARGETS_END, text)
 
 
 def write_table(docs: Path | None = None) -> None:

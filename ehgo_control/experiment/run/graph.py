@@ -91,6 +91,17 @@ class GraphWatcher:
     def readers(self, topic: str) -> set[str]:
         return {i.node_name for i in self.node.get_subscriptions_info_by_topic(full_name(topic, self.ns))}
 
+    def subscriptions(self) -> dict[str, list[str]]:
+        """Every interface topic's subscriptions, one node name per subscription (a node that records
+        /clock and follows it as its sim time has two), this runner's own left out."""
+        me = self.node.get_name()
+        out = {}
+        for t in interface.TOPICS:
+            name = full_name(t.name, self.ns)
+            out[name] = sorted(i.node_name for i in self.node.get_subscriptions_info_by_topic(name)
+                               if i.node_name != me)
+        return out
+
     def has_publisher(self, topic: str) -> bool:
         return bool(self.node.get_publishers_info_by_topic(full_name(topic, self.ns)))
 
@@ -256,7 +267,7 @@ def wait_recorder(watcher: GraphWatcher, procs: list[NodeProc], timeout: float =
             sys.stderr.write(f"warning: {exc.line('after the run reached its end')}\n")
             return
         watcher.frozen.check(procs, waited_on=True)
-        watcher.spin(0.2)
+        watcher.spin(0.05)
         if recorder_holds_the_end(watcher.sim, watcher.recorder, watcher.ns, lockstep):
             return
         if (died := watcher.recorder_died()) is not None:  # known: no wait for the timeout

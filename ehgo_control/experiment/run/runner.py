@@ -25,7 +25,6 @@ from typing import Any
 import yaml
 
 from ehgo_control.analysis import figure_pool
-from ehgo_control.analysis.analyze import FAULT_FILE, analyze
 from ehgo_control.control.controllers import MODES, ORACLE_KEYS
 from ehgo_control.control.gain_files import GAINS_FILES as GAINS
 from ehgo_control.control.gain_files import NODE, gains_path
@@ -49,6 +48,7 @@ from ehgo_control.experiment.run.procs import (
     stop,
     wait_gone,
 )
+from ehgo_control.recording.mcap_files import FAULT_FILE
 from ehgo_control.scenarios import Scenario
 from ehgo_control.viewing.video import VideoOptions
 from qarm_ros.files import config_dir, params_file, params_file_values
@@ -60,6 +60,8 @@ from qarm_sim.hil.settings import PARAMS as HIL_PARAMS
 __all__ = ["ARMS", "ExperimentError", "RunSpec", "find_executable", "run_one"]
 CONTROLLERS = MODES
 ARMS = ("sim", "hil-twin")  # the twin's node, or the real arm's node on the twin board
+GRAPH_FILE = "graph.json"  # the run's subscriptions by topic once matched (what each message is delivered to)
+CPU_FILE = "cpu.json"  # each process's share of a core while the loop stepped
 
 
 def controller_overrides(controller: str, sim: dict[str, Any]) -> dict[str, Any]:
@@ -226,6 +228,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             recorders = recorder_pids(procs)  # known while the arm lives: an orphan is waited for after a fault
             wait_first_answer(watcher, "joint_position_cmd" if spec.controller == "position" else "joint_effort_cmd",
                               procs)
+            (folder / GRAPH_FILE).write_text(json.dumps({"subscriptions": watcher.subscriptions()}, indent=2))
             watcher.unpause()
             figure_pool.shared().warm()  # its workers import matplotlib while the loop steps
         except ExperimentError as exc:  # a wait that failed is named by the node behind it, when one is
@@ -245,7 +248,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             stepping = time.monotonic() - started
             cpu1 = cpu_by_node(procs)
             share = {k: (cpu1[k] - cpu0.get(k, 0.0)) / stepping for k in cpu1} if stepping > 0 else {}
-            (folder / "cpu.json").write_text(json.dumps({"stepping_wall_s": stepping, "cpu_share": share}, indent=2))
+            (folder / CPU_FILE).write_text(json.dumps({"stepping_wall_s": stepping, "cpu_share": share}, indent=2))
             wait_recorder(watcher, procs, lockstep=spec.clock == "lockstep")
     finally:
         stop(procs)
@@ -259,6 +262,8 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             # The run itself completed and its bag is finished; say so, but keep the results.
             sys.stderr.write(f"warning: node {p.name} did not stop cleanly on SIGINT "
                              f"(exit code {p.proc.returncode}); its log: {p.log}\n")
+    from ehgo_control.analysis.analyze import analyze  # numpy, rosbags, the readers: not before the nodes start
+
     metrics = analyze(folder, figures=True, quiet=True, video=spec.video, pool=figure_pool.shared())
     return folder, metrics
 

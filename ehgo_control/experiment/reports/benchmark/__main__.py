@@ -18,15 +18,16 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ehgo_control.experiment.reports.benchmark import soak
+from ehgo_control.experiment.reports.benchmark import soak, step_cost
 from ehgo_control.experiment.reports.benchmark.cores import bench_cores
 from ehgo_control.experiment.reports.benchmark.hil import bench_hil_twin
 from ehgo_control.experiment.reports.benchmark.loops import bench_loops, bench_viewing
 from ehgo_control.experiment.reports.benchmark.studies import bench_monte_carlo, bench_reading
 from ehgo_control.experiment.reports.benchmark.targets import bench_user_run, suite_time, targets
 from ehgo_control.experiment.reports.benchmark.targets import table as targets_table
-from ehgo_control.experiment.reports.benchmark.transport import bench_echo, bench_recorder
+from ehgo_control.experiment.reports.benchmark.transport import bench_delivery, bench_echo, bench_recorder
 from ehgo_control.experiment.reports.benchmark_report import update_docs
+from ehgo_control.experiment.run.runner import GRAPH_FILE
 from qarm_ros.transport import isolated_env
 
 
@@ -66,7 +67,9 @@ def main(argv: list[str] | None = None) -> int:
         mc = {"twins": 64, "repeats": 3} if args.full else {"twins": 16, "repeats": 1}
         res["monte_carlo"] = timed("monte_carlo", lambda: bench_monte_carlo(**mc), times)
         res["echo"] = timed("echo", bench_echo, times)
+        res["delivery"] = timed("delivery", bench_delivery, times)
         res["loops"] = timed("loops", lambda: bench_loops(args.out), times)
+        res["step"] = lockstep_split(res, args.out / "processes_lockstep")
         if args.full:
             step_us = 1e6 / res["loops"]["processes_lockstep"]["steps_per_s"]
             res["viewing"] = timed("viewing", lambda: bench_viewing(args.out, step_us), times)
@@ -84,16 +87,27 @@ def main(argv: list[str] | None = None) -> int:
             if isinstance(val, dict):
                 for k2, v2 in val.items():
                     print(f"| {group}.{key}.{k2} | {float(v2):.4g} |")
-            else:
+            elif isinstance(val, int | float):
                 print(f"| {group}.{key} | {val:.4g} |")
     if not args.quick:
         res["targets"] = targets(res, suite_time())
         print(f"\nWhere the user waits (issue 28's targets):\n{targets_table(res['targets'])}")
+        floor = res["echo"]["round_trips_per_s"]
+        print(f"\nThe lockstep step (processes), split:\n{step_cost.table(res['step'], floor)}")
     (args.out / "benchmark.json").write_text(json.dumps(res, indent=2))
     print(f"written: {args.out / 'benchmark.json'}")
     if args.update_docs:
         update_docs(res)
     return 0
+
+
+def lockstep_split(res: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """step_cost.split of the processes_lockstep run (its graph.json, its CPU) with this benchmark's costs."""
+    run = res["loops"]["processes_lockstep"]
+    graph = json.loads((folder / GRAPH_FILE).read_text())["subscriptions"]
+    cpu = {k.removeprefix("cpu_"): v for k, v in run.items() if k.startswith("cpu_")}
+    return step_cost.split(graph, res["delivery"], cpu, run["steps_per_s"], res["cores"]["controller_step_us"],
+                           res["cores"]["sim_step_us"], os.cpu_count() or 1)
 
 
 def soak_main(out: Path, minutes: float, update_docs: bool) -> int:

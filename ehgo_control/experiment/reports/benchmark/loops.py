@@ -18,7 +18,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from ehgo_control import scenarios
-from ehgo_control.experiment.run.runner import RunSpec, run_one
+from ehgo_control.experiment.run.runner import CPU_FILE, RunSpec, run_one
 from ehgo_control.recording.mcap_files import bag_files
 from qarm_ros.stamps import stamp_to_ns
 from qarm_ros.topics import publisher
@@ -72,7 +72,7 @@ def _loop_run(tmp: Path, label: str, clock: str, rate: float, composed: bool, ex
     steps = total - m["ticks_before_first_command"]  # the ticks the controller had to answer
     span, latency = _loop_timing(folder)
     per_step = span / (total - 1)
-    cpu = json.loads((folder / "cpu.json").read_text())["cpu_share"]
+    cpu = json.loads((folder / CPU_FILE).read_text())["cpu_share"]
     return {"steps_per_s": 1.0 / per_step, "real_time_factor": 1.0 / (rate * per_step),
             "wall_incl_startup_s": time.monotonic() - t0,
             "late_fraction": m["late_commands"] / steps, "late_commands": m["late_commands"],

@@ -26,7 +26,7 @@ from rosbags.highlevel import AnyReader
 from ehgo_control import scenarios
 from ehgo_control.experiment.reports.docs_blocks import replace_block
 from ehgo_control.experiment.run.procs import cpu_seconds, find_executable
-from ehgo_control.experiment.run.runner import RunSpec, run_one
+from ehgo_control.experiment.run.runner import CPU_FILE, RunSpec, run_one
 from ehgo_control.recording.cdr_views import Bag
 from ehgo_control.recording.fast_read import STORE
 from ehgo_control.recording.mcap_files import readable_bag
@@ -170,7 +170,7 @@ def soak(out: Path, minutes: float, sample_s: float = 5.0) -> dict[str, Any]:
             "recording_complete": metrics["recording_complete"], "bag_messages": sum(metrics["messages"].values()),
             "bag_files": len(bag.files), "bag_chunks": sum(len(s.chunk_indexes) for s in bag.summaries),
             "foxglove_messages": int(sum(client.counts.values())) if client is not None else 0,
-            "cpu_share": {**json.loads((folder / "cpu.json").read_text())["cpu_share"], **viewers},
+            "cpu_share": {**json.loads((folder / CPU_FILE).read_text())["cpu_share"], **viewers},
             "figure": str(figure), "series": {r: [list(p) for p in pts] for r, pts in series.items()},
             "late_per_window": late}
 

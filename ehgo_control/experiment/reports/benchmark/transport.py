@@ -1,14 +1,17 @@
 """Benchmark: the transport alone, a bare JointState echo between two processes (the floor under
-any lockstep loop), and the recorder taking messages from another process."""
+any lockstep loop), what one message costs its sender and each reader (bench_delivery), and the
+recorder taking messages from another process."""
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -35,6 +38,99 @@ def _echo_server() -> None:
         pass
     finally:
         rclpy.try_shutdown()
+
+
+def _reader() -> None:
+    """A reader process of bench_delivery: takes every JointState on `delivery` (EventsExecutor, as the
+    loop's nodes), says `ready` once subscribed, runs until SIGINT."""
+    rclpy.init()
+    node = Node("bench_delivery_reader")
+    node.create_subscription(JointState, "delivery", lambda _m: None, reliable_qos())
+    executor = make_executor()
+    executor.add_node(node)
+    print("ready", flush=True)
+    try:
+        spin(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        rclpy.try_shutdown()
+
+
+def _cpu_ns(pid: int) -> int:
+    """Nanoseconds on a CPU of every thread of `pid` so far (/proc schedstat: finer than the tick counts)."""
+    total = 0
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(OSError, ValueError, IndexError):
+            total += int((task / "schedstat").read_text().split()[0])
+    return total
+
+
+def bench_delivery(max_readers: int = 3, periods: int = 2000, period_s: float = 0.001,
+                   burst: int = 4) -> dict[str, float]:
+    """What a message costs in CPU, its sender and each reader, as a lockstep loop sends them.
+
+    The publisher's `publish()` with 0..max_readers reader processes (the calling thread's CPU: Fast DDS
+    sends to each reader from it), one message every `period_s`; then, with max_readers, `burst`
+    messages back to back every period. Each reader's cost (its process: the DDS receive thread, the
+    executor's wake-up, the take and the callback) per period with one message and with `burst` splits
+    into a wake-up and a message: reader(B) = wake_us + B x message_us. Returns the fits, publish = base
+    + per_reader x readers, and every point measured.
+    """
+    rclpy.init()
+    out: dict[str, float] = {}
+    readers: list[subprocess.Popen[str]] = []
+    try:
+        node = Node("bench_delivery_publisher")
+        pub = node.create_publisher(JointState, "delivery", reliable_qos())
+        msg = JointState(name=["a", "b", "c", "d", "e"], position=[0.1] * 5, velocity=[0.0] * 5, effort=[0.0] * 5)
+
+        def send(per_period: int) -> tuple[float, float]:
+            """(publisher CPU us per message, mean reader CPU us per period)."""
+            for _ in range(300):  # warm-up: matched both ways, histories allocated
+                pub.publish(msg)
+                time.sleep(period_s)
+            before = [_cpu_ns(r.pid) for r in readers]
+            spent = 0.0
+            for _ in range(periods):
+                c = time.thread_time()
+                for _ in range(per_period):
+                    pub.publish(msg)
+                spent += time.thread_time() - c
+                time.sleep(period_s)
+            time.sleep(0.2)  # the last ones taken
+            took = [(_cpu_ns(r.pid) - b) * 1e-3 / periods for r, b in zip(readers, before, strict=True)]
+            return 1e6 * spent / (periods * per_period), float(np.mean(took)) if took else 0.0
+
+        for k in range(max_readers + 1):
+            end = time.monotonic() + 30
+            while pub.get_subscription_count() < k and time.monotonic() < end:
+                time.sleep(0.02)
+            if pub.get_subscription_count() < k:
+                raise RuntimeError(f"bench_delivery: {k} readers did not match within 30 s")
+            out[f"publish_us_{k}_readers"], reader = send(1)
+            if k:
+                out[f"reader_us_per_period_{k}_readers"] = reader
+            if k < max_readers:
+                readers.append(subprocess.Popen([sys.executable, "-m", __name__, "reader"], stdout=subprocess.PIPE,
+                                                stderr=subprocess.DEVNULL, text=True))
+                assert readers[-1].stdout is not None
+                readers[-1].stdout.readline()
+        _, out[f"reader_us_per_period_burst_{burst}"] = send(burst)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+        for r in readers:
+            r.send_signal(2)
+        for r in readers:
+            r.wait(timeout=30)
+    ks = np.arange(max_readers + 1, dtype=float)
+    per_reader, base = np.polyfit(ks, [out[f"publish_us_{int(k)}_readers"] for k in ks], 1)
+    one = float(np.mean([out[f"reader_us_per_period_{k}_readers"] for k in range(1, max_readers + 1)]))
+    message = (out[f"reader_us_per_period_burst_{burst}"] - one) / (burst - 1)
+    out.update(publish_us_base=float(base), publish_us_per_reader=float(per_reader),
+               take_us_per_message=message, take_us_per_wake=one - message)
+    return out
 
 
 def bench_echo(round_trips: int = 3000) -> dict[str, float]:
@@ -123,4 +219,4 @@ def bench_recorder(count: int = 5000) -> dict[str, float]:
 
 
 if __name__ == "__main__":
-    _echo_server()
+    _reader() if sys.argv[1:] == ["reader"] else _echo_server()
