@@ -27,6 +27,15 @@ from ehgo_control.analysis.figure_names import FIGURES, check_names
 
 PRELOAD = "ehgo_control.analysis.figures"
 WORKERS = 2
+# Seconds each figure took to draw on one core (a 16 s run, 4 joints). The pool hands out the heaviest
+# first, so that the slowest is not the last to start: the five took 0.98-1.00 s on two workers so,
+# 1.08-1.09 s in FIGURES' order (fig8_control last), measured here.
+DRAW_S = {"fig8_control": 0.63, "fig5_estimates": 0.40, "fig4_joints": 0.24, "fig6_xy": 0.20, "fig3_path": 0.16}
+
+
+def heaviest_first(names: Sequence[str]) -> list[str]:
+    """`names` in the order the pool hands them out (DRAW_S, largest first; unknown ones last)."""
+    return sorted(names, key=lambda n: -DRAW_S.get(n, 0.0))
 
 
 def _ready() -> int:
@@ -82,7 +91,7 @@ class FigurePool:
         futures: dict[str, Future[dict[str, str]]] = {}
         drawn: dict[str, str] = {}
         try:
-            for n in names:
+            for n in heaviest_first(names):
                 futures[n] = self._pool.submit(_draw_here, run, sigma, out, title, [n])
         except Exception as exc:  # a pool already broken: no more workers
             sys.stderr.write(f"note: figures drawn in this process (workers: {exc})\n")

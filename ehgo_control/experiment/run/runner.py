@@ -231,6 +231,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             (folder / GRAPH_FILE).write_text(json.dumps({"subscriptions": watcher.subscriptions()}, indent=2))
             watcher.unpause()
             figure_pool.shared().warm()  # its workers import matplotlib while the loop steps
+            from ehgo_control.analysis.analyze import analyze  # the readers' imports too (0.3 s not spent after)
         except ExperimentError as exc:  # a wait that failed is named by the node behind it, when one is
             fault = exc if isinstance(exc, RunFault) else fault_of(procs)
             if fault is None:
@@ -262,8 +263,6 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             # The run itself completed and its bag is finished; say so, but keep the results.
             sys.stderr.write(f"warning: node {p.name} did not stop cleanly on SIGINT "
                              f"(exit code {p.proc.returncode}); its log: {p.log}\n")
-    from ehgo_control.analysis.analyze import analyze  # numpy, rosbags, the readers: not before the nodes start
-
     metrics = analyze(folder, figures=True, quiet=True, video=spec.video, pool=figure_pool.shared())
     return folder, metrics
 
