@@ -92,8 +92,8 @@ class GraphWatcher:
         return {i.node_name for i in self.node.get_subscriptions_info_by_topic(full_name(topic, self.ns))}
 
     def subscriptions(self) -> dict[str, list[str]]:
-        """Every interface topic's subscriptions, one node name per subscription (a node that records
-        /clock and follows it as its sim time has two), this runner's own left out."""
+        """Every interface topic's subscriptions, one node name per subscription (a node with two on a
+        topic is named twice), this runner's own left out."""
         me = self.node.get_name()
         out = {}
         for t in interface.TOPICS:

@@ -9,6 +9,7 @@ recorder (the arm's child) is killed when frozen for FROZEN_S while the run wait
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -163,6 +164,17 @@ def cpu_seconds(pid: int, tid: int | None = None) -> float | None:
         return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
     except (OSError, ValueError, IndexError):
         return None
+
+
+def cpu_ns(pid: int) -> int:
+    """Nanoseconds on a CPU of every live thread of `pid` so far (/proc schedstat: finer than cpu_seconds'
+    clock ticks, for short measurements); 0 if gone."""
+    total = 0
+    with contextlib.suppress(OSError):
+        for task in Path(f"/proc/{pid}/task").iterdir():
+            with contextlib.suppress(OSError, ValueError, IndexError):
+                total += int((task / "schedstat").read_text().split()[0])
+    return total
 
 
 def cpu_by_node(procs: list[NodeProc]) -> dict[str, float]:

@@ -4,7 +4,6 @@ recorder taking messages from another process."""
 
 from __future__ import annotations
 
-import contextlib
 import subprocess
 import sys
 import tempfile
@@ -19,9 +18,14 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
-from ehgo_control.experiment.run.procs import cpu_seconds
+from ehgo_control.experiment.run.procs import cpu_ns, cpu_seconds
 from qarm_ros.executors import make_executor, spin
 from qarm_ros.qos import reliable_qos
+
+
+def _message() -> JointState:
+    """The message every part of this module sends: a JointState the size of the arm's (five joints)."""
+    return JointState(name=["a", "b", "c", "d", "e"], position=[0.1] * 5, velocity=[0.0] * 5, effort=[0.0] * 5)
 
 
 def _echo_server() -> None:
@@ -57,15 +61,6 @@ def _reader() -> None:
         rclpy.try_shutdown()
 
 
-def _cpu_ns(pid: int) -> int:
-    """Nanoseconds on a CPU of every thread of `pid` so far (/proc schedstat: finer than the tick counts)."""
-    total = 0
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        with contextlib.suppress(OSError, ValueError, IndexError):
-            total += int((task / "schedstat").read_text().split()[0])
-    return total
-
-
 def bench_delivery(max_readers: int = 3, periods: int = 2000, period_s: float = 0.001,
                    burst: int = 4) -> dict[str, float]:
     """What a message costs in CPU, its sender and each reader, as a lockstep loop sends them.
@@ -83,14 +78,14 @@ def bench_delivery(max_readers: int = 3, periods: int = 2000, period_s: float = 
     try:
         node = Node("bench_delivery_publisher")
         pub = node.create_publisher(JointState, "delivery", reliable_qos())
-        msg = JointState(name=["a", "b", "c", "d", "e"], position=[0.1] * 5, velocity=[0.0] * 5, effort=[0.0] * 5)
+        msg = _message()
 
         def send(per_period: int) -> tuple[float, float]:
             """(publisher CPU us per message, mean reader CPU us per period)."""
             for _ in range(300):  # warm-up: matched both ways, histories allocated
                 pub.publish(msg)
                 time.sleep(period_s)
-            before = [_cpu_ns(r.pid) for r in readers]
+            before = [cpu_ns(r.pid) for r in readers]
             spent = 0.0
             for _ in range(periods):
                 c = time.thread_time()
@@ -99,7 +94,7 @@ def bench_delivery(max_readers: int = 3, periods: int = 2000, period_s: float = 
                 spent += time.thread_time() - c
                 time.sleep(period_s)
             time.sleep(0.2)  # the last ones taken
-            took = [(_cpu_ns(r.pid) - b) * 1e-3 / periods for r, b in zip(readers, before, strict=True)]
+            took = [(cpu_ns(r.pid) - b) * 1e-3 / periods for r, b in zip(readers, before, strict=True)]
             return 1e6 * spent / (periods * per_period), float(np.mean(took)) if took else 0.0
 
         for k in range(max_readers + 1):
@@ -148,7 +143,7 @@ def bench_echo(round_trips: int = 3000) -> dict[str, float]:
         node.create_subscription(JointState, "pong", lambda _m: got.__setitem__(0, got[0] + 1), reliable_qos())
         executor = make_executor()
         executor.add_node(node)
-        msg = JointState(name=["a", "b", "c", "d", "e"], position=[0.1] * 5, velocity=[0.0] * 5, effort=[0.0] * 5)
+        msg = _message()
         end = time.monotonic() + 30
         while time.monotonic() < end and got[0] == 0:  # matched both ways once an echo comes back
             pub.publish(msg)
@@ -192,8 +187,7 @@ def bench_recorder(count: int = 5000) -> dict[str, float]:
             time.sleep(0.05)
         time.sleep(1.0)
         for rate in (500.0, 2000.0, 5000.0):
-            msg = JointState(name=["a", "b", "c", "d", "e"], position=[0.1] * 5, velocity=[0.0] * 5,
-                             effort=[0.0] * 5)
+            msg = _message()
             n = int(min(count, rate * 2))
             t0 = time.monotonic()
             for k in range(n):
