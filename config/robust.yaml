@@ -1,36 +1,38 @@
 # Gains tuned by ./scripts/tune (Optuna, experiment/tuning.py) for every training scenario at
 # once: objectives, the worst case over the scenarios of the max tool error and of the total
 # variation of u per second. Base: tuned; the wrist keeps the base's gains.
-# Written 2026-12-16T04:16:22+00:00.
-# ehgo: study ehgo_robust, 200 trials, trial 83: worst tool error 2.37 mm, worst TV(u) 2991/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay
-#   ehgo params: base_joint.bandwidth 59.82, shoulder_joint.bandwidth 60.22, arm_joint.bandwidth 100.3, sigma_ratio 1.324, alpha1 19.4, alpha2 30.31
-# pid: study pid_robust, 200 trials, trial 143: worst tool error 4.40 mm, worst TV(u) 7500/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay
-#   pid params: base_joint.bandwidth 20.53, shoulder_joint.bandwidth 11.78, arm_joint.bandwidth 19.49, integral_ratio 0.9604, filter_rad_s 54.29
+# Written 2026-12-18T08:19:14+00:00 (as config/kalman_robust.yaml; mode added 2026-12-18 by hand, as
+# tune --compare now writes it: the variant this file selects).
+# kalman: study kalman_robust, 100 trials, trial 61: worst tool error 2.55 mm, worst TV(u) 1991/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay
+#   kalman params: base_joint.sigma_rate 67.86, shoulder_joint.sigma_rate 10.26, arm_joint.sigma_rate 213.9, angle_std 0.007479, speed_std 0.01879, alpha1 29.64, alpha2 36.07
+# pid: study pid_speed, 100 trials, trial 88: worst tool error 3.37 mm, worst TV(u) 2045/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay
+#   pid params: base_joint.bandwidth 15.51, shoulder_joint.bandwidth 20.72, arm_joint.bandwidth 27.72, integral_ratio 0.5336, filter_rad_s 47.17
 /**/ehgo_controller:
   ros__parameters:
+    mode: kalman
     observer_hold: foh
-    base_joint.alpha1: 19.3995640985
-    base_joint.alpha2: 30.3119125853
-    base_joint.epsilon: 0.0167172257
-    base_joint.gamma1: 3.3236445673
-    base_joint.gamma2: 3.6472891347
-    base_joint.gamma3: 1.3236445673
+    base_joint.alpha1: 29.6415088598
+    base_joint.alpha2: 36.0732740875
+    base_joint.epsilon: 0.0066666667
+    base_joint.gamma1: 3.0
+    base_joint.gamma2: 3.0
+    base_joint.gamma3: 1.0
     base_joint.mu: 0.3822
     base_joint.saturation: 15.0
-    shoulder_joint.alpha1: 19.3995640985
-    shoulder_joint.alpha2: 30.3119125853
-    shoulder_joint.epsilon: 0.0166052714
-    shoulder_joint.gamma1: 3.3236445673
-    shoulder_joint.gamma2: 3.6472891347
-    shoulder_joint.gamma3: 1.3236445673
+    shoulder_joint.alpha1: 29.6415088598
+    shoulder_joint.alpha2: 36.0732740875
+    shoulder_joint.epsilon: 0.0066666667
+    shoulder_joint.gamma1: 3.0
+    shoulder_joint.gamma2: 3.0
+    shoulder_joint.gamma3: 1.0
     shoulder_joint.mu: 0.4858
     shoulder_joint.saturation: 15.0
-    arm_joint.alpha1: 19.3995640985
-    arm_joint.alpha2: 30.3119125853
-    arm_joint.epsilon: 0.0099713042
-    arm_joint.gamma1: 3.3236445673
-    arm_joint.gamma2: 3.6472891347
-    arm_joint.gamma3: 1.3236445673
+    arm_joint.alpha1: 29.6415088598
+    arm_joint.alpha2: 36.0732740875
+    arm_joint.epsilon: 0.0066666667
+    arm_joint.gamma1: 3.0
+    arm_joint.gamma2: 3.0
+    arm_joint.gamma3: 1.0
     arm_joint.mu: 0.2167
     arm_joint.saturation: 7.0
     wrist_joint.alpha1: 30.0
@@ -41,19 +43,27 @@
     wrist_joint.gamma3: 1.0
     wrist_joint.mu: 0.0504
     wrist_joint.saturation: 4.0
-    base_joint.pid_kp: 1230.9267182187
-    base_joint.pid_ki: 8308.9790926481
-    base_joint.pid_kd: 60.7736894091
-    base_joint.pid_filter_rad_s: 54.292204546
-    shoulder_joint.pid_kp: 405.1373417004
-    shoulder_joint.pid_ki: 1568.9271544377
-    shoulder_joint.pid_kd: 34.8658807031
-    shoulder_joint.pid_filter_rad_s: 54.292204546
-    arm_joint.pid_kp: 1109.379211829
-    arm_joint.pid_ki: 7109.1782544688
-    arm_joint.pid_kd: 57.6951775992
-    arm_joint.pid_filter_rad_s: 54.292204546
+    base_joint.pid_kp: 497.3071660741
+    base_joint.pid_ki: 1991.0359633581
+    base_joint.pid_kd: 39.29697956
+    base_joint.pid_filter_rad_s: 47.1651584543
+    shoulder_joint.pid_kp: 887.6189849421
+    shoulder_joint.pid_ki: 4747.6850643111
+    shoulder_joint.pid_kd: 52.5000967316
+    shoulder_joint.pid_filter_rad_s: 47.1651584543
+    arm_joint.pid_kp: 1587.9100138209
+    arm_joint.pid_ki: 11360.0661379175
+    arm_joint.pid_kd: 70.2198271419
+    arm_joint.pid_filter_rad_s: 47.1651584543
     wrist_joint.pid_kp: 1500.0
     wrist_joint.pid_ki: 9000.0
     wrist_joint.pid_kd: 70.0
     wrist_joint.pid_filter_rad_s: 150.0
+    pid_use_speed: true
+    kalman_sigma_rate:
+    - 67.85596239310215
+    - 10.256952333994478
+    - 213.93356187592417
+    - 50.0
+    kalman_angle_std: 0.0074788438
+    kalman_speed_std: 0.0187904189

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 from ehgo_control.control.baselines import PidController, pid_gains_from
 from ehgo_control.control.controller import EhgoController
+from ehgo_control.control.gain_files import gains_mode
 from ehgo_control.control.gains import gains_from
 from ehgo_control.control.kalman import KalmanTuning
 from ehgo_control.control.nominal import load as nominal_load
@@ -30,11 +31,35 @@ if TYPE_CHECKING:
 
 MODES = ("ehgo", "no_sigma", "cascade", "model", "kalman", "pid", "computed_torque", "position")
 NOMINAL_MODEL = "nominal_model.yaml"  # the identified model of mode model (scripts/identify writes it)
-# (controller, gains) compared by run_experiment --all and scripts/robustness: the EHGO and the PID
-# with the tuner's gains (config/robust.yaml) and the hand-tuned ones, the paper's gains, then the
-# other baselines on the hand-tuned mu and S.
-COMPARED = (("ehgo", "robust"), ("pid", "robust"), ("ehgo", "tuned"), ("pid", "tuned"), ("ehgo", "paper"),
-            ("no_sigma", "tuned"), ("computed_torque", "tuned"), ("position", "tuned"))
+FAMILY = ("ehgo", "cascade", "model", "kalman")  # the observers compared with an equally informed PID
+FAMILY_NAMES = {"ehgo": "EHGO", "cascade": "cascade ESO", "model": "model-assisted EHGO", "kalman": "Kalman filter"}
+MAIN_GAINS = "robust"  # config/robust.yaml: the best EHGO-family variant's gains (its `mode`) and the PID's
+
+
+def compared() -> tuple[tuple[str, str], ...]:
+    """(controller, gains) compared by run_experiment --all and scripts/robustness: the best EHGO-family
+    variant of config/robust.yaml against the equally informed PID of the same file, the paper's EHGO
+    with the tuner's gains (config/ehgo_robust.yaml), the hand-tuned EHGO and PID, the paper's gains, then
+    the other baselines on the hand-tuned mu and S."""
+    return ((gains_mode(MAIN_GAINS), MAIN_GAINS), ("pid", MAIN_GAINS), ("ehgo", "ehgo_robust"), ("ehgo", "tuned"),
+            ("pid", "tuned"), ("ehgo", "paper"), ("no_sigma", "tuned"), ("computed_torque", "tuned"),
+            ("position", "tuned"))
+
+
+def verdict_pair(have: set[tuple[str, str]]) -> tuple[str, str] | None:
+    """The (variant, gains) a verdict sets against the PID with the same gains: config/robust.yaml's variant
+    where it and its PID ran, else the hand-tuned EHGO where it and the hand-tuned PID ran."""
+    for pair in ((gains_mode(MAIN_GAINS), MAIN_GAINS), ("ehgo", "tuned")):
+        if {pair, ("pid", pair[1])} <= have:
+            return pair
+    return None
+
+
+def display_name(controller: str) -> str:
+    """A controller's name in verdicts: the family's (EHGO, Kalman filter, ...), else the mode in capitals."""
+    return FAMILY_NAMES.get(controller, controller.upper())
+
+
 # Mode kalman's parameters (control.kalman.KalmanTuning), per joint where a list.
 _K = KalmanTuning()
 KALMAN_DEFAULTS: dict[str, Any] = {

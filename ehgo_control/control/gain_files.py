@@ -1,4 +1,4 @@
-"""Named gain sets: config/ehgo_paper.yaml, ehgo_tuned.yaml, robust.yaml, or any params file,
+"""Named gain sets: config/ehgo_paper.yaml, ehgo_tuned.yaml, robust.yaml, ehgo_robust.yaml, or any params file,
 and every value the controller node holds with one of them (defaults + the file)."""
 
 from __future__ import annotations
@@ -10,13 +10,14 @@ from ehgo_control.control.baselines import default_pid_values
 from ehgo_control.control.gains import GainError, default_values
 from qarm_ros.files import config_dir, params_file_values
 
-GAINS_FILES = {"paper": "ehgo_paper.yaml", "tuned": "ehgo_tuned.yaml", "robust": "robust.yaml"}
+GAINS_FILES = {"paper": "ehgo_paper.yaml", "tuned": "ehgo_tuned.yaml", "robust": "robust.yaml",
+               "ehgo_robust": "ehgo_robust.yaml"}
 NODE = "ehgo_controller"
 
 
 def gains_path(gains: str) -> Path:
-    """config/<file> for a named gain set (paper, tuned, robust), else `gains` as a path to a params file,
-    else a file of config/ by its name (kalman_robust.yaml)."""
+    """config/<file> for a named gain set (GAINS_FILES), else `gains` as a path to a params file,
+    else a file of config/ by its name (cascade_robust.yaml)."""
     if gains in GAINS_FILES:
         return config_dir() / GAINS_FILES[gains]
     path = Path(gains)
@@ -30,6 +31,12 @@ def gains_path(gains: str) -> Path:
 def file_values(path: Path) -> dict[str, Any]:
     """The controller node's section of a params file."""
     return params_file_values(path, NODE, GainError)
+
+
+def gains_mode(gains: str) -> str:
+    """The controller a gain set selects: its file's `mode` (config/robust.yaml: the best EHGO-family
+    variant), else ehgo."""
+    return str(file_values(gains_path(gains)).get("mode", "ehgo"))
 
 
 def controller_values(gains: str) -> dict[str, Any]:

@@ -14,7 +14,7 @@ from typing import Any
 from ehgo_control import scenarios
 from ehgo_control.analysis.report import claims_table
 from ehgo_control.experiment.run.procs import ExperimentError
-from ehgo_control.experiment.run.runner import ARMS, CONTROLLERS, RunSpec, run_one
+from ehgo_control.experiment.run.runner import ARMS, CONTROLLERS, RunSpec, run_one, selected_controller
 from ehgo_control.recording.mcap_files import RunReadError
 from ehgo_control.scenarios import ScenarioError
 from ehgo_control.viewing.video import VideoError, add_video_options, video_options
@@ -45,8 +45,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="scenario name or YAML file (default disturbance; available: "
                     f"{', '.join(scenarios.available())})")
     ap.add_argument("--gains", default="tuned", help="paper, tuned or a params YAML file (default tuned)")
-    ap.add_argument("--controller", default="ehgo", choices=CONTROLLERS,
-                    help="ehgo (default), cascade (eq. 11 on the cascade ESO), model (the model-assisted EHGO on "
+    ap.add_argument("--controller", default=None, choices=CONTROLLERS,
+                    help="default: the one the gains file selects (its mode: robust.yaml's is the best EHGO-family "
+                    "variant), else ehgo; ehgo, cascade (eq. 11 on the cascade ESO), model (the model-assisted EHGO on "
                     "config/nominal_model.yaml), kalman (a Kalman filter that fuses the speed reading) or a "
                     "baseline: no_sigma, pid, computed_torque (oracle), position")
     ap.add_argument("--controller-exe", default=None, metavar="COMMAND",
@@ -96,8 +97,9 @@ def main(argv: list[str] | None = None) -> int:
 
             return run_matrix(args)
         scen = scenarios.load(args.scenario)
+        controller = args.controller or selected_controller(args.gains)
         spec = RunSpec(scen, args.gains, args.duration or scen.duration_s, args.clock, args.real_time_factor,
-                       args.out, controller=args.controller, progress=not args.no_progress, composed=args.composed,
+                       args.out, controller=controller, progress=not args.no_progress, composed=args.composed,
                        namespace=args.namespace, publish_clock=not args.no_clock, controller_exe=args.controller_exe,
                        name=args.controller_name, graph_timeout_s=args.graph_timeout, video=video, arm=args.arm,
                        loop_qos=args.loop_qos)

@@ -8,6 +8,8 @@ import shutil
 import pytest
 from conftest import REPO
 
+from ehgo_control.control.controllers import FAMILY, compared, display_name
+from ehgo_control.control.gain_files import gains_mode
 from ehgo_control.experiment.reports import matrix
 from ehgo_control.experiment.reports.parameter_docs import (
     COLUMNS_BEGIN,
@@ -64,22 +66,32 @@ def test_update_docs_writes_the_results_block_and_the_readme_headline(tmp_path):
         "<!-- headline:begin -->")[0]
 
 
-def test_with_the_tuner_s_gains_the_verdict_compares_the_robust_pair():
-    rows = [_row("nominal", "ehgo", "robust", 0.9, tv=800.0), _row("nominal", "pid", "robust", 1.8, tv=900.0),
+def test_with_the_tuner_s_gains_the_verdict_sets_robust_yaml_s_variant_against_its_pid():
+    """config/robust.yaml selects its variant (mode); the verdicts, the headline and the ratios follow it,
+    and fall back to the hand-tuned pair where it did not run."""
+    variant = gains_mode("robust")
+    assert variant in FAMILY and variant != "ehgo"  # the best EHGO-family variant, not the paper's observer
+    name = display_name(variant)
+    rows = [_row("nominal", variant, "robust", 0.9, tv=800.0), _row("nominal", "pid", "robust", 1.8, tv=900.0),
             _row("nominal", "ehgo", "tuned", 0.5, tv=3000.0), _row("nominal", "pid", "tuned", 0.4, tv=1000.0),
-            _row("disturbance", "ehgo", "robust", 1.2, 0.002, tv=810.0),
+            _row("nominal", "ehgo", "ehgo_robust", 0.7, tv=700.0),
+            _row("disturbance", variant, "robust", 1.2, 0.002, tv=810.0),
             _row("disturbance", "pid", "robust", 2.4, tv=905.0)]
-    assert matrix.main_gains(rows) == "robust"
+    assert matrix.main_pair(rows) == (variant, "robust")
     lines = matrix.verdicts(rows)
-    assert lines[0] == ("- nominal: EHGO 0.90 mm at TV(u) 800/s, PID 1.80 mm at TV(u) 900/s (EHGO more accurate, "
-                        "x2.0; the PID's u varies x1.1 as much), hand-tuned EHGO 0.50 mm, hand-tuned PID 0.40 mm")
+    assert lines[0] == (f"- nominal: {name} 0.90 mm at TV(u) 800/s, PID 1.80 mm at TV(u) 900/s ({name} more "
+                        "accurate, x2.0; the PID's u varies x1.1 as much), the tuner's EHGO 0.70 mm, hand-tuned "
+                        "EHGO 0.50 mm, hand-tuned PID 0.40 mm")
     text = matrix.headline(rows)
-    assert "Gains: config/robust.yaml (from scripts/tune)" in text
-    assert "a PID tuned by the same tuner, at matched effort: a smaller tool error in 2 of 2" in text
+    assert f"eq. 11 on the {name}: every joint within 2.0 mrad" in text
+    assert "Gains: config/robust.yaml (the best EHGO-family variant" in text
+    assert "knowing what the variant knows, at matched effort: a smaller tool error in 2 of 2" in text
     assert "u varies no more than the PID's in 2 of 2" in text
     matrix.add_ratios(rows)
-    assert rows[1]["ee_ratio_vs_ehgo"] == pytest.approx(2.0)
-    assert matrix.main_gains(rows[2:4]) == "tuned"
+    assert rows[1]["ee_ratio_vs_main"] == pytest.approx(2.0)
+    assert rows[4]["ee_ratio_vs_main"] == pytest.approx(0.7 / 0.9)
+    assert matrix.main_pair(rows[2:4]) == ("ehgo", "tuned")
+    assert (variant, "robust") == compared()[0] and compared()[1] == ("pid", "robust")
 
 
 @pytest.mark.parametrize("record_name,writer", [("latest.json", "write_table"), ("targets.json", "write_targets")])

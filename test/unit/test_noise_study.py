@@ -42,10 +42,10 @@ def test_a_bad_line_up_is_refused_in_one_line():
         noise.parse_controllers(["ehgo/no_such_gains"])
     assert noise.parse_controllers(["k=kalman/tuned"]) == [noise.Entry("k", "kalman", "tuned")]
     with pytest.raises(ValueError, match="nor a file"):
-        noise.parse_controllers(["kalman/sub/kalman_robust.yaml"])  # a name of config/, not a path into it
-    assert noise.parse_controllers(["kalman/kalman_robust.yaml"]) == [
-        noise.Entry("kalman/kalman_robust", "kalman", "kalman_robust.yaml")]
-    assert gains_path("kalman_robust.yaml") == REPO / "config" / "kalman_robust.yaml"
+        noise.parse_controllers(["cascade/sub/cascade_robust.yaml"])  # a name of config/, not a path into it
+    assert noise.parse_controllers(["cascade/cascade_robust.yaml"]) == [
+        noise.Entry("cascade/cascade_robust", "cascade", "cascade_robust.yaml")]
+    assert gains_path("cascade_robust.yaml") == REPO / "config" / "cascade_robust.yaml"
 
 
 def test_a_small_study_writes_its_table_json_and_figure(tmp_path, capsys):

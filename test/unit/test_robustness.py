@@ -85,10 +85,10 @@ def test_without_coulomb_friction_a_small_duty_turns_the_base():
 def test_a_local_cluster_gives_the_in_process_results_bit_for_bit():
     dist = mc.load(DEFAULT).with_duration(2.0)
     dist.chunk = 3  # uneven chunks: 8 twins in 3 + 3 + 2
-    alone = robustness.evaluate(dist, 8, robustness.COMPARED, progress=False)
+    alone = robustness.evaluate(dist, 8, robustness.compared(), progress=False)
     with dask_client(2, None) as client:
         assert len(client.scheduler_info()["workers"]) == 2
-        spread = robustness.evaluate(dist, 8, robustness.COMPARED, client, progress=False)
+        spread = robustness.evaluate(dist, 8, robustness.compared(), client, progress=False)
     assert list(spread) == list(alone)
     for key in alone:
         assert len(alone[key]) == 8
@@ -120,12 +120,12 @@ def test_the_command_writes_its_results_and_the_worst_twins_scenarios(tmp_path, 
 
 def test_a_gain_set_given_as_a_file_names_its_worst_twins_by_the_file(tmp_path):
     out = tmp_path / "mc"
-    gains = str(REPO / "config" / "kalman_robust.yaml")
+    gains = str(REPO / "config" / "robust.yaml")
     assert robustness.main(["--twins", "3", "--duration", "1.0", "--controllers", f"kalman/{gains}", "--out",
                             str(out), "--no-progress"]) == 0
     worst = json.loads((out / "robustness.json").read_text())["summary"][f"kalman/{gains}"]["worst"]
     assert [Path(w["scenario_file"]).parent for w in worst] == [out / "worst"] * 3
-    assert all(Path(w["scenario_file"]).name.startswith("kalman_kalman_robust_twin") for w in worst)
+    assert all(Path(w["scenario_file"]).name.startswith("kalman_robust_twin") for w in worst)
     assert len(json.loads((out / "scores.json").read_text())[f"kalman/{gains}"]) == 3
 
 

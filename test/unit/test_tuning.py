@@ -14,6 +14,7 @@ from ehgo_control.control.baselines import pid_gains_from
 from ehgo_control.control.controllers import make_controller
 from ehgo_control.control.gain_files import controller_values
 from ehgo_control.control.gains import JointGains, gains_from
+from ehgo_control.experiment.run.runner import selected_controller
 from ehgo_control.experiment.studies import tune, tuning
 from qarm_ros.files import config_dir, params_file_values
 
@@ -100,7 +101,7 @@ def test_a_tiny_study_writes_gains_a_run_can_use_and_is_reproducible(tmp_path, t
     gains_from({**controller_values("tuned"), **values})
     pick = tune.front_of(a)["compromise"]
     assert values["base_joint.epsilon"] == pytest.approx(1.0 / pick.params["base_joint.bandwidth"])
-    assert "mode" not in values
+    assert values["mode"] == "ehgo"  # the file selects what it was tuned for (run_experiment --gains FILE)
     assert (tmp_path / "best_front.png").is_file() is False and (tmp_path / "a_front.png").is_file()
     assert "best compromise: trial" in capsys.readouterr().out
     # Resuming adds trials to the same study.
@@ -137,6 +138,7 @@ def test_compare_writes_both_picks_and_the_verdict(tmp_path, tiny, capsys):
     kp, _ki, _kd = tuning.pid_gains(pid.params["arm_joint.bandwidth"], pid.params["integral_ratio"])
     assert values["arm_joint.pid_kp"] == pytest.approx(kp)
     assert "ehgo: study ehgo" in gains.read_text() and "pid: study pid" in gains.read_text()
+    assert values["mode"] == "ehgo"  # the file selects the family's pick; --controller pid the PID beside it
     assert (tmp_path / "cmp" / "fronts.png").is_file()
 
 
@@ -155,6 +157,7 @@ def test_compare_pairs_a_variant_with_the_equally_informed_pid(tmp_path, tiny, c
     storage = f"sqlite:///{tmp_path / 'studies.db'}"
     studies = {n: optuna.load_study(study_name=n, storage=storage) for n in ("k", "ps")}
     assert values["pid_use_speed"] is True
+    assert values["mode"] == "kalman" and selected_controller(str(gains)) == "kalman"
     rates = values["kalman_sigma_rate"]
     trials = studies["k"].trials
     assert any(rates[:3] == pytest.approx([t.params[f"{j}.sigma_rate"] for j in tuning.ARM]) for t in trials)
@@ -169,12 +172,22 @@ def test_bad_options_are_one_line_errors(tmp_path, tiny, capsys):
     assert len(err) == 2 and err[0].startswith("tune: error:") and err[1].startswith("tune: error:")
 
 
-def test_the_shipped_robust_gains_are_valid_for_both_controllers():
+def test_the_shipped_robust_gains_select_the_variant_beside_an_equally_informed_pid():
+    """config/robust.yaml: the best EHGO-family variant (its mode) and the PID tuned knowing what it knows;
+    config/ehgo_robust.yaml: the paper's EHGO and its PID, tuned the same way."""
     values = controller_values("robust")
+    variant = selected_controller("robust")
+    text = (REPO / "config" / "robust.yaml").read_text()
+    assert variant == values["mode"] == "kalman" and f"# {variant}: study" in text and "# pid: study" in text
+    controller = make_controller(variant, values)
+    pid = make_controller("pid", values)
+    assert controller is not None and pid is not None
+    assert getattr(controller, "uses_speed", False) and getattr(pid, "uses_speed", False)  # both read the speed
+    values = controller_values("ehgo_robust")
     gains_from(values)
     pid_gains_from(values)
-    text = (REPO / "config" / "robust.yaml").read_text()
-    assert "# ehgo: study" in text and "# pid: study" in text
+    assert selected_controller("ehgo_robust") == "ehgo"
+    assert "# ehgo: study" in (REPO / "config" / "ehgo_robust.yaml").read_text()
 
 
 def test_a_drawn_front_and_its_star_share_units(tmp_path):

@@ -19,7 +19,7 @@ from ehgo_control.analysis.loop_figures import figures as loop_figures
 from ehgo_control.analysis.report import markdown_table, summary_row
 from ehgo_control.control.baselines import DEFAULT_PID, PidController
 from ehgo_control.control.controller import EhgoController
-from ehgo_control.control.controllers import COMPARED
+from ehgo_control.control.controllers import compared, display_name, verdict_pair
 from ehgo_control.control.gains import DEFAULT_MU, JointGains
 from ehgo_control.experiment.reports.docs_blocks import replace_block
 from ehgo_control.experiment.run.procs import ExperimentError
@@ -37,7 +37,7 @@ def run_matrix(args: argparse.Namespace) -> int:
     runs: dict[str, str] = {}
     failures = 0
     combos: list[tuple[str, str, str | None]] = [
-        (c, g, None) for c, g in COMPARED if not getattr(args, "controllers", None) or c in args.controllers]
+        (c, g, None) for c, g in compared() if not getattr(args, "controllers", None) or c in args.controllers]
     if getattr(args, "controller_exe", None):  # the user's controller, next to the shipped ones
         combos.append(("ehgo", "tuned", args.controller_exe))
     total = len(names) * len(combos)
@@ -78,19 +78,19 @@ def run_matrix(args: argparse.Namespace) -> int:
     return 1 if failures else 0
 
 
-def main_gains(rows: list[dict[str, Any]]) -> str:
-    """The gain set the verdicts compare: the tuner's (robust) where both controllers ran it, else tuned."""
-    have = {(r["controller"], r["gains"]) for r in rows}
-    return "robust" if {("ehgo", "robust"), ("pid", "robust")} <= have else "tuned"
+def main_pair(rows: list[dict[str, Any]]) -> tuple[str, str]:
+    """The (controller, gains) the verdicts set against the PID with the same gains (controllers.verdict_pair):
+    config/robust.yaml's variant where it and its PID ran, else the hand-tuned EHGO."""
+    return verdict_pair({(r["controller"], r["gains"]) for r in rows}) or ("ehgo", "tuned")
 
 
 def add_ratios(rows: list[dict[str, Any]]) -> None:
-    """Each row's max tool error over the EHGO's (main gain set) in the same scenario."""
-    g = main_gains(rows)
-    base = {r["scenario"]: r["ee_err_max_mm"] for r in rows if r["controller"] == "ehgo" and r["gains"] == g}
+    """Each row's max tool error over the main variant's (main_pair) in the same scenario."""
+    c, g = main_pair(rows)
+    base = {r["scenario"]: r["ee_err_max_mm"] for r in rows if r["controller"] == c and r["gains"] == g}
     for r in rows:
         b = base.get(r["scenario"])
-        r["ee_ratio_vs_ehgo"] = r["ee_err_max_mm"] / b if b else None
+        r["ee_ratio_vs_main"] = r["ee_err_max_mm"] / b if b else None
 
 
 def loop_table() -> list[dict[str, Any]]:
@@ -105,31 +105,32 @@ def loop_table() -> list[dict[str, Any]]:
 
 
 def verdicts(rows: list[dict[str, Any]]) -> list[str]:
-    """One line per scenario: the EHGO against the PID (error and effort), then the other designs."""
-    g = main_gains(rows)
+    """One line per scenario: the main variant against the PID with its gains (error and effort), then the
+    other designs."""
+    c, g = main_pair(rows)
+    name = display_name(c)
     by: dict[str, dict[str, dict[str, Any]]] = {}
     for r in rows:
         by.setdefault(r["scenario"], {})[f"{r['controller']}/{r['gains']}"] = r
-    others = [("no_sigma/tuned", "no sigma_hat"), ("position/tuned", "position mode"),
+    others = [("ehgo/ehgo_robust", "the tuner's EHGO"), ("ehgo/tuned", "hand-tuned EHGO"),
+              ("pid/tuned", "hand-tuned PID"), ("no_sigma/tuned", "no sigma_hat"), ("position/tuned", "position mode"),
               ("computed_torque/tuned", "oracle"), ("ehgo/paper", "paper's gains")]
-    if g == "robust":
-        others = [("ehgo/tuned", "hand-tuned EHGO"), ("pid/tuned", "hand-tuned PID"), *others]
     out = []
     for scen, runs in by.items():
-        ehgo = runs.get(f"ehgo/{g}")
-        if ehgo is None:
+        main = runs.get(f"{c}/{g}")
+        if main is None:
             continue
-        e = ehgo["ee_err_max_mm"]
-        parts = [f"EHGO {e:.2f} mm{_effort(ehgo)}"]
+        e = main["ee_err_max_mm"]
+        parts = [f"{name} {e:.2f} mm{_effort(main)}"]
         pid_row = runs.get(f"pid/{g}")
         if pid_row is not None:
             pid = pid_row["ee_err_max_mm"]
-            who = "EHGO" if e < pid else "PID"
+            who = name if e < pid else "PID"
             parts.append(f"PID {pid:.2f} mm{_effort(pid_row)} ({who} more accurate, "
-                         f"x{max(e, pid) / max(min(e, pid), 1e-12):.1f}{_effort_ratio(ehgo, pid_row)})")
-        for key, name in others:
-            if key in runs:
-                parts.append(f"{name} {runs[key]['ee_err_max_mm']:.2f} mm")
+                         f"x{max(e, pid) / max(min(e, pid), 1e-12):.1f}{_effort_ratio(name, main, pid_row)})")
+        for key, other in others:
+            if key in runs and key != f"{c}/{g}" and key != f"pid/{g}":
+                parts.append(f"{other} {runs[key]['ee_err_max_mm']:.2f} mm")
         out.append(f"- {scen}: " + ", ".join(parts))
     return out
 
@@ -139,25 +140,27 @@ def _effort(row: dict[str, Any]) -> str:
     return f" at TV(u) {tv:.0f}/s" if tv is not None else ""
 
 
-def _effort_ratio(ehgo: dict[str, Any], pid: dict[str, Any]) -> str:
-    a, b = ehgo.get("u_tv_per_s"), pid.get("u_tv_per_s")
+def _effort_ratio(name: str, main: dict[str, Any], pid: dict[str, Any]) -> str:
+    a, b = main.get("u_tv_per_s"), pid.get("u_tv_per_s")
     if not a or not b:
         return ""
-    return f"; the EHGO's u varies x{a / b:.1f} as much" if a >= b else f"; the PID's u varies x{b / a:.1f} as much"
+    return f"; the {name}'s u varies x{a / b:.1f} as much" if a >= b else f"; the PID's u varies x{b / a:.1f} as much"
 
 
 def headline(rows: list[dict[str, Any]]) -> str:
-    """The front page's summary of the matrix: the paper's two experiments, the PID, the paper's gains."""
-    g = main_gains(rows)
+    """The front page's summary of the matrix: the paper's two experiments with the main variant, against
+    the PID with its gains, and the paper's gains."""
+    c, g = main_pair(rows)
+    name = display_name(c)
     by = {(r["scenario"], r["controller"], r["gains"]): r for r in rows}
-    dist, nom = by.get(("disturbance", "ehgo", g)), by.get(("nominal", "ehgo", g))
+    dist, nom = by.get(("disturbance", c, g)), by.get(("nominal", c, g))
     lines = []
     if dist and nom:
-        lines.append(f"- Paper III-B, disturbance on joints 1-3: every joint within "
+        lines.append(f"- Paper III-B, disturbance on joints 1-3, eq. 11 on the {name}: every joint within "
                      f"{dist['joint_err_max_rad'] * 1000:.1f} mrad, the tool within {dist['ee_err_max_mm']:.2f} mm "
                      f"(the paper, on hardware: < 0.01 rad and < 10 mm). Without disturbance: "
                      f"{nom['ee_err_max_mm']:.2f} mm (< 3 mm). Gains: {GAIN_SETS[g]}.")
-    pairs = [(by[k], p) for k in by if k[1:] == ("ehgo", g) and (p := by.get((k[0], "pid", g))) is not None]
+    pairs = [(by[k], p) for k in by if k[1:] == (c, g) and (p := by.get((k[0], "pid", g))) is not None]
     if pairs:
         wins = [p["ee_err_max_mm"] / e["ee_err_max_mm"] for e, p in pairs if e["ee_err_max_mm"] < p["ee_err_max_mm"]]
         losses = [(e, p) for e, p in pairs if e["ee_err_max_mm"] >= p["ee_err_max_mm"]]
@@ -178,8 +181,10 @@ def headline(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-GAIN_SETS = {"robust": "config/robust.yaml (from scripts/tune)", "tuned": "config/ehgo_tuned.yaml (hand-tuned)"}
-PID_DESIGN = {"robust": "a PID tuned by the same tuner, at matched effort",
+GAIN_SETS = {"robust": "config/robust.yaml (the best EHGO-family variant and its equally informed PID, from "
+                       "scripts/tune)",
+             "tuned": "config/ehgo_tuned.yaml (hand-tuned)"}
+PID_DESIGN = {"robust": "a PID tuned by the same tuner, knowing what the variant knows, at matched effort",
               "tuned": "a PID with the same bandwidth and noise sensitivity"}
 
 
@@ -188,12 +193,12 @@ def update_docs(root: Path, table: str, runs: dict[str, str], rows: list[dict[st
     docs = docs or docs_dir()
     figures = docs / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    g = main_gains(rows)
-    picks = {f"disturbance_ehgo_{g}": ("fig3_path", "fig5_estimates", "fig6_xy", "fig8_control"),
-             f"nominal_ehgo_{g}": ("fig4_joints",), "disturbance_ehgo_paper": ("fig3_path", "fig4_joints")}
+    c, g = main_pair(rows)
+    picks = {f"disturbance_{c}_{g}": ("fig3_path", "fig5_estimates", "fig6_xy", "fig8_control"),
+             f"nominal_{c}_{g}": ("fig4_joints",), "disturbance_ehgo_paper": ("fig3_path", "fig4_joints")}
     lines = ["", f"{generated_by('./scripts/run_experiment --all --update-docs')}.", "", table, "",
              f"Verdict per scenario (max tool error after the transient, and TV(u), the total variation of u "
-             f"per second; EHGO and PID with {GAIN_SETS[main_gains(rows)]}):", "", *verdicts(rows), ""]
+             f"per second; the {display_name(c)} and the PID with {GAIN_SETS[g]}):", "", *verdicts(rows), ""]
     for label, figs in picks.items():
         if label not in runs:
             continue

@@ -27,7 +27,7 @@ import yaml
 from ehgo_control.analysis import figure_pool
 from ehgo_control.control.controllers import MODES, ORACLE_KEYS
 from ehgo_control.control.gain_files import GAINS_FILES as GAINS
-from ehgo_control.control.gain_files import NODE, gains_path
+from ehgo_control.control.gain_files import NODE, gains_mode, gains_path
 from ehgo_control.control.gains import GainError
 from ehgo_control.experiment.run.graph import (
     GraphWatcher,
@@ -121,6 +121,14 @@ def own_name(command: str) -> str:
 def gains_file(gains: str) -> Path:
     try:
         return gains_path(gains)
+    except GainError as exc:
+        raise ExperimentError(f"--gains: {exc}") from None
+
+
+def selected_controller(gains: str) -> str:
+    """The controller a gain set selects (its file's mode, else ehgo): run_experiment without --controller."""
+    try:
+        return gains_mode(gains)
     except GainError as exc:
         raise ExperimentError(f"--gains: {exc}") from None
 

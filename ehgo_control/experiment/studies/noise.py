@@ -44,10 +44,11 @@ SCENARIOS = ("nominal", "disturbance")
 SEED = 2612  # the twins' noise seeds come from (SEED, i)
 METRICS = ("ee_error_max_mm", "ee_error_rms_mm", "u_tv_per_s", "u_power_above_20hz")
 BEGIN, END = "<!-- noise:begin -->", "<!-- noise:end -->"
-# LABEL=MODE/GAINS: the tuner's picks (docs/tuning.md): the EHGO and the PID at matched effort, the Kalman
-# filter and the PID on the speed reading at matched effort, the cascade ESO and the model-assisted EHGO
-DEFAULT_CONTROLLERS = ("ehgo=ehgo/robust", "pid=pid/robust", "kalman=kalman/kalman_robust.yaml",
-                       "pid_speed=pid/kalman_robust.yaml", "cascade=cascade/cascade_robust.yaml",
+# LABEL=MODE/GAINS: the tuner's picks (docs/tuning.md): the EHGO and the PID at matched effort
+# (ehgo_robust.yaml), the Kalman filter and the PID on the speed reading at matched effort (robust.yaml), the
+# cascade ESO and the model-assisted EHGO
+DEFAULT_CONTROLLERS = ("ehgo=ehgo/ehgo_robust", "pid=pid/ehgo_robust", "kalman=kalman/robust",
+                       "pid_speed=pid/robust", "cascade=cascade/cascade_robust.yaml",
                        "model=model/model_robust.yaml")
 
 

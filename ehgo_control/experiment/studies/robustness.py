@@ -25,7 +25,7 @@ from typing import Any
 import yaml
 from tqdm import tqdm
 
-from ehgo_control.control.controllers import COMPARED, MODES, load_factory
+from ehgo_control.control.controllers import MODES, compared, display_name, load_factory, verdict_pair
 from ehgo_control.control.gain_files import controller_values
 from ehgo_control.experiment.reports.docs_blocks import replace_block
 from ehgo_control.experiment.studies import monte_carlo as mc
@@ -177,14 +177,16 @@ def update_docs(data: dict[str, Any], out: Path, docs: Path | None = None) -> No
         "![CDF of the tool error](figures/robustness_cdf.png)", "", "Worst twin of each controller:", "",
         *worst_lines, ""])
     replace_block(docs / "robustness.md", BEGIN, END, block)
-    gains = "robust" if {"ehgo/robust", "pid/robust"} <= set(data["summary"]) else "tuned"
-    ehgo, pid = data["summary"].get(f"ehgo/{gains}"), data["summary"].get(f"pid/{gains}")
-    if ehgo and pid:
+    pair = verdict_pair({(c, g) for c, _, g in (label.partition("/") for label in data["summary"])})
+    if pair is not None:
+        c, gains = pair
+        main, pid = data["summary"][f"{c}/{gains}"], data["summary"][f"pid/{gains}"]
+        name = display_name(c)
         line = (f"- Over {data['twins']} uncertain twins ([docs/robustness.md](docs/robustness.md)), {gains} gains: "
-                f"tool error p95 {ehgo['ee_error_max_mm']['p95']:.1f} mm for the EHGO, "
+                f"tool error p95 {main['ee_error_max_mm']['p95']:.1f} mm for the {name}, "
                 f"{pid['ee_error_max_mm']['p95']:.1f} mm for the PID, at a median TV(u) of "
-                f"{ehgo['u_tv_per_s']['p50']:.0f} and {pid['u_tv_per_s']['p50']:.0f} per s; "
-                f"{100 * ehgo['meets_claims']:.0f} % and {100 * pid['meets_claims']:.0f} % of the twins meet the "
+                f"{main['u_tv_per_s']['p50']:.0f} and {pid['u_tv_per_s']['p50']:.0f} per s; "
+                f"{100 * main['meets_claims']:.0f} % and {100 * pid['meets_claims']:.0f} % of the twins meet the "
                 "paper's bounds.")
         replace_block(docs.parent / "README.md", BEGIN, END, line)
 
@@ -255,7 +257,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _controllers(names: list[str] | None) -> list[tuple[str, str]]:
     if not names:
-        return list(COMPARED)
+        return list(compared())
     out = []
     for name in names:
         c, _, g = name.partition("/")

@@ -28,7 +28,7 @@ from typing import Any
 import optuna
 import yaml
 
-from ehgo_control.control.controllers import load_factory
+from ehgo_control.control.controllers import FAMILY, FAMILY_NAMES, load_factory
 from ehgo_control.control.gain_files import controller_values
 from ehgo_control.experiment.reports.docs_blocks import replace_block
 from ehgo_control.experiment.studies import tuning
@@ -139,8 +139,9 @@ def front_of(study: optuna.Study) -> dict[str, Any]:
 
 def write_gains(path: Path, picks: dict[str, tuple[optuna.Study, Any]], base_file: str = "tuned",
                 informed: dict[str, Any] | None = None) -> None:
-    """A params file: the base gain set with each tuned controller's gains from its picked trial, and what the
-    PID was tuned knowing (`informed`: its base's pid_use_speed, pid_nominal, nominal_model)."""
+    """A params file: the base gain set with each tuned controller's gains from its picked trial, what the
+    PID was tuned knowing (`informed`: its base's pid_use_speed, pid_nominal, nominal_model), and the `mode`
+    of the first pick (the variant the file selects; the PID's gains beside it serve --controller pid)."""
     values = controller_values(base_file)
     values.update({k: v for k, v in (informed or {}).items() if k in INFORMED})
     header = ["# Gains tuned by ./scripts/tune (Optuna, experiment/tuning.py) for every training scenario at",
@@ -153,16 +154,14 @@ def write_gains(path: Path, picks: dict[str, tuple[optuna.Study, Any]], base_fil
                       f"worst tool error {trial.values[0]:.2f} mm, worst TV(u) {trial.values[1]:.0f}/s over "
                       f"{', '.join(study.user_attrs.get('scenarios', []))}")
         header.append(f"#   {controller} params: " + ", ".join(f"{k} {v:.4g}" for k, v in trial.params.items()))
-    values.pop("mode", None)
+    values["mode"] = next(iter(picks))
     params = {k: (round(v, 10) if isinstance(v, float) else v) for k, v in values.items()}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(header) + "\n" + yaml.safe_dump({NODE: {"ros__parameters": params}},
                                                                sort_keys=False))
 
 
-FAMILY = ("ehgo", "cascade", "model", "kalman")  # the observers the PID is compared with
 INFORMED = ("pid_use_speed", "pid_nominal", "nominal_model")
-NAMES = {"ehgo": "EHGO", "cascade": "cascade ESO", "model": "model-assisted EHGO", "kalman": "Kalman filter"}
 
 
 def plot_xy(values: Sequence[float]) -> tuple[float, float]:
@@ -216,7 +215,7 @@ def compare(args: argparse.Namespace) -> int:
     ehgo = e["all"][idx] if idx is not None else e["all"][min(e["front"], key=lambda i: e["points"][i][1])]
     matched = idx is not None
     rows = verdict_rows(ehgo, pid)
-    text = verdict_text(studies, ehgo, pid, rows, matched, NAMES[observer])
+    text = verdict_text(studies, ehgo, pid, rows, matched, FAMILY_NAMES[observer])
     print(text)
     out = Path(args.out or Path("runs") / "tuning")
     out.mkdir(parents=True, exist_ok=True)
