@@ -11,6 +11,7 @@
     xi: [0.085, 0.065, 0.075, 0.1]  # paper, III-A (wrist not given: 0.1)
     coulomb_scale: [1.0, 1.0, 1.0, 1.0]  # x the model's Coulomb friction per joint
     viscous_scale: [1.0, 1.0, 1.0, 1.0]  # x the model's viscous friction per joint
+    armature_scale: [1.0, 1.0, 1.0, 1.0]  # x the reflected rotor inertia per joint (Quanser's DYN)
     joint_modes: [pwm, pwm, pwm, pwm]
     initial_pose: [0.0, 0.0, 0.0, 0.0]
     reset_pose: [0.0, 0.0, 0.0, 0.0]

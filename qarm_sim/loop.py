@@ -20,8 +20,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from qarm_sim.readings import NS_PER_S, Reading, StepTruth
 from qarm_sim.settings import SimSettings
-from qarm_sim.twin import NS_PER_S, Reading, StepTruth
 from qarm_sim.validation import (
     GRIPPER_CLOSED_RAD,
     CommandRejected,

@@ -33,6 +33,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "payload_mass": (0.0, "kg held at the tool point"),
     "coulomb_scale": ([1.0] * N_ARM, "per joint, scale of the model's Coulomb friction (frictionloss)"),
     "viscous_scale": ([1.0] * N_ARM, "per joint, scale of the model's viscous friction (damping)"),
+    "armature_scale": ([1.0] * N_ARM, "per joint, scale of the reflected rotor inertia (armature; Quanser's DYN "
+                                      "values, the elbow's 0.14 kg m^2: 2 gives the datasheet's 0.28, docs/design.md)"),
     "encoder_noise_std": (0.0, "rad, Gaussian, before 12-bit quantisation"),
     "seed": (0, "seed of the encoder noise"),
     "speed_filter_hz": (20.0, "the speed reading: low-pass (Hz) of the servo's angle difference (assumed; 0: none)"),
@@ -62,7 +64,7 @@ PARAMS: dict[str, tuple[Any, str]] = {
 }
 RESTART_ONLY = {
     "control_rate_hz", "physics_rate_hz", "clock_mode", "mass_scale", "payload_mass", "encoder_noise_std",
-    "coulomb_scale", "viscous_scale",
+    "coulomb_scale", "viscous_scale", "armature_scale",
     "seed", "speed_filter_hz", "speed_delay_steps",
     "command_delay_steps", "initial_pose", "record", "record_dir", "recorder_nice", "scenario", "joint_modes",
     "publish_clock", "realtime_priority", "markers_rate_hz", "markers_trail_s", "loop_qos",

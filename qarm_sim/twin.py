@@ -20,16 +20,17 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from qarm_sim import kinematics
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.models import model_path
 from qarm_sim.motor import MotorArray
 from qarm_sim.position_mode import PositionServo
+from qarm_sim.readings import NS_PER_S, Reading, StepTruth
 from qarm_sim.sensors import SPEED_DELAY_STEPS, SPEED_FILTER_HZ, Encoder, ServoSpeed
 from qarm_sim.specs import ARM_JOINTS, ENCODER_RESOLUTION, N_ARM, PAPER_XI
 
 Vec = NDArray[np.float64]
 MODES = ("pwm", "position")
-NS_PER_S = 1_000_000_000
 
 
 @dataclass
@@ -44,6 +45,7 @@ class TwinConfig:
     payload_mass: float = 0.0
     coulomb_scale: list[float] = field(default_factory=lambda: [1.0] * N_ARM)  # x the MJCF's frictionloss
     viscous_scale: list[float] = field(default_factory=lambda: [1.0] * N_ARM)  # x the MJCF's damping
+    armature_scale: list[float] = field(default_factory=lambda: [1.0] * N_ARM)  # x the MJCF's armature (DYN)
     encoder_noise_std: float = 0.0
     encoder_resolution: float = ENCODER_RESOLUTION  # rad per count; 0 reads the exact angle
     speed_filter_hz: float = SPEED_FILTER_HZ  # the speed reading's assumed form (sensors.ServoSpeed, docs/design.md)
@@ -65,12 +67,14 @@ class TwinConfig:
         period_ns = NS_PER_S / self.control_rate_hz
         if abs(period_ns - round(period_ns)) > 1e-6:
             raise ValueError(f"control_rate_hz ({self.control_rate_hz}) must give a whole number of nanoseconds")
-        for name in ("xi", "modes", "initial_pose", "coulomb_scale", "viscous_scale"):
+        for name in ("xi", "modes", "initial_pose", "coulomb_scale", "viscous_scale", "armature_scale"):
             if len(getattr(self, name)) != N_ARM:
                 raise ValueError(f"{name} needs {N_ARM} values, got {len(getattr(self, name))}")
         for name in ("coulomb_scale", "viscous_scale"):
             if not all(math.isfinite(float(v)) and float(v) >= 0.0 for v in getattr(self, name)):
                 raise ValueError(f"{name} must be finite and >= 0 per joint, got {getattr(self, name)}")
+        if not all(math.isfinite(float(v)) and float(v) > 0.0 for v in self.armature_scale):
+            raise ValueError(f"armature_scale must be finite and > 0 per joint, got {self.armature_scale}")
         if any(x <= 0.0 for x in self.xi):
             raise ValueError(f"xi must be > 0 for every joint, got {self.xi}")
         bad = [m for m in self.modes if m not in MODES]
@@ -98,7 +102,7 @@ class TwinConfig:
             if name in p:
                 out[name] = kind(p[name])
         for name, key in (("xi", "xi"), ("initial_pose", "initial_pose"), ("coulomb_scale", "coulomb_scale"),
-                          ("viscous_scale", "viscous_scale")):
+                          ("viscous_scale", "viscous_scale"), ("armature_scale", "armature_scale")):
             if key in p:
                 out[name] = [float(v) for v in p[key]]
         if "joint_modes" in p:
@@ -114,34 +118,6 @@ class TwinConfig:
     @property
     def period_ns(self) -> int:
         return round(NS_PER_S / self.control_rate_hz)
-
-
-@dataclass
-class Reading:
-    """What the QArm reports: encoder angles, Dynamixel speed, motor current (Quanser's effort)."""
-
-    position: Vec
-    velocity: Vec
-    current: Vec
-
-
-@dataclass
-class StepTruth:
-    """Ground truth at the end t of a control period [t - T, t], stamped t.
-
-    Position and velocity are the true state at t; the rest describes the period
-    that ends at t, so everything is known when the state at t is published.
-    """
-
-    stamp_ns: int
-    position: Vec  # q(t)
-    velocity: Vec  # qd(t)
-    acceleration: Vec  # (qd(t) - qd(t - T)) / T, the mean over the period
-    torque: Vec  # mean motor torque applied over the period, N m
-    duty: Vec  # duty actually applied over the period (after clipping)
-    duty_clipped: NDArray[np.bool_]
-    disturbance: Vec  # delta_k(t - T), in units of the control signal u
-    current: Vec  # motor current at the end of the period, A
 
 
 class QArmTwin:
@@ -163,6 +139,7 @@ class QArmTwin:
         self.viscous = self.model.dof_damping[self.dofs] * np.asarray(self.config.viscous_scale, dtype=float)
         self.model.dof_damping[self.dofs] = self.viscous + self.motors.back_emf
         self.model.dof_frictionloss[self.dofs] *= np.asarray(self.config.coulomb_scale, dtype=float)
+        self.model.dof_armature[self.dofs] *= np.asarray(self.config.armature_scale, dtype=float)
         self._apply_mass_changes()
         self.data = mujoco.MjData(self.model)
         self.encoder = Encoder(self.config.encoder_noise_std, self.config.seed, self.config.encoder_resolution)
@@ -228,7 +205,9 @@ class QArmTwin:
         return self.time_ns / NS_PER_S
 
     def tool_position(self) -> Vec:
-        return self.data.site("tool").xpos.copy()
+        """The tool point now, FK of the joint angles (Quanser's formula, the MJCF's tool site). MuJoCo's
+        site position after mj_step is the one of the last substep's start, half a millisecond late."""
+        return kinematics.forward(self.data.qpos[self.dofs])
 
     def mass_matrix(self) -> Vec:
         full = np.zeros((self.model.nv, self.model.nv))

@@ -18,8 +18,10 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from qarm_sim import kinematics
+from qarm_sim.readings import NS_PER_S
 from qarm_sim.sensors import quantise
-from qarm_sim.twin import NS_PER_S, QArmTwin
+from qarm_sim.twin import QArmTwin
 
 Arr = NDArray[np.float64]
 
@@ -53,9 +55,7 @@ class TwinBank:
         self._delayed = [i for i, tw in enumerate(self.twins) if tw.config.command_delay_steps]
         self._period = self.twins[0].period_s
         self._substeps = first.substeps
-        sites = [mujoco.mj_name2id(tw.model, mujoco.mjtObj.mjOBJ_SITE, "tool") for tw in self.twins]
         # Views into each MjData, taken once (MuJoCo never moves these buffers).
-        self._tool = [tw.data.site_xpos[s] for tw, s in zip(self.twins, sites, strict=True)]
         self._qpos = [tw.data.qpos for tw in self.twins]
         self._qvel = [tw.data.qvel for tw in self.twins]
         self._physics = [(tw.model, tw.data, tw.data.ctrl) for tw in self.twins]
@@ -90,7 +90,8 @@ class TwinBank:
         return np.array(self._qvel)[:, self._dofs]
 
     def tool_positions(self) -> Arr:
-        return np.array(self._tool)
+        """QArmTwin.tool_position of every run: FK of the angles now, (runs, 3)."""
+        return kinematics.tool_points(self.q())
 
     def read_encoders(self, q: Arr) -> Arr:
         """QArmTwin.read_encoders for every run: q is (runs, joints); each noisy twin draws from its own

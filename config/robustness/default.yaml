@@ -4,7 +4,8 @@
 #   {uniform: [low, high]}      a float, uniform on [low, high]
 #   {integers: [low, high]}     an integer, uniform on low..high (both included)
 #   {value: X}                  fixed
-# with `per_joint: true` drawing one value per joint (4). Twin i draws from its own stream
+# with `per_joint: true` drawing one value per joint (4; then low and high may each be a list of 4,
+# one bound per joint). Twin i draws from its own stream
 # (seed, i): the same twin whatever N, the chunking or the number of workers.
 # Ranges: the scenario set's (config/scenarios/), with the paper's disturbance at the top of its range.
 seed: 2026
@@ -25,3 +26,8 @@ draw:
   disturbance_frequency: {uniform: [0.25, 5.0], per_joint: true}  # 0.75 Hz (paper) .. 5 Hz (fast-disturbance)
   disturbance_phase: {uniform: [0.0, 6.283185307179586], per_joint: true}
   disturbance_enabled: {value: [true, true, true, false]}          # joints 1-3, as in the paper
+  # the twin's assumptions (docs/design.md): the speed reading's filter and delay, and the reflected
+  # rotor inertia, the elbow's from Quanser's DYN (0.14 kg m^2, x1) to the datasheet arithmetic (0.28, x2)
+  speed_filter_hz: {uniform: [10.0, 40.0]}
+  speed_delay_steps: {integers: [0, 2]}
+  armature_scale: {uniform: [[0.8, 0.8, 1.0, 0.8], [1.25, 1.25, 2.0, 1.25]], per_joint: true}

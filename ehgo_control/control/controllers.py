@@ -68,6 +68,7 @@ KALMAN_DEFAULTS: dict[str, Any] = {
 # The oracle's knowledge of the twin: controller parameter -> sim parameter.
 ORACLE_KEYS = {"oracle_mass_scale": "mass_scale", "oracle_payload_mass": "payload_mass", "oracle_xi": "xi",
                "oracle_coulomb_scale": "coulomb_scale", "oracle_viscous_scale": "viscous_scale",
+               "oracle_armature_scale": "armature_scale",
                "oracle_disturbance_amplitude": "disturbance_amplitude",
                "oracle_disturbance_frequency": "disturbance_frequency",
                "oracle_disturbance_phase": "disturbance_phase", "oracle_disturbance_enabled": "disturbance_enabled"}

@@ -30,7 +30,7 @@ def default_pid_params() -> dict[str, tuple[Any, str]]:
 def _oracle_params() -> dict[str, tuple[Any, str]]:
     """computed_torque: what the oracle knows of the twin (its sim parameters, named oracle_*)."""
     defaults = {"mass_scale": 1.0, "payload_mass": 0.0, "xi": list(PAPER_XI), "coulomb_scale": [1.0] * N_ARM,
-                "viscous_scale": [1.0] * N_ARM, "disturbance_amplitude": [0.0] * N_ARM,
+                "viscous_scale": [1.0] * N_ARM, "armature_scale": [1.0] * N_ARM, "disturbance_amplitude": [0.0] * N_ARM,
                 "disturbance_frequency": [0.75] * N_ARM, "disturbance_phase": [0.0] * N_ARM,
                 "disturbance_enabled": [False] * N_ARM}
     return {key: (defaults[sim], "computed_torque: the known disturbance" if sim.startswith("disturbance")

@@ -29,8 +29,8 @@ from numpy.typing import NDArray
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.hil import channels as ch
 from qarm_sim.hil.safety import Guarded, SafetyCounters, SafetyLimits, guard
+from qarm_sim.readings import NS_PER_S, Reading, StepTruth
 from qarm_sim.specs import N_ARM
-from qarm_sim.twin import NS_PER_S, Reading, StepTruth
 
 Vec = NDArray[np.float64]
 WRITE_OTHER = np.array([*ch.WRITE_POSITION, ch.WRITE_GRIPPER, *ch.WRITE_PWM, *ch.WRITE_LED], dtype=np.int32)

@@ -29,8 +29,12 @@ def test_twin_i_is_the_same_whatever_n_and_within_its_ranges():
         assert all(0.5 <= c <= 1.5 for c in sim["coulomb_scale"]) and len(sim["viscous_scale"]) == 4
         assert sim["command_delay_steps"] in (0, 1)
         assert sim["disturbance_enabled"] == [True, True, True, False]
+        assert 10.0 <= sim["speed_filter_hz"] <= 40.0 and sim["speed_delay_steps"] in (0, 1, 2)
+        arm = sim["armature_scale"]  # per-joint bounds: the elbow's from Quanser's DYN to the datasheet's
+        assert 1.0 <= arm[2] <= 2.0 and all(0.8 <= arm[k] <= 1.25 for k in (0, 1, 3))
         TwinConfig.from_params(sim)  # every draw is a valid twin
     assert {s["command_delay_steps"] for s in many} == {0, 1}
+    assert max(s["armature_scale"][2] for s in many) > 1.25  # the elbow's own, wider range is used
     other = mc.Distributions(dist.specs, seed=dist.seed + 1)
     assert other.twin(0) != few[0]
 
@@ -42,6 +46,10 @@ def test_twin_i_is_the_same_whatever_n_and_within_its_ranges():
     ("draw: {control_rate_hz: {value: 1000.0}}", "draw.control_rate_hz"),
     ("draw: {payload_mass: {normal: [0, 1]}}", "draw.payload_mass"),
     ("draw: {command_delay_steps: {integers: [0, 1.5]}}", "draw.command_delay_steps"),
+    ("draw: {armature_scale: {uniform: [[1, 1, 2, 1], [1, 1, 1, 1]], per_joint: true}}", "draw.armature_scale"),
+    ("draw: {armature_scale: {uniform: [[1, 1, 1], 2.0], per_joint: true}}", "draw.armature_scale"),
+    ("draw: {armature_scale: {uniform: [[0, 1, 1, 1], 2.0], per_joint: true}}", "draw.armature_scale"),
+    ("draw: {mass_scale: {uniform: [[0.7, 0.7, 0.7, 0.7], 1.3]}}", "draw.mass_scale"),
     ("sed: 3", "unknown key"),
     ("duration_s: 1.0\ntransient_s: 2.0", "transient_s"),
     ("draw: [1, 2]", "draw must be a mapping"),
@@ -68,6 +76,21 @@ def test_friction_scales_change_the_model_and_are_validated():
         TwinConfig(coulomb_scale=[1.0, float("nan"), 1.0, 1.0])
     with pytest.raises(ValueError, match="viscous_scale"):
         TwinConfig(viscous_scale=[1.0, 1.0])
+
+
+def test_the_armature_scale_scales_the_reflected_inertia_and_is_validated():
+    """armature_scale multiplies the MJCF's armature (Quanser's DYN J GR^2) per joint: the elbow at 2 is the
+    datasheet's 0.28 kg m^2, and the input gain d(qdd)/du at rest falls with the added inertia."""
+    nominal, heavy = QArmTwin(), QArmTwin(TwinConfig.from_params({"armature_scale": [1.0, 1.0, 2.0, 1.0]}))
+    dofs = nominal.dofs
+    assert nominal.model.dof_armature[dofs][2] == pytest.approx(0.14)
+    assert heavy.model.dof_armature[dofs][2] == pytest.approx(0.28)
+    assert heavy.model.dof_armature[dofs][0] == nominal.model.dof_armature[dofs][0]
+    pose = np.zeros(4)
+    assert heavy.input_gain(pose)[2] < 0.8 * nominal.input_gain(pose)[2]
+    for bad in ([1.0, 0.0, 1.0, 1.0], [1.0, float("inf"), 1.0, 1.0], [1.0, 1.0]):
+        with pytest.raises(ValueError, match="armature_scale"):
+            TwinConfig(armature_scale=bad)
 
 
 def test_without_coulomb_friction_a_small_duty_turns_the_base():

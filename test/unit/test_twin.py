@@ -165,3 +165,26 @@ def test_the_twin_reports_the_modelled_speed_and_a_bad_setting_is_named():
     with pytest.raises(ValueError, match="speed_delay_steps"):
         TwinConfig(speed_delay_steps=-1)
     assert TwinConfig.from_params({"speed_filter_hz": 50, "speed_delay_steps": 2}).speed_delay_steps == 2
+
+
+def test_the_tool_point_is_the_one_of_the_angles_now_not_of_the_last_substep():
+    """After a step, tool_position is MuJoCo's tool site with the kinematics brought up to the end state
+    (mj_kinematics), where the site as mj_step leaves it is half a millisecond old; a bank reports the same."""
+    import mujoco
+
+    from qarm_sim.twin_bank import TwinBank
+
+    u = np.array([8.0, -6.0, 5.0, 0.0])
+    twin = QArmTwin(TwinConfig())
+    bank = TwinBank([QArmTwin(TwinConfig())])
+    twin.set_u(u)
+    for _ in range(50):
+        twin.step()
+        bank.step(u[None, :])
+    reported, banked = twin.tool_position(), bank.tool_positions()[0]
+    stale = twin.data.site("tool").xpos.copy()
+    mujoco.mj_kinematics(twin.model, twin.data)
+    now = twin.data.site("tool").xpos.copy()
+    assert np.linalg.norm(now - stale) > 1e-5  # the arm moves: the stale site is measurably behind
+    np.testing.assert_allclose(reported, now, atol=1e-12)
+    np.testing.assert_allclose(banked, now, atol=1e-12)

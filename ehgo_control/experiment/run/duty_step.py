@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
+import yaml
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -28,6 +29,7 @@ from std_msgs.msg import String
 from qarm_ros.interface import ARM_JOINTS
 from qarm_ros.stamps import stamp_to_ns
 from qarm_ros.topics import publisher, subscription
+from qarm_sim.settings import PARAMS as SIM_PARAMS
 from qarm_sim.twin import QArmTwin, TwinConfig
 
 
@@ -96,10 +98,13 @@ class DutyStep(Node):
         self.got.speed.append(float(msg.velocity[self.plan.joint]))
 
 
-def twin_response(plan: StepPlan, got: Response, modes: list[str], period_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """The twin's angle and speed of the joint when driven by the duty the arm applied, from its start angles."""
-    twin = QArmTwin(TwinConfig(xi=[1.0] * len(ARM_JOINTS), modes=modes, initial_pose=got.angle[0],
-                               control_rate_hz=1.0 / period_s, physics_rate_hz=4.0 / period_s))
+def twin_response(plan: StepPlan, got: Response, modes: list[str], period_s: float,
+                  twin_params: dict[str, Any] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The twin's angle and speed of the joint when driven by the duty the arm applied, from its start angles;
+    `twin_params`: sim parameters of the twin compared (e.g. armature_scale, viscous_scale)."""
+    twin = QArmTwin(TwinConfig.from_params({
+        **(twin_params or {}), "xi": [1.0] * len(ARM_JOINTS), "joint_modes": modes, "initial_pose": got.angle[0],
+        "control_rate_hz": 1.0 / period_s, "physics_rate_hz": 4.0 / period_s}))
     zero = [0.0] * len(ARM_JOINTS)
     angle, speed = [twin.q[plan.joint]], [twin.qd[plan.joint]]
     for k in range(1, len(got.t)):
@@ -140,7 +145,8 @@ def draw(plan: StepPlan, got: Response, twin: tuple[np.ndarray, np.ndarray], out
     return path
 
 
-def run(plan: StepPlan, namespace: str, out: Path, timeout_s: float = 60.0) -> dict[str, Any]:
+def run(plan: StepPlan, namespace: str, out: Path, timeout_s: float = 60.0,
+        twin_params: dict[str, Any] | None = None) -> dict[str, Any]:
     """Drive the step on the arm in `namespace`; write the figure and the samples; return the summary."""
     own = not rclpy.ok()
     if own:
@@ -158,7 +164,7 @@ def run(plan: StepPlan, namespace: str, out: Path, timeout_s: float = 60.0) -> d
             rclpy.try_shutdown()
     info, got = node.info or {}, node.got
     period = 1.0 / float(info.get("control_rate_hz", 500.0))
-    twin = twin_response(plan, got, list(info.get("modes", ["pwm"] * len(ARM_JOINTS))), period)
+    twin = twin_response(plan, got, list(info.get("modes", ["pwm"] * len(ARM_JOINTS))), period, twin_params)
     figure = draw(plan, got, twin, out)
     measured = np.asarray(got.angle)[:, plan.joint]
     summary = {"joint": ARM_JOINTS[plan.joint], "duty": plan.duty, "seconds": plan.seconds, "backend": info.get(
@@ -171,6 +177,26 @@ def run(plan: StepPlan, namespace: str, out: Path, timeout_s: float = 60.0) -> d
     return summary
 
 
+def twin_param_values(items: list[str]) -> dict[str, Any]:
+    """NAME=VALUE pairs (YAML values) as sim parameters, checked on a twin's config; ValueError names the bad one."""
+    out: dict[str, Any] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name:
+            raise ValueError(f"{item!r}: expected NAME=VALUE")
+        try:
+            out[name] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ValueError(f"{item!r}: the value is not YAML") from None
+        if name not in SIM_PARAMS:
+            raise ValueError(f"{name!r} is not a sim parameter")
+    try:
+        TwinConfig.from_params(out)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(str(exc)) from None
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="duty_step", description=__doc__.split("\n\n")[0])
     ap.add_argument("--namespace", default="/qarm")
@@ -181,12 +207,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--before", type=float, default=0.2)
     ap.add_argument("--after", type=float, default=1.0)
     ap.add_argument("--out", type=Path, default=Path("duty_step"))
+    ap.add_argument("--twin-param", action="append", default=[], metavar="NAME=VALUE",
+                    help="a sim parameter of the twin compared, YAML value (e.g. armature_scale=[1,1,2,1]); repeat")
     args = ap.parse_args(argv)
     if not 0 <= args.joint < len(ARM_JOINTS) or not -1.0 <= args.duty <= 1.0:
         print("duty_step: error: --joint must be 0..3 and --duty within [-1, 1]", file=sys.stderr)
         return 2
     try:
-        summary = run(StepPlan(args.joint, args.duty, args.before, args.seconds, args.after), args.namespace, args.out)
+        twin_params = twin_param_values(args.twin_param)
+    except ValueError as exc:
+        print(f"duty_step: error: --twin-param: {exc}", file=sys.stderr)
+        return 2
+    try:
+        summary = run(StepPlan(args.joint, args.duty, args.before, args.seconds, args.after), args.namespace, args.out,
+                      twin_params=twin_params)
     except TimeoutError as exc:
         print(f"duty_step: error: {exc}", file=sys.stderr)
         return 1

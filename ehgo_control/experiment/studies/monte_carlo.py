@@ -102,11 +102,13 @@ def _spec(path: str, name: str, raw: Any) -> Spec:
         raise DistributionError(f"{where}: give exactly one of {KINDS} (and per_joint), got {sorted(raw)}")
     kind, args, per_joint = kinds[0], raw[kinds[0]], bool(raw.get("per_joint", False))
     if kind in ("uniform", "integers"):
-        ok = (isinstance(args, list) and len(args) == 2
-              and all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in args))
-        if not ok or args[0] > args[1]:
+        if not isinstance(args, list) or len(args) != 2:
             raise DistributionError(f"{where}: {kind} needs [low, high] with low <= high, got {args!r}")
-        if kind == "integers" and not all(float(a).is_integer() for a in args):
+        lows, highs = (_per_joint_bound(a, per_joint) for a in args)
+        if lows is None or highs is None or bool(np.any(np.asarray(lows) > np.asarray(highs))):
+            raise DistributionError(f"{where}: {kind} needs [low, high] with low <= high (with per_joint, each "
+                                    f"may be a list of {N_ARM}), got {args!r}")
+        if kind == "integers" and not all(float(a).is_integer() for a in (*lows, *highs)):
             raise DistributionError(f"{where}: integers needs whole bounds, got {args!r}")
     spec = Spec(name, kind, args, per_joint)
     try:  # every value the spec can give must make a valid twin: try its bounds
@@ -117,13 +119,20 @@ def _spec(path: str, name: str, raw: Any) -> Spec:
     return spec
 
 
+def _per_joint_bound(bound: Any, per_joint: bool) -> list[float] | None:
+    """A bound as one finite number per drawn value (a number, or with per_joint a list of N_ARM); None if not."""
+    values = bound if per_joint and isinstance(bound, list) and len(bound) == N_ARM else [bound]
+    ok = all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in values)
+    return [float(a) for a in values] if ok else None
+
+
 def _bounds(spec: Spec) -> list[Any]:
     if spec.kind == "value":
         return [spec.args]
-    return [[b] * N_ARM if spec.per_joint else b for b in spec.args]
+    return [(list(b) if isinstance(b, list) else [b] * N_ARM) if spec.per_joint else b for b in spec.args]
 
 
-SIM_NAMES = {"mass_scale", "payload_mass", "coulomb_scale", "viscous_scale", "encoder_noise_std",
+SIM_NAMES = {"mass_scale", "payload_mass", "coulomb_scale", "viscous_scale", "armature_scale", "encoder_noise_std",
              "speed_filter_hz", "speed_delay_steps",
              "command_delay_steps", "xi", "initial_pose", "disturbance_amplitude", "disturbance_frequency",
              "disturbance_phase", "disturbance_enabled"}

@@ -2,7 +2,7 @@
 
     ./scripts/tune --controller ehgo --trials 150      # a study: runs/tuning/ehgo_robust.db
     ./scripts/tune --controller pid --trials 150       # the PID, same objectives, scenarios, budget
-    ./scripts/tune --compare --write config/robust.yaml --update-docs
+    ./scripts/tune --compare --write config/ehgo_robust.yaml --update-docs
 
 A study minimises (worst-case tool error, worst-case total variation of u) over the
 scenarios of config/tuning/train.yaml (see experiment/tuning.py), so its result is a Pareto
