@@ -172,6 +172,7 @@ class QArmTwin:
             self.data.qpos[self.dofs] = pose
         mujoco.mj_forward(self.model, self.data)
         self.time_ns = 0
+        self._reading = None
         self.u = np.zeros(N_ARM)
         self._pending: deque[Vec] = deque([np.zeros(N_ARM)] * self.config.command_delay_steps)
         self.servo.reset(self.q)
@@ -183,6 +184,7 @@ class QArmTwin:
         self.data.qpos[self.dofs] = q
         self.data.qvel[self.dofs] = qd
         mujoco.mj_forward(self.model, self.data)
+        self._reading = None
 
     @property
     def modes(self) -> list[str]:
@@ -215,7 +217,12 @@ class QArmTwin:
         return full[np.ix_(self.dofs, self.dofs)]
 
     def measure(self) -> Reading:
-        return Reading(self.read_encoders(self.q), self.speed_reading(), self.motors.current(self._last_duty, self.qd))
+        """What the arm reports for the state now: drawn once per state, so that a state published again (a
+        lockstep state nobody answered) carries the same noisy angles and the noise stream does not advance."""
+        if self._reading is None:
+            self._reading = Reading(self.read_encoders(self.q), self.speed_reading(),
+                                    self.motors.current(self._last_duty, self.qd))
+        return self._reading
 
     def speed_reading(self) -> Vec:
         """What the servos report as their speed now (sensors.ServoSpeed), rad/s."""
@@ -245,6 +252,7 @@ class QArmTwin:
         self.u = np.zeros(N_ARM)
 
     _last_duty: Vec = np.zeros(N_ARM)
+    _reading: Reading | None = None  # measure()'s, for the state now; None once the state changes
 
     def set_gripper(self, closed: float) -> None:
         """The gripper moves in the arm loop's emulation (qarm_sim.loop), not in MuJoCo."""
@@ -270,6 +278,7 @@ class QArmTwin:
         """Book-keeping once MuJoCo has stepped `periods` control periods, the last with `duty` applied."""
         self.time_ns += periods * self.config.period_ns
         self._last_duty = duty
+        self._reading = None
         self.speed.update(self.data.qpos[self.dofs], periods)
 
     def step(self) -> StepTruth:

@@ -188,3 +188,26 @@ def test_the_tool_point_is_the_one_of_the_angles_now_not_of_the_last_substep():
     assert np.linalg.norm(now - stale) > 1e-5  # the arm moves: the stale site is measurably behind
     np.testing.assert_allclose(reported, now, atol=1e-12)
     np.testing.assert_allclose(banked, now, atol=1e-12)
+
+
+def test_a_state_measured_again_reads_the_same_and_the_noise_stream_does_not_advance():
+    """measure() draws the encoder noise once per state: a lockstep state published again (nobody answered
+    it in time, on a busy machine) carries the same angles, and the run's later draws are unchanged."""
+    cfg = TwinConfig(encoder_noise_std=3 * ENCODER_RESOLUTION, seed=5)
+    once, twice = QArmTwin(cfg), QArmTwin(cfg)
+    u = np.array([3.0, -2.0, 1.0, 0.0])
+    for tw in (once, twice):
+        tw.set_u(u)
+    first, again = [], []
+    for k in range(20):
+        first.append(once.measure().position.copy())
+        a = twice.measure().position.copy()
+        if k % 3 == 0:  # published again before the step
+            np.testing.assert_array_equal(twice.measure().position, a)
+        again.append(a)
+        once.step()
+        twice.step()
+    np.testing.assert_array_equal(np.array(first), np.array(again))
+    assert len({tuple(p) for p in first}) > 10  # the states differ, and so do their draws
+    twice.reset(np.zeros(4))
+    assert not np.array_equal(twice.measure().position, again[-1])  # a reset is a new state
