@@ -130,7 +130,7 @@ def _fig8_control(c: _Ctx, path: Path) -> Path:
         ax[k][1].plot(t, run.sigma_hat[:, k], "C3", lw=1)
         ax[k][1].set(ylabel="sigma_hat")
         ax[k][2].semilogy(f[1:], np.maximum(pxx[1:, k], 1e-12), "C0", lw=0.8)
-        ax[k][2].yaxis.set_minor_locator(NullLocator())  # a log axis's minor ticks were half the drawing
+        ax[k][2].yaxis.set_minor_locator(NullLocator())
         ax[k][2].axvline(HIGH_FREQUENCY_HZ, color="C7", ls="--", lw=0.8)
         ax[k][2].set(ylabel="PSD of u (1/Hz)")
     ax[0][0].legend(loc="upper right")

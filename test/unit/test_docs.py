@@ -84,8 +84,8 @@ def test_with_the_tuner_s_gains_the_verdict_sets_robust_yaml_s_variant_against_i
                         "EHGO 0.50 mm, hand-tuned PID 0.40 mm")
     text = matrix.headline(rows)
     assert f"eq. 11 on the {name}: every joint within 2.0 mrad" in text
-    assert "Gains: config/robust.yaml (the best EHGO-family variant" in text
-    assert "knowing what the variant knows, at matched effort: a smaller tool error in 2 of 2" in text
+    assert "Gains: config/robust.yaml (from scripts/tune)" in text
+    assert "a PID tuned the same way and as informed, at matched effort: a smaller tool error in 2 of 2" in text
     assert "u varies no more than the PID's in 2 of 2" in text
     matrix.add_ratios(rows)
     assert rows[1]["ee_ratio_vs_main"] == pytest.approx(2.0)

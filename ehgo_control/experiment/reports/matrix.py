@@ -181,10 +181,8 @@ def headline(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-GAIN_SETS = {"robust": "config/robust.yaml (the best EHGO-family variant and its equally informed PID, from "
-                       "scripts/tune)",
-             "tuned": "config/ehgo_tuned.yaml (hand-tuned)"}
-PID_DESIGN = {"robust": "a PID tuned by the same tuner, knowing what the variant knows, at matched effort",
+GAIN_SETS = {"robust": "config/robust.yaml (from scripts/tune)", "tuned": "config/ehgo_tuned.yaml (hand-tuned)"}
+PID_DESIGN = {"robust": "a PID tuned the same way and as informed, at matched effort",
               "tuned": "a PID with the same bandwidth and noise sensitivity"}
 
 
