@@ -20,6 +20,7 @@ from ehgo_control.control.controller import EhgoBank
 from ehgo_control.control.gains import JointGains
 from ehgo_control.control.reference import JointReference, SampledReference, paper_circle
 from ehgo_control.control.types import Controller, ControlStep, Reference, SpeedController
+from qarm_sim.kinematics import tool_points
 from qarm_sim.twin import QArmTwin
 from qarm_sim.twin_bank import TwinBank
 
@@ -60,14 +61,12 @@ def run_batch(
     keys = ("y", "q", "qd", "qdd", "r", "r_dot", "u", "u_raw", "eta1", "eta2", "sigma_hat", "duty")
     rows: dict[str, list[Vec]] = {k: [] for k in keys}
     t = np.zeros(steps)
-    tool = np.zeros((steps, 3))
     t0 = twin.time_ns
     q, qd = twin.q, twin.qd
     for k in range(steps):
         stamp = twin.time_ns
         y = twin.read_encoders(q)
         ref: Reference = reference((stamp - t0) * 1e-9)
-        tool[k] = twin.tool_position()
         if controller is None:
             twin.set_position_goal(ref.position)
             ctl = _servo_step(stamp, len(y))
@@ -89,7 +88,7 @@ def run_batch(
         q, qd = truth.position, truth.velocity
     n = twin.q.shape[0]
     out = {k: np.array(v, dtype=float).reshape(steps, n) for k, v in rows.items()}
-    return BatchResult(t=t, tool=tool, **out)
+    return BatchResult(t=t, tool=tool_points(out["q"]), **out)  # QArmTwin.tool_position of each state, at once
 
 
 def _servo_step(stamp_ns: int, n: int) -> ControlStep:
@@ -125,7 +124,6 @@ def run_sweep(
     keys = ("y", "q", "qd", "qdd", "u", "u_raw", "eta1", "eta2", "sigma_hat", "duty")
     rows = {k: np.zeros((steps, n_runs, n)) for k in keys}
     r, r_dot = np.zeros((steps, n)), np.zeros((steps, n))
-    tool = np.zeros((steps, n_runs, 3))
     with TwinBank(twins) as bank:
         t0 = bank.time_ns
         t: Vec = np.asarray((np.arange(steps) * period_ns) * 1e-9, dtype=np.float64)
@@ -133,7 +131,6 @@ def run_sweep(
         for k in range(steps):
             y = bank.read_encoders(q)
             ref: Reference = reference((bank.time_ns - t0) * 1e-9)
-            tool[k] = bank.tool_positions()
             ctl = controller.step(y, ref)
             q1, qd1, qdd, duty = bank.step(ctl.u)
             for key, val in (("y", y), ("q", q), ("qd", qd), ("qdd", qdd), ("u", ctl.u), ("u_raw", ctl.u_raw),
@@ -141,5 +138,7 @@ def run_sweep(
                 rows[key][k] = val
             r[k], r_dot[k] = ref.position, ref.velocity
             q, qd = q1, qd1
+    q_all = rows["q"]
+    tool = tool_points(q_all.reshape(-1, q_all.shape[-1])).reshape(steps, n_runs, 3)  # TwinBank.tool_positions
     return [BatchResult(t=t, r=r, r_dot=r_dot, tool=tool[:, i], **{k: v[:, i] for k, v in rows.items()})
             for i in range(n_runs)]

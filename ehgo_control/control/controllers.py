@@ -31,8 +31,8 @@ if TYPE_CHECKING:
 
 MODES = ("ehgo", "no_sigma", "cascade", "model", "kalman", "pid", "computed_torque", "position")
 NOMINAL_MODEL = "nominal_model.yaml"  # the identified model of mode model (scripts/identify writes it)
-FAMILY = ("ehgo", "cascade", "model", "kalman")  # the observers compared with an equally informed PID
 FAMILY_NAMES = {"ehgo": "EHGO", "cascade": "cascade ESO", "model": "model-assisted EHGO", "kalman": "Kalman filter"}
+FAMILY = tuple(FAMILY_NAMES)  # the observers compared with an equally informed PID
 MAIN_GAINS = "robust"  # config/robust.yaml: the best EHGO-family variant's gains (its `mode`) and the PID's
 
 
@@ -49,7 +49,7 @@ def compared() -> tuple[tuple[str, str], ...]:
 def verdict_pair(have: set[tuple[str, str]]) -> tuple[str, str] | None:
     """The (variant, gains) a verdict sets against the PID with the same gains: config/robust.yaml's variant
     where it and its PID ran, else the hand-tuned EHGO where it and the hand-tuned PID ran."""
-    for pair in ((gains_mode(MAIN_GAINS), MAIN_GAINS), ("ehgo", "tuned")):
+    for pair in (compared()[0], ("ehgo", "tuned")):
         if {pair, ("pid", pair[1])} <= have:
             return pair
     return None
