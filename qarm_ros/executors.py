@@ -36,7 +36,10 @@ def make_executor(kind: str | None = None, raw: bool = False) -> Any:
     return SingleThreadedExecutor()
 
 
-def spin(executor: Any, period: float = 0.1, stop: Callable[[], bool] = lambda: False) -> None:
+STOP_PERIOD_S = 0.02  # a node sees SIGINT within this (its handler runs when a wait returns)
+
+
+def spin(executor: Any, period: float = STOP_PERIOD_S, stop: Callable[[], bool] = lambda: False) -> None:
     """Run callbacks until shutdown or `stop()`, waking at least every `period` s.
 
     A loop of spin_once rather than spin(): the EventsExecutor of rclpy 7.1.6 busy-loops

@@ -7,14 +7,28 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from qarm_ros.errors import UserError
-from qarm_ros.executors import make_executor, spin
 from qarm_ros.files import PACKAGE, check_params_files
 from qarm_ros.transport import nonblocking_sends
 
 DEFAULT_NAMESPACE = "qarm"
+
+
+def exit_process(code: int) -> NoReturn:
+    """End a node's process (its module's __main__) once run_node has closed its nodes and shut rclpy down:
+    Python's and C's standard streams flushed, then os._exit. The interpreter's own teardown would take
+    0.18 s more per process (measured here), on every stop; nothing of the nodes' is left to it (a node's
+    participant leaves the graph as the node closes, the recorder finishes its bag in close)."""
+    import contextlib
+    import ctypes
+
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # a closed pipe: nothing more to say there
+            stream.flush()
+    ctypes.CDLL(None).fflush(None)
+    os._exit(code)
 
 
 def check_unknown_parameters(node: Any) -> None:
@@ -57,6 +71,8 @@ def run_node(
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
+
+    from qarm_ros.executors import make_executor, spin  # rclpy: not for a runner that only finds executables
 
     # SIGINT/SIGTERM end the spin loop; the nodes then close while the context is still up.
     # (rclpy's own handler shuts the context down at once, under a running callback.) A repeat

@@ -4,7 +4,8 @@ One pipeline, each stage taking the previous one's result: load (analysis.run) -
 (analysis.measure) -> draw (analysis.figures) -> report (analysis.report). With one run it
 writes `metrics.json` and `figures/` next to the recording and prints what the paper claims
 against what the run measured. With several it also prints them side by side and draws
-overlaid errors.
+overlaid errors. The readers (analysis.run, .measure, .report) are imported where they are used:
+the command starts its figure workers first, and they import matplotlib while this process reads.
 """
 
 from __future__ import annotations
@@ -14,16 +15,16 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ehgo_control.analysis import figure_pool
 from ehgo_control.analysis.figure_names import FIGURES
 from ehgo_control.analysis.figure_pool import FigurePool
-from ehgo_control.analysis.measure import measure
-from ehgo_control.analysis.report import claims_table, markdown_table, summary_row
-from ehgo_control.analysis.run import Run, load
 from ehgo_control.recording.mcap_files import FAULT_FILE, RunReadError
 from ehgo_control.viewing.video import VideoError, VideoOptions, add_video_options, video_options, write_video
+
+if TYPE_CHECKING:
+    from ehgo_control.analysis.run import Run
 
 
 def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoOptions | None = None,
@@ -32,6 +33,10 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
     """The whole pipeline for one run (read from `path` unless given): its metrics, with the paths written;
     `export`: formats of analysis.export to write the run's frame in (RUN/export/); `which`: the figures drawn;
     `pool`: worker processes that draw them (analysis.figure_pool), else this process does."""
+    from ehgo_control.analysis.measure import measure  # the readers: see the module's docstring
+    from ehgo_control.analysis.report import claims_table  # (as measure)
+    from ehgo_control.analysis.run import load  # (as measure)
+
     run = run or load(path)
     measured = measure(run)
     metrics = measured.values
@@ -111,29 +116,35 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_figures and len(args.figures) > 1:
         pool = figure_pool.shared()
         pool.warm()  # its workers import matplotlib while this process reads the first run
-    for p in args.runs:
-        if args.export and export_results(p, args.export):  # a table of results: exported, nothing to analyse
-            continue
-        try:
-            run = load(p)
-            metrics = analyze(p, figures=not args.no_figures, video=video, run=run, export=args.export,
-                              which=args.figures, pool=pool)
-            results.append((run, metrics))
-            if "video_error" in metrics:
-                raise VideoError(metrics["video_error"])
-            if "video" in metrics:
-                print(f"video:   {metrics['video']}")
-        except (RunReadError, VideoError) as exc:
-            print(f"analyze_run: error: {exc}", file=sys.stderr)
-            failed += 1
-    if len(results) > 1:
-        rows = [summary_row(m) for _r, m in results]
-        print(markdown_table(rows))
-        if not args.no_figures:
-            from ehgo_control.analysis.figures import draw_comparison  # matplotlib: only for figures
+    from ehgo_control.analysis.report import markdown_table, summary_row  # the readers, after the pool started
+    from ehgo_control.analysis.run import load  # (as report)
 
-            out = args.out or Path(args.runs[0]).parent
-            print(draw_comparison([(f"{m['scenario']}/{m['gains']}", r.data) for r, m in results], out))
+    try:
+        for p in args.runs:
+            if args.export and export_results(p, args.export):  # a table of results: exported, nothing to analyse
+                continue
+            try:
+                run = load(p)
+                metrics = analyze(p, figures=not args.no_figures, video=video, run=run, export=args.export,
+                                  which=args.figures, pool=pool)
+                results.append((run, metrics))
+                if "video_error" in metrics:
+                    raise VideoError(metrics["video_error"])
+                if "video" in metrics:
+                    print(f"video:   {metrics['video']}")
+            except (RunReadError, VideoError) as exc:
+                print(f"analyze_run: error: {exc}", file=sys.stderr)
+                failed += 1
+        if len(results) > 1:
+            rows = [summary_row(m) for _r, m in results]
+            print(markdown_table(rows))
+            if not args.no_figures:
+                from ehgo_control.analysis.figures import draw_comparison  # matplotlib: only for figures
+
+                out = args.out or Path(args.runs[0]).parent
+                print(draw_comparison([(f"{m['scenario']}/{m['gains']}", r.data) for r, m in results], out))
+    finally:
+        figure_pool.close_shared()
     return 1 if failed else 0
 
 

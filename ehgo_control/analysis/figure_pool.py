@@ -18,6 +18,7 @@ import atexit
 import multiprocessing
 import os
 import sys
+import threading
 from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
@@ -39,7 +40,11 @@ def heaviest_first(names: Sequence[str]) -> list[str]:
 
 
 def _ready() -> int:
-    """A worker's first task: it exists, with matplotlib imported (the forkserver's preload)."""
+    """A worker's first task: matplotlib imported (the forkserver's preload), its fonts and mathtext loaded
+    (a small figure drawn to memory), so that the first figure of a run pays for none of it."""
+    from ehgo_control.analysis.figures import warm_up  # matplotlib: preloaded in a worker
+
+    warm_up()
     return os.getpid()
 
 
@@ -63,36 +68,51 @@ class FigurePool:
     def __init__(self, workers: int = WORKERS) -> None:
         self.workers = max(0, min(workers, (os.cpu_count() or 1)))
         self._pool: ProcessPoolExecutor | None = None
+        self._starting: threading.Thread | None = None
 
     def warm(self) -> None:
-        """Start the workers now (they import matplotlib in the background); at most once."""
-        if self._pool is not None or self.workers < 2:
+        """Start the workers in the background (they import matplotlib while the caller goes on); at most once."""
+        if self._pool is not None or self._starting is not None or self.workers < 2:
             return
         if not main_is_safe():
             self.workers = 0
             return
+        self._starting = threading.Thread(target=self._start, name="figure_pool", daemon=True)
+        self._starting.start()
+
+    def _start(self) -> None:
+        """warm's thread: the forkserver and the workers (a submit waits for the forkserver's imports)."""
         try:
             ctx = multiprocessing.get_context("forkserver")
             ctx.set_forkserver_preload([PRELOAD])
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx)
+            pool = ProcessPoolExecutor(self.workers, mp_context=ctx)
             for _ in range(self.workers):
-                self._pool.submit(_ready)
+                pool.submit(_ready)
+            self._pool = pool
         except (OSError, ValueError, RuntimeError) as exc:
             sys.stderr.write(f"note: figures drawn in this process ({exc})\n")
-            self.workers, self._pool = 0, None
+            self.workers = 0
+
+    def started(self) -> ProcessPoolExecutor | None:
+        """The workers once warm's thread has started them (waited for), or None without any."""
+        if self._starting is not None:
+            self._starting.join()
+            self._starting = None
+        return self._pool
 
     def draw(self, run: Any, sigma: Any, out: Path, title: str, which: Sequence[str] = FIGURES) -> dict[str, str]:
         """analysis.figures.draw, each figure in a worker (in this process without a pool, or if one fails)."""
         names = check_names(which)
         self.warm()
-        if self._pool is None or len(names) < 2:
+        pool = self.started()
+        if pool is None or len(names) < 2:
             return _draw_here(run, sigma, out, title, names)
         out.mkdir(parents=True, exist_ok=True)
         futures: dict[str, Future[dict[str, str]]] = {}
         drawn: dict[str, str] = {}
         try:
             for n in heaviest_first(names):
-                futures[n] = self._pool.submit(_draw_here, run, sigma, out, title, [n])
+                futures[n] = pool.submit(_draw_here, run, sigma, out, title, [n])
         except Exception as exc:  # a pool already broken: no more workers
             sys.stderr.write(f"note: figures drawn in this process (workers: {exc})\n")
             self.close(wait=False)
@@ -106,12 +126,20 @@ class FigurePool:
         return {n: drawn[n] for n in names}
 
     def close(self, wait: bool = True) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=wait, cancel_futures=True)
+        pool = self.started()
+        if pool is not None:
+            pool.shutdown(wait=wait, cancel_futures=True)
             self._pool, self.workers = None, 0
 
 
 _SHARED: FigurePool | None = None
+
+
+def close_shared() -> None:
+    """Close this process's pool, if it made one: a command's last step. (At the interpreter's exit a pool
+    still starting would be cut short by concurrent.futures' own exit hook, its workers' starts failing.)"""
+    if _SHARED is not None:
+        _SHARED.close()
 
 
 def shared() -> FigurePool:

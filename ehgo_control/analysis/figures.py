@@ -2,33 +2,54 @@
 
 from __future__ import annotations
 
+import io
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.ticker import NullLocator
+from matplotlib.ticker import MaxNLocator, NullLocator
 
 from ehgo_control.analysis.figure_names import FIGURES, check_names, figure_path
-from ehgo_control.analysis.measure import Measured
 from ehgo_control.analysis.metrics import HIGH_FREQUENCY_HZ, power_spectrum
-from ehgo_control.analysis.run import Run
 from ehgo_control.recording.run_data import MEASURED_ONLY, RunData
 from qarm_sim.kinematics import tool_points
 
+if TYPE_CHECKING:  # the readers: not needed to draw (a figure worker imports this module and no more)
+    from ehgo_control.analysis.measure import Measured
+    from ehgo_control.analysis.run import Run
+
+
+TICKS = 4  # at most this many intervals between major ticks on a linear axis: ticks cost most of a figure
+
 
 def _save(fig: plt.Figure, path: Path) -> Path:
-    """A fixed layout (no tight-layout pass: it cost a third of the drawing), then the file."""
+    """A fixed layout (no tight-layout pass: it cost a third of the drawing) with few ticks, then the file."""
+    for a in fig.axes:
+        for axis in (a.xaxis, a.yaxis):
+            locator = axis.get_major_locator()
+            if isinstance(locator, MaxNLocator):
+                locator.set_params(nbins=TICKS)
     w, h = fig.get_size_inches()  # margins in inches: the labels' room whatever the figure's size
     fig.subplots_adjust(left=0.85 / w, right=1.0 - 0.25 / w, bottom=0.6 / h, top=1.0 - 0.7 / h, hspace=0.35,
                         wspace=0.35)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def warm_up() -> None:
+    """Draw a small figure to memory: the fonts, the mathtext of log labels and the PNG writer are then loaded."""
+    fig, ax = plt.subplots(figsize=(2, 1.5))
+    ax.semilogy([1.0, 2.0], [1e-3, 1e1])
+    ax.set(title="t", xlabel="x")
+    fig.savefig(io.BytesIO(), format="png", dpi=40)
+    plt.close(fig)
 
 
 def _mark_parameter_changes(axes: list, run: RunData) -> None:
@@ -100,7 +121,7 @@ def _fig5_estimates(c: _Ctx, path: Path) -> Path:
         ax[1][k].set(xlabel="t (s)", ylabel="sigma (rad/s^2)")
     ax[0][0].legend()
     ax[1][0].legend()
-    fig.suptitle(f"Fig. 5: EHGO estimates - {c.title}")
+    fig.suptitle(f"Fig. 5: observer estimates - {c.title}")
     return _save(fig, path)
 
 
@@ -121,7 +142,7 @@ def _fig6_xy(c: _Ctx, path: Path) -> Path:
 
 def _fig8_control(c: _Ctx, path: Path) -> Path:
     run, n, t = c.run, c.n, c.t
-    fig, ax = plt.subplots(n, 3, figsize=(15, 2.4 * n), squeeze=False)
+    fig, ax = plt.subplots(n, 3, figsize=(15, 2.4 * n), squeeze=False, sharex="col")
     f, pxx = power_spectrum(run.u, 1.0 / run.period_s)
     for k in range(n):
         ax[k][0].plot(t, run.u_raw[:, k], "C7", lw=0.8, label="Gamma (11)")

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ehgo_control import scenarios
+from ehgo_control.analysis import figure_pool
 from ehgo_control.analysis.report import claims_table
 from ehgo_control.experiment.run.procs import ExperimentError
 from ehgo_control.experiment.run.runner import ARMS, CONTROLLERS, RunSpec, run_one, selected_controller
@@ -125,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("run_experiment: interrupted; what was recorded is kept", file=sys.stderr)
         return 130
+    finally:
+        figure_pool.close_shared()
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ from ehgo_control.control.controllers import load_factory
 from ehgo_control.control.reference_buffer import ReferenceBuffer, window_from_msg
 from qarm_ros.errors import UserError
 from qarm_ros.interface import ARM_JOINTS, LOOP_QOS_PARAM, loop_qos_problem
-from qarm_ros.launch import DEFAULT_NAMESPACE, run_node
+from qarm_ros.launch import DEFAULT_NAMESPACE, exit_process, run_node
 from qarm_ros.params import set_sim_time_default
 from qarm_ros.stamps import stamp_to_ns
 from qarm_ros.topics import publisher, subscription
@@ -91,4 +91,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

@@ -10,12 +10,11 @@ its recorder as a child process when `record` is true.
 
 from __future__ import annotations
 
-import sys
 from typing import Any
 
 from ehgo_control.nodes.controller_node import EhgoControllerNode
 from ehgo_control.nodes.trajectory_node import TrajectoryNode
-from qarm_ros.launch import close_nodes, run_node
+from qarm_ros.launch import close_nodes, exit_process, run_node
 from qarm_sim.node.sim_node import QArmSimNode
 
 SUMMARY = (
@@ -41,4 +40,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

@@ -11,7 +11,6 @@ The maths is in ehgo_control.control; when a sample is computed, in its referenc
 from __future__ import annotations
 
 import json
-import sys
 import time
 from typing import Any, cast
 
@@ -43,7 +42,7 @@ from ehgo_control.nodes.controller_params import PARAMS, READ_ONLY, change_probl
 from ehgo_control.nodes.sigma_true import SigmaTrue
 from qarm_ros.errors import UserError
 from qarm_ros.interface import ARM_JOINTS
-from qarm_ros.launch import DEFAULT_NAMESPACE, run_node
+from qarm_ros.launch import DEFAULT_NAMESPACE, exit_process, run_node
 from qarm_ros.logs import ThrottledLog, leveled
 from qarm_ros.params import declare_all, set_sim_time_default
 from qarm_ros.realtime import set_realtime_priority
@@ -231,4 +230,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

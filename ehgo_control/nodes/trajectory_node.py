@@ -9,7 +9,6 @@ accelerations from the analytic reference (see ehgo_control/reference.py).
 
 from __future__ import annotations
 
-import sys
 from typing import Any
 
 import numpy as np
@@ -30,7 +29,7 @@ from ehgo_control.control.reference import (
 from ehgo_control.control.types import Reference
 from qarm_ros import interface
 from qarm_ros.errors import UserError
-from qarm_ros.launch import DEFAULT_NAMESPACE, run_node
+from qarm_ros.launch import DEFAULT_NAMESPACE, exit_process, run_node
 from qarm_ros.logs import ThrottledLog
 from qarm_ros.params import declare_all, set_sim_time_default
 from qarm_ros.stamps import set_stamp, stamp_to_ns
@@ -197,4 +196,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

@@ -43,7 +43,7 @@ from qarm_ros.interface import (
     STOPPED_KEY,
     loop_qos_problem,
 )
-from qarm_ros.launch import DEFAULT_NAMESPACE, run_node
+from qarm_ros.launch import DEFAULT_NAMESPACE, exit_process, run_node
 from qarm_ros.params import declare_all
 from qarm_ros.provenance import git_commit, utc_stamp
 from qarm_ros.qos import latched_qos, node_loop_qos, qos_dict
@@ -290,4 +290,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

@@ -11,7 +11,6 @@ that connects later still gets them.
 
 from __future__ import annotations
 
-import sys
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
@@ -21,7 +20,7 @@ from rclpy.parameter import Parameter
 from ehgo_control.recording.ros2_schema import message_definition
 from qarm_ros import interface
 from qarm_ros.errors import UserError
-from qarm_ros.launch import DEFAULT_NAMESPACE, run_node
+from qarm_ros.launch import DEFAULT_NAMESPACE, exit_process, run_node
 from qarm_ros.params import declare_all
 from qarm_ros.realtime import lower_priority
 from qarm_ros.topics import RawMirror
@@ -113,4 +112,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +21,7 @@ from rclpy.parameter import Parameter
 from qarm_ros.errors import UserError
 from qarm_ros.files import params_file_values
 from qarm_ros.interface import HIL_ARM
-from qarm_ros.launch import DEFAULT_NAMESPACE, run_node
+from qarm_ros.launch import DEFAULT_NAMESPACE, exit_process, run_node
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.hil import twin_board
 from qarm_sim.hil.backend import HILArm
@@ -123,4 +122,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

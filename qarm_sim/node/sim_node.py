@@ -3,14 +3,13 @@ as its backend: MuJoCo physics, PWM and position modes, lockstep or wall clock, 
 
 from __future__ import annotations
 
-import sys
 from typing import Any
 
 import numpy as np
 from rclpy.parameter import Parameter
 
 from qarm_ros.errors import UserError
-from qarm_ros.launch import DEFAULT_NAMESPACE, run_node
+from qarm_ros.launch import DEFAULT_NAMESPACE, exit_process, run_node
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.loop import ArmBackend
 from qarm_sim.node.arm_node import ArmNode
@@ -52,4 +51,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

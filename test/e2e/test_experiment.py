@@ -143,7 +143,7 @@ from ehgo_control.analysis.analyze import analyze
 pool = figure_pool.FigurePool()
 pool.warm()
 if sys.argv[2] == "kill":  # the workers die before drawing: this process draws them
-    pids = [pool._pool.submit(figure_pool._ready).result() for _ in range(pool.workers)]
+    pids = [pool.started().submit(figure_pool._ready).result() for _ in range(pool.workers)]
     for pid in set(pids):
         os.kill(pid, 9)
 analyze(Path(sys.argv[1]), quiet=True, pool=pool)

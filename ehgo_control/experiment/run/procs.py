@@ -192,11 +192,13 @@ def cpu_by_node(procs: list[NodeProc]) -> dict[str, float]:
 
 
 def stop(procs: list[NodeProc], timeout: float = 20.0) -> None:
-    """SIGINT to every node (a frozen one, and a frozen recorder, are killed at once: a signal would wait
-    for them to be continued), then up to `timeout` for them to end, then SIGKILL."""
+    """SIGINT to every node and to the recorders they started, at once: a recorder finishes its bag while
+    the arm that started it stops (the arm's own SIGINT to it is then a repeat, ignored). A frozen node or
+    recorder is killed at once (a signal would wait for it to be continued). Then up to `timeout` for the
+    nodes to end, then SIGKILL."""
     for pid in recorder_pids(procs):
-        if frozen(pid):
-            os.kill(pid, signal.SIGKILL)
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL if frozen(pid) else signal.SIGINT)
     for p in procs:
         if p.proc.poll() is None:
             p.proc.send_signal(signal.SIGKILL if frozen(p.proc.pid) else signal.SIGINT)

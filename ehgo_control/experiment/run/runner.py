@@ -20,7 +20,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
@@ -29,13 +29,6 @@ from ehgo_control.control.controllers import MODES, ORACLE_KEYS
 from ehgo_control.control.gain_files import GAINS_FILES as GAINS
 from ehgo_control.control.gain_files import NODE, gains_mode, gains_path
 from ehgo_control.control.gains import GainError
-from ehgo_control.experiment.run.graph import (
-    GraphWatcher,
-    wait_end,
-    wait_first_answer,
-    wait_graph,
-    wait_recorder,
-)
 from ehgo_control.experiment.run.procs import (
     ExperimentError,
     NodeFault,
@@ -56,6 +49,9 @@ from qarm_ros.interface import HIL_ARM
 from qarm_ros.provenance import git_commit, utc_stamp
 from qarm_ros.transport import PROFILE_FILES, isolated_env
 from qarm_sim.hil.settings import PARAMS as HIL_PARAMS
+
+if TYPE_CHECKING:
+    from ehgo_control.experiment.run.graph import GraphWatcher
 
 __all__ = ["ARMS", "ExperimentError", "RunSpec", "find_executable", "run_one"]
 CONTROLLERS = MODES
@@ -230,12 +226,14 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
                     cmd += ["--params-file", str(pfiles[node])]
             handle = open(log, "wb")  # noqa: SIM115 - owned by the child
             procs.append(NodeProc(exe, subprocess.Popen(cmd, stdout=handle, stderr=subprocess.STDOUT, env=env), log))
-        watcher = GraphWatcher(spec.namespace, spec.publish_clock)
+        from ehgo_control.experiment.run import graph  # rclpy only now, while the nodes import theirs
+
+        watcher = graph.GraphWatcher(spec.namespace, spec.publish_clock)
         try:
-            wait_graph(watcher, procs, spec.controller, spec.graph_timeout_s, own=spec.controller_exe is not None)
+            graph.wait_graph(watcher, procs, spec.controller, spec.graph_timeout_s, own=spec.controller_exe is not None)
             recorders = recorder_pids(procs)  # known while the arm lives: an orphan is waited for after a fault
-            wait_first_answer(watcher, "joint_position_cmd" if spec.controller == "position" else "joint_effort_cmd",
-                              procs)
+            answer = "joint_position_cmd" if spec.controller == "position" else "joint_effort_cmd"
+            graph.wait_first_answer(watcher, answer, procs)
             (folder / GRAPH_FILE).write_text(json.dumps({"subscriptions": watcher.subscriptions()}, indent=2))
             watcher.unpause()
             figure_pool.shared().warm()  # its workers import matplotlib while the loop steps
@@ -247,7 +245,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             raise ExperimentError(fault.line("during start-up, before the clock started: nothing to analyse")) from None
         started, cpu0 = time.monotonic(), cpu_by_node(procs)
         try:
-            wait_end(watcher, procs, spec.duration, spec.progress, spec.timeout_s)
+            graph.wait_end(watcher, procs, spec.duration, spec.progress, spec.timeout_s)
         except RunFault as exc:  # the run stops there; what was recorded is analysed (INCOMPLETE)
             fault = exc
             when = f"at sim time {float(watcher.sim.get('sim_time', 0.0)):.3f} s: the run stops there"
@@ -258,7 +256,7 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             cpu1 = cpu_by_node(procs)
             share = {k: (cpu1[k] - cpu0.get(k, 0.0)) / stepping for k in cpu1} if stepping > 0 else {}
             (folder / CPU_FILE).write_text(json.dumps({"stepping_wall_s": stepping, "cpu_share": share}, indent=2))
-            wait_recorder(watcher, procs, lockstep=spec.clock == "lockstep")
+            graph.wait_recorder(watcher, procs, lockstep=spec.clock == "lockstep")
     finally:
         stop(procs)
         if watcher is not None:
