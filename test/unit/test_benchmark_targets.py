@@ -76,3 +76,22 @@ def test_the_step_split_counts_each_subscription_and_each_wake_up():
     text = step_cost.table(s, 3000.0)
     assert "| sigma_true (analysis only) | ehgo_controller | 1: recorder | 50 | 60 | 110 |" in text
     assert "0.4 of it (1200 steps/s) needs at most 1667 us of CPU per step on 2 cores" in text
+
+
+def test_the_user_run_targets_are_the_medians_of_the_runs(monkeypatch, tmp_path):
+    """Three runs, each timed: every target ratio is its median over them, the split is the median run's."""
+    from ehgo_control.experiment.reports.benchmark import targets as tg
+
+    walls = iter([(13.0, 10.0, 1.0), (15.0, 10.0, 2.5), (12.0, 10.0, 1.8)])
+
+    def fake(folder):
+        wall, stepping, analyze = next(walls)
+        return {"run_wall_s": wall, "start_up_s": 1.0, "stepping_s": stepping, "after_stepping_s": wall - 11.0,
+                "analyze_run_s": analyze}
+
+    monkeypatch.setattr(tg, "_user_run", fake)
+    ur = tg.bench_user_run(tmp_path, runs=3)
+    assert len(ur["runs"]) == 3 and ur["run_wall_s"] == 13.0  # the median run by its run_experiment ratio
+    got = targets({"user_run": ur}, None)
+    assert got["run_experiment_wall_over_stepping"]["value"] == pytest.approx(1.3)
+    assert got["analyze_run_over_stepping"]["value"] == pytest.approx(0.18)  # not the median run's 0.1

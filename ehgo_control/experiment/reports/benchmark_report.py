@@ -132,9 +132,10 @@ def write_targets(docs: Path | None = None) -> None:
     prov, res = record["provenance"], record["results"]
     kind = "--full" if res.get("full") else "the default"
     ur = res.get("user_run", {})
-    split = (f" run_experiment: {ur['run_wall_s']:.1f} s = start-up {ur['start_up_s']:.1f} + stepping "
-             f"{ur['stepping_s']:.1f} + stop, analysis and figures {ur['after_stepping_s']:.1f}; analyze_run "
-             f"{ur['analyze_run_s']:.1f} s." if ur else "")
+    runs = len(ur.get("runs", [])) or 1
+    split = (f" run_experiment{f', the median of {runs} runs' if runs > 1 else ''}: {ur['run_wall_s']:.1f} s = "
+             f"start-up {ur['start_up_s']:.1f} + stepping {ur['stepping_s']:.1f} + stop, analysis and figures "
+             f"{ur['after_stepping_s']:.1f}; analyze_run of it {ur['analyze_run_s']:.1f} s." if ur else "")
     stamp = (f"From `docs/benchmarks/targets.json`: `scripts/benchmark` ({kind}), commit "
              f"{prov['git_commit'][:12]}, {prov['date']}, {prov['cores']} cores.{split}")
     text = f"{stamp}\n\n{targets_table(res['targets'])}"

@@ -2,7 +2,7 @@
 
 - `run_experiment` from the command to its exit, against its own stepping time (the bag's receive
   times of the first and the last state), split into start-up, stepping and the rest (stop,
-  analysis, figures);
+  analysis, figures); USER_RUNS runs, each ratio their median;
 - `analyze_run` of that run (its own process, figures drawn), against the same stepping time;
 - lockstep with processes and composed, against the bare echo floor of the same benchmark;
 - Monte-Carlo per twin-step (one process) against run_sweep's (the cores part);
@@ -18,6 +18,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from statistics import median
 from typing import Any
 
 from mcap.reader import make_reader
@@ -68,9 +69,11 @@ def _state_span(folder: Path) -> tuple[float, float]:
     return first * 1e-9, last * 1e-9
 
 
-def bench_user_run(out: Path) -> dict[str, float]:
-    """`run_experiment` (the default run) and `analyze_run` of it, each timed as its own command."""
-    folder = (out / "user_run").resolve()
+USER_RUNS = 3  # run_experiment (and analyze_run of it) this many times: a single run's ratios spread by 5-10 %
+
+
+def _user_run(folder: Path) -> dict[str, float]:
+    """`run_experiment` (the default run) into `folder` and `analyze_run` of it, each timed as its own command."""
     t0 = time.time()
     subprocess.run([*_command("run_experiment", "ehgo_control.experiment.cli"), "--out", str(folder),
                     "--no-progress"], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -82,6 +85,18 @@ def bench_user_run(out: Path) -> dict[str, float]:
     analyze = time.perf_counter() - t1
     return {"run_wall_s": wall, "start_up_s": first - t0, "stepping_s": last - first,
             "after_stepping_s": t0 + wall - last, "analyze_run_s": analyze}
+
+
+def bench_user_run(out: Path, runs: int = USER_RUNS) -> dict[str, Any]:
+    """`_user_run` `runs` times, one after another: the run of the median run_experiment ratio (its split),
+    every run (`runs`), and the median of each target's ratio over them (`run_over_stepping`,
+    `analyze_over_stepping`)."""
+    each = [_user_run((out / f"user_run_{i}").resolve()) for i in range(runs)]
+    run_ratio = [r["run_wall_s"] / r["stepping_s"] for r in each]
+    analyze_ratio = [r["analyze_run_s"] / r["stepping_s"] for r in each]
+    middle = sorted(range(runs), key=lambda i: run_ratio[i])[runs // 2]
+    return {**each[middle], "runs": each, "run_over_stepping": float(median(run_ratio)),
+            "analyze_over_stepping": float(median(analyze_ratio))}
 
 
 def suite_time() -> dict[str, Any] | None:
@@ -100,8 +115,8 @@ def targets(res: dict[str, Any], suite: dict[str, Any] | None) -> dict[str, dict
     """Each target's ratio (or minutes) and whether it is met; a part not measured is left out."""
     got: dict[str, float] = {}
     if (ur := res.get("user_run")) is not None:
-        got["run_experiment_wall_over_stepping"] = ur["run_wall_s"] / ur["stepping_s"]
-        got["analyze_run_over_stepping"] = ur["analyze_run_s"] / ur["stepping_s"]
+        got["run_experiment_wall_over_stepping"] = ur.get("run_over_stepping", ur["run_wall_s"] / ur["stepping_s"])
+        got["analyze_run_over_stepping"] = ur.get("analyze_over_stepping", ur["analyze_run_s"] / ur["stepping_s"])
     if "loops" in res and "echo" in res:
         floor = res["echo"]["round_trips_per_s"]
         got["processes_lockstep_over_echo_floor"] = res["loops"]["processes_lockstep"]["steps_per_s"] / floor
