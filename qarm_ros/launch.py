@@ -17,10 +17,11 @@ DEFAULT_NAMESPACE = "qarm"
 
 
 def exit_process(code: int) -> NoReturn:
-    """End a node's process (its module's __main__) once run_node has closed its nodes and shut rclpy down:
-    Python's and C's standard streams flushed, then os._exit. The interpreter's own teardown would take
-    0.18 s more per process (measured here), on every stop; nothing of the nodes' is left to it (a node's
-    participant leaves the graph as the node closes, the recorder finishes its bag in close)."""
+    """End a node's process (its module's __main__) once run_node has closed its nodes and shut rclpy down, or
+    run_experiment's once its run is analysed: Python's and C's standard streams flushed, then os._exit. The
+    interpreter's own teardown would take 0.1-0.2 s more per process (measured here; most of it the DDS
+    participant's), on every stop; nothing of the process's is left to it (a node's participant leaves the
+    graph as the node closes, the recorder finishes its bag in close, the runner closes its figure pool)."""
     import contextlib
     import ctypes
 

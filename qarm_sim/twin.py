@@ -33,6 +33,17 @@ Vec = NDArray[np.float64]
 MODES = ("pwm", "position")
 
 
+# The sim parameters a twin is made of (TwinConfig.from_params): scalars with their kind, per-joint lists, the
+# modes and the disturbance's; every other sim parameter (clock_mode, record, ...) is the node's, not the twin's.
+SCALAR_PARAMS: dict[str, type] = {
+    "control_rate_hz": float, "physics_rate_hz": float, "mass_scale": float, "payload_mass": float,
+    "encoder_noise_std": float, "seed": int, "command_delay_steps": int, "speed_filter_hz": float,
+    "speed_delay_steps": int}
+LIST_PARAMS = ("xi", "initial_pose", "coulomb_scale", "viscous_scale", "armature_scale")
+DISTURBANCE_PARAMS = tuple(f"disturbance_{f}" for f in ("amplitude", "frequency", "phase", "enabled"))
+TWIN_PARAMS = frozenset({*SCALAR_PARAMS, *LIST_PARAMS, "joint_modes", *DISTURBANCE_PARAMS})
+
+
 @dataclass
 class TwinConfig:
     """Everything that makes one twin differ from another. Validated on construction."""
@@ -96,18 +107,15 @@ class TwinConfig:
         Names that are absent keep their defaults; names that are not the twin's are ignored.
         """
         out: dict[str, Any] = {}
-        for name, kind in (("control_rate_hz", float), ("physics_rate_hz", float), ("mass_scale", float),
-                           ("payload_mass", float), ("encoder_noise_std", float), ("seed", int),
-                           ("command_delay_steps", int), ("speed_filter_hz", float), ("speed_delay_steps", int)):
+        for name, kind in SCALAR_PARAMS.items():
             if name in p:
                 out[name] = kind(p[name])
-        for name, key in (("xi", "xi"), ("initial_pose", "initial_pose"), ("coulomb_scale", "coulomb_scale"),
-                          ("viscous_scale", "viscous_scale"), ("armature_scale", "armature_scale")):
-            if key in p:
-                out[name] = [float(v) for v in p[key]]
+        for name in LIST_PARAMS:
+            if name in p:
+                out[name] = [float(v) for v in p[name]]
         if "joint_modes" in p:
             out["modes"] = [str(v) for v in p["joint_modes"]]
-        if any(f"disturbance_{f}" in p for f in ("amplitude", "frequency", "phase", "enabled")):
+        if any(name in p for name in DISTURBANCE_PARAMS):
             out["disturbance"] = Disturbance.from_params(p)
         return cls(**out)
 

@@ -20,6 +20,7 @@ from ehgo_control.recording.mcap_files import RunReadError
 from ehgo_control.scenarios import ScenarioError
 from ehgo_control.viewing.video import VideoError, add_video_options, video_options
 from qarm_ros.interface import LOOP_QOS
+from qarm_ros.launch import exit_process
 
 INCOMPLETE = 3  # exit code of a run whose recording lacks messages: its claims are not judged
 
@@ -131,4 +132,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())  # the watcher's DDS participant: its teardown costs 0.1-0.2 s of the user's wait

@@ -41,6 +41,7 @@ def test_the_twin_compared_takes_the_sim_parameters_given():
     (["no_such=1"], "no_such"),
     (["armature_scale=[1, 0, 1, 1]"], "armature_scale"),
     (["armature_scale=[1, 1"], "not YAML"),
+    (["clock_mode=wall"], "clock_mode' is not a twin parameter"),  # the sim node's, which the twin would ignore
 ])
 def test_a_bad_twin_parameter_is_refused_naming_it(items, named):
     with pytest.raises(ValueError, match=named):

@@ -211,3 +211,23 @@ def test_a_state_measured_again_reads_the_same_and_the_noise_stream_does_not_adv
     assert len({tuple(p) for p in first}) > 10  # the states differ, and so do their draws
     twice.reset(np.zeros(4))
     assert not np.array_equal(twice.measure().position, again[-1])  # a reset is a new state
+
+
+def test_the_twin_parameters_are_the_sim_node_s_and_each_reaches_the_config():
+    """qarm_sim.twin.TWIN_PARAMS (what duty_step and the robustness draws accept) are sim parameters, and
+    TwinConfig.from_params reads each of them (a changed value changes the config)."""
+    from qarm_sim.settings import PARAMS
+    from qarm_sim.twin import TWIN_PARAMS
+
+    assert set(TWIN_PARAMS) <= set(PARAMS)
+    base = TwinConfig.from_params({})
+    changed = {"control_rate_hz": 250.0, "physics_rate_hz": 1000.0, "mass_scale": 1.1, "payload_mass": 0.1,
+               "encoder_noise_std": 1.0, "seed": 7, "command_delay_steps": 1, "speed_filter_hz": 33.0,
+               "speed_delay_steps": 2, "xi": [1.0, 1.0, 1.0, 1.0], "initial_pose": [0.1, 0.0, 0.0, 0.0],
+               "coulomb_scale": [1.1] * 4, "viscous_scale": [1.1] * 4, "armature_scale": [1.1] * 4,
+               "joint_modes": ["position"] * 4, "disturbance_amplitude": [0.5] * 4,
+               "disturbance_frequency": [1.0] * 4, "disturbance_phase": [0.1] * 4,
+               "disturbance_enabled": [True] * 4}
+    assert set(changed) == set(TWIN_PARAMS)
+    for name, value in changed.items():
+        assert TwinConfig.from_params({name: value}) != base, name

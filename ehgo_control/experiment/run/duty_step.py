@@ -29,8 +29,7 @@ from std_msgs.msg import String
 from qarm_ros.interface import ARM_JOINTS
 from qarm_ros.stamps import stamp_to_ns
 from qarm_ros.topics import publisher, subscription
-from qarm_sim.settings import PARAMS as SIM_PARAMS
-from qarm_sim.twin import QArmTwin, TwinConfig
+from qarm_sim.twin import TWIN_PARAMS, QArmTwin, TwinConfig
 
 
 @dataclass
@@ -188,8 +187,8 @@ def twin_param_values(items: list[str]) -> dict[str, Any]:
             out[name] = yaml.safe_load(text)
         except yaml.YAMLError:
             raise ValueError(f"{item!r}: the value is not YAML") from None
-        if name not in SIM_PARAMS:
-            raise ValueError(f"{name!r} is not a sim parameter")
+        if name not in TWIN_PARAMS:
+            raise ValueError(f"{name!r} is not a twin parameter; known: {', '.join(sorted(TWIN_PARAMS))}")
     try:
         TwinConfig.from_params(out)
     except (TypeError, ValueError) as exc:

@@ -28,7 +28,7 @@ from ehgo_control.control.reference import SampledReference
 from qarm_ros.files import key_text, yaml_mapping
 from qarm_sim.kinematics import tool_points
 from qarm_sim.specs import ARM_JOINTS, N_ARM
-from qarm_sim.twin import QArmTwin, TwinConfig
+from qarm_sim.twin import TWIN_PARAMS, QArmTwin, TwinConfig
 
 KINDS = ("uniform", "integers", "value")
 FILE_KEYS = {"seed", "duration_s", "transient_s", "chunk", "claims", "draw"}
@@ -132,10 +132,8 @@ def _bounds(spec: Spec) -> list[Any]:
     return [(list(b) if isinstance(b, list) else [b] * N_ARM) if spec.per_joint else b for b in spec.args]
 
 
-SIM_NAMES = {"mass_scale", "payload_mass", "coulomb_scale", "viscous_scale", "armature_scale", "encoder_noise_std",
-             "speed_filter_hz", "speed_delay_steps",
-             "command_delay_steps", "xi", "initial_pose", "disturbance_amplitude", "disturbance_frequency",
-             "disturbance_phase", "disturbance_enabled"}
+# What a twin may be drawn with: its parameters (qarm_sim.twin) but the rates and the seed (the study's) and the modes.
+SIM_NAMES = TWIN_PARAMS - {"control_rate_hz", "physics_rate_hz", "seed", "joint_modes"}
 
 
 def load(path: Path | str) -> Distributions:
