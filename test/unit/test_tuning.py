@@ -65,6 +65,9 @@ def test_a_trial_s_values_are_valid_gains_for_every_space():
     ("scenarios: [nominal, no-such-scenario]", "no-such-scenario"),
     ("scenarios: [nominal]\nduration_s: 1.0\ntransient_s: 3.0", "transient_s"),
     ("scenarios: [nominal]\nepochs: 3", "unknown key"),
+    ("scenarios: [nominal]\nnoisy: {nominal: []}", "noisy"),
+    ("scenarios: [nominal]\nnoisy: {nominal: [0.0]}", "noise levels > 0"),
+    ("scenarios: [nominal]\nnoisy: {no-such-scenario: [1]}", "no-such-scenario"),
 ])
 def test_a_bad_training_file_is_refused_naming_the_key(tmp_path, text, names):
     path = tmp_path / "train.yaml"
@@ -72,6 +75,22 @@ def test_a_bad_training_file_is_refused_naming_the_key(tmp_path, text, names):
     with pytest.raises(tuning.TrainingError, match=names) as err:
         tuning.load_training(path)
     assert str(path) in str(err.value)
+
+
+def test_a_noisy_entry_is_its_scenario_again_at_each_noise_level():
+    """config/tuning/train_noisy.yaml: train.yaml's scenarios, then the nominal circle at 0.5, 1 and 3 counts
+    (encoder-noise is 2): the same twin as the scenario's but the noise, and seed 1."""
+    from qarm_sim.specs import ENCODER_RESOLUTION
+
+    plain = tuning.load_training(REPO / "config" / "tuning" / "train.yaml")
+    noisy = tuning.load_training(REPO / "config" / "tuning" / "train_noisy.yaml")
+    assert noisy.names == [*plain.names, "nominal-noise-0.5", "nominal-noise-1", "nominal-noise-3"]
+    assert noisy.sims[: len(plain.sims)] == plain.sims
+    for sim, counts in zip(noisy.sims[len(plain.sims):], (0.5, 1.0, 3.0), strict=True):
+        assert sim == {**noisy.sims[plain.names.index("nominal")], "encoder_noise_std": counts * ENCODER_RESOLUTION,
+                       "seed": 1}
+    two = noisy.sims[plain.names.index("encoder-noise")]["encoder_noise_std"]
+    assert two == pytest.approx(2.0 * ENCODER_RESOLUTION, rel=1e-3)  # the shipped noisy scenario: 2 counts
 
 
 @pytest.fixture

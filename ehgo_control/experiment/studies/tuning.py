@@ -30,7 +30,7 @@ from ehgo_control import scenarios
 from ehgo_control.control.controllers import KALMAN_DEFAULTS
 from ehgo_control.experiment.studies import monte_carlo as mc
 from qarm_ros.files import key_text, yaml_mapping
-from qarm_sim.specs import ARM_JOINTS
+from qarm_sim.specs import ARM_JOINTS, ENCODER_RESOLUTION
 
 ARM = ARM_JOINTS[:3]
 # name: (low, high); all drawn log-uniform.
@@ -50,7 +50,9 @@ SPACES: dict[str, dict[str, tuple[float, float]]] = {
     "pid": {**{f"{j}.bandwidth": (5.0, 60.0) for j in ARM}, "integral_ratio": (0.05, 1.0),
             "filter_rad_s": (40.0, 400.0)},
 }
-TRAIN_KEYS = {"scenarios", "duration_s", "transient_s"}
+TRAIN_KEYS = {"scenarios", "noisy", "duration_s", "transient_s"}
+TRAIN_SEED = 1  # the noise seed of a `noisy` entry, as the shipped noisy scenario's (encoder-noise); the noise
+# study draws others
 
 
 class TrainingError(ValueError):
@@ -145,8 +147,30 @@ def load_training(path: Path | str) -> TrainingSet:
     bad = [s.name for s in loaded if s.trajectory]
     if bad:
         raise TrainingError(f"{path}: scenarios {bad} change the trajectory; training runs the paper's circle")
-    return TrainingSet(names=[s.name for s in loaded], sims=[dict(s.sim) for s in loaded], duration_s=duration,
-                       transient_s=transient, source=str(path))
+    names, sims = [s.name for s in loaded], [dict(s.sim) for s in loaded]
+    for name, sim in noisy_entries(data.get("noisy", {}), path):
+        names.append(name)
+        sims.append(sim)
+    return TrainingSet(names=names, sims=sims, duration_s=duration, transient_s=transient, source=str(path))
+
+
+def noisy_entries(noisy: Any, path: Path) -> list[tuple[str, dict[str, Any]]]:
+    """A training file's `noisy: {SCENARIO: [COUNTS, ...]}`: that scenario again at each level of Gaussian
+    encoder noise (counts, std, before the 12-bit quantisation), named SCENARIO-noise-COUNTS, seed TRAIN_SEED."""
+    if not isinstance(noisy, dict) or not all(isinstance(v, list) and v for v in noisy.values()):
+        raise TrainingError(f"{path}: noisy must map scenario names to non-empty lists of noise levels (counts)")
+    out = []
+    for name, levels in noisy.items():
+        try:
+            base = scenarios.load(str(name))
+            counts = [float(c) for c in levels]
+        except (scenarios.ScenarioError, TypeError, ValueError) as exc:
+            raise TrainingError(f"{path}: noisy: {exc}") from None
+        if base.trajectory or any(not (math.isfinite(c) and c > 0.0) for c in counts):
+            raise TrainingError(f"{path}: noisy: {name} needs the paper's circle and noise levels > 0, got {counts}")
+        out += [(f"{base.name}-noise-{c:g}", {**base.sim, "encoder_noise_std": c * ENCODER_RESOLUTION,
+                                               "seed": TRAIN_SEED}) for c in counts]
+    return out
 
 
 def evaluate(controller: str, values: Mapping[str, Any], train: TrainingSet, client: Any = None) -> dict[str, Any]:
