@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from qarm_ros.files import yaml_mapping
+from qarm_sim.specs import ENCODER_RESOLUTION
 
 KEYS = {"description", "duration_s", "transient_s", "sim", "trajectory", "controller", "claims"}
 
@@ -40,6 +42,12 @@ def config_dir() -> Path:
         import sys
 
         return Path(sys.prefix) / "share" / "qarm_ehgo" / "config"
+
+
+def with_encoder_noise(sim: Mapping[str, Any], counts: float) -> dict[str, Any]:
+    """A scenario's sim parameters with Gaussian encoder noise of `counts` (std, in encoder counts, before
+    the 12-bit quantisation) in place of its own: the noise study's points, a training file's `noisy` entries."""
+    return {**sim, "encoder_noise_std": counts * ENCODER_RESOLUTION}
 
 
 def available() -> list[str]:

@@ -34,7 +34,6 @@ from ehgo_control.experiment.studies import monte_carlo as mc
 from ehgo_control.experiment.studies.cluster import dask_client, layout
 from ehgo_control.experiment.studies.robustness import evaluate
 from qarm_ros.provenance import docs_dir, generated_by, git_commit
-from qarm_sim.specs import ENCODER_RESOLUTION
 from qarm_sim.twin import TwinConfig
 
 LEVELS = (0.0, 0.5, 1.0, 2.0, 3.0)  # encoder noise, counts (std) before quantisation
@@ -99,8 +98,8 @@ def points(scenario_names: Sequence[str], levels: Sequence[float] = LEVELS, dela
 
 def distributions(point: Point, seeds: int, duration_s: float, transient_s: float) -> mc.Distributions:
     """The twins of one point: the scenario's sim parameters, the noise and the delay fixed, seeds drawn."""
-    sim = dict(scenarios.load(point.scenario).sim)
-    sim.update(encoder_noise_std=point.noise_counts * ENCODER_RESOLUTION, speed_delay_steps=point.delay_steps)
+    sim = {**scenarios.with_encoder_noise(scenarios.load(point.scenario).sim, point.noise_counts),
+           "speed_delay_steps": point.delay_steps}
     unknown = sorted(set(sim) - mc.SIM_NAMES)
     if unknown:
         raise ValueError(f"scenario {point.scenario}: {unknown} cannot be set per twin")

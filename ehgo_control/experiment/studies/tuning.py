@@ -30,7 +30,7 @@ from ehgo_control import scenarios
 from ehgo_control.control.controllers import KALMAN_DEFAULTS
 from ehgo_control.experiment.studies import monte_carlo as mc
 from qarm_ros.files import key_text, yaml_mapping
-from qarm_sim.specs import ARM_JOINTS, ENCODER_RESOLUTION
+from qarm_sim.specs import ARM_JOINTS
 
 ARM = ARM_JOINTS[:3]
 # name: (low, high); all drawn log-uniform.
@@ -168,8 +168,8 @@ def noisy_entries(noisy: Any, path: Path) -> list[tuple[str, dict[str, Any]]]:
             raise TrainingError(f"{path}: noisy: {exc}") from None
         if base.trajectory or any(not (math.isfinite(c) and c > 0.0) for c in counts):
             raise TrainingError(f"{path}: noisy: {name} needs the paper's circle and noise levels > 0, got {counts}")
-        out += [(f"{base.name}-noise-{c:g}", {**base.sim, "encoder_noise_std": c * ENCODER_RESOLUTION,
-                                               "seed": TRAIN_SEED}) for c in counts]
+        out += [(f"{base.name}-noise-{c:g}", {**scenarios.with_encoder_noise(base.sim, c), "seed": TRAIN_SEED})
+                for c in counts]
     return out
 
 
