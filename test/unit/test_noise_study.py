@@ -62,3 +62,20 @@ def test_a_small_study_writes_its_table_json_and_figure(tmp_path, capsys):
     assert (tmp_path / "noise.png").stat().st_size > 5_000
     out = capsys.readouterr().out
     assert "| nominal | 1 | 1 |" in out and out.count("**") == 2  # the best of the row in bold
+
+
+def _cell(mm: float, tv: float) -> dict:
+    return {"ee_error_max_mm": {"mean": mm}, "u_tv_per_s": {"mean": tv}}
+
+
+def test_the_verdict_counts_each_variant_against_its_own_opponent_point_by_point():
+    pts = [{"key": k, "scenario": s, "noise_counts": n, "delay_steps": 1}
+           for k, s, n in (("a", "nominal", 0.0), ("b", "nominal", 3.0))]
+    data = {"controllers": ["kalman", "pid_speed", "ehgo"], "points": pts,
+            "results": {"a": {"kalman": _cell(1.0, 100.0), "pid_speed": _cell(2.0, 90.0), "ehgo": _cell(9.0, 1.0)},
+                        "b": {"kalman": _cell(3.0, 50.0), "pid_speed": _cell(2.0, 60.0), "ehgo": _cell(9.0, 1.0)}}}
+    lines = noise.verdict(data)
+    assert lines == ["- kalman against pid_speed: tool error at or below at 1 of 2 points, TV(u) no higher at 1 of 2; "
+                     "behind at nominal at 3 counts, delay 1."]  # ehgo's opponent (pid) is not in the line-up
+    data["results"]["b"]["kalman"] = _cell(2.0, 60.0)
+    assert noise.verdict(data)[0].endswith("at 2 of 2 points, TV(u) no higher at 1 of 2.")

@@ -6,10 +6,12 @@ in periods (the twin's speed_delay_steps; an observer that models the reading ke
 own kalman_delay_steps, so the delay sweep shows what a wrong guess costs). Each point runs
 `seeds` twins whose noise seeds are drawn from (SEED, i): other seeds than the tuner's (its
 training set's scenarios fix seed 1), and by default a scenario it scores without noise
-(disturbance) is run with it. Per point and controller: the max and the RMS tool error after the
-transient and the effort (total variation of u per second, the share of u's power above 20 Hz),
-each as a mean over the seeds with a 95 % interval (Student's t, scipy.stats). Out:
-noise.json, a figure, a Markdown table; `--update-docs` rewrites docs/noise.md.
+(disturbance) is run with it, and one it never saw (disturbance-joint-2). Per point and controller:
+the max and the RMS tool error after the transient and the effort (total variation of u per
+second, the share of u's power above 20 Hz), each as a mean over the seeds with a 95 % interval
+(Student's t, scipy.stats). Out: noise.json, a figure, a Markdown table, and per variant and its
+equally informed opponent (PAIRS) the points where it is behind; `--update-docs` rewrites
+docs/noise.md.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from qarm_sim.twin import TwinConfig
 LEVELS = (0.0, 0.5, 1.0, 2.0, 3.0)  # encoder noise, counts (std) before quantisation
 DELAYS = (0, 1, 2, 4)  # the speed reading's delay (periods), swept at DELAY_NOISE counts
 DELAY_NOISE = 2.0
-SCENARIOS = ("nominal", "disturbance")
+SCENARIOS = ("nominal", "disturbance", "disturbance-joint-2")  # the last one neither tuner saw
 SEED = 2612  # the twins' noise seeds come from (SEED, i)
 METRICS = ("ee_error_max_mm", "ee_error_rms_mm", "u_tv_per_s", "u_power_above_20hz")
 BEGIN, END = "<!-- noise:begin -->", "<!-- noise:end -->"
@@ -49,6 +51,8 @@ BEGIN, END = "<!-- noise:begin -->", "<!-- noise:end -->"
 DEFAULT_CONTROLLERS = ("ehgo=ehgo/ehgo_robust", "pid=pid/ehgo_robust", "kalman=kalman/robust",
                        "pid_speed=pid/robust", "cascade=cascade/cascade_robust.yaml",
                        "model=model/model_robust.yaml")
+# (variant, its equally informed opponent): the pairs issue 26's target compares, where both are in the line-up
+PAIRS = (("kalman", "pid_speed"), ("ehgo", "pid"))
 
 
 @dataclass(frozen=True)
@@ -157,6 +161,25 @@ def table(data: dict[str, Any]) -> str:
     return "\n".join(rows)
 
 
+def verdict(data: dict[str, Any]) -> list[str]:
+    """Per PAIRS pair in the line-up: at how many points the variant's mean max tool error is at or below its
+    opponent's, with a mean TV(u) no higher, and the points where it is not (issue 26's first target)."""
+    lines = []
+    for variant, opponent in PAIRS:
+        if variant not in data["controllers"] or opponent not in data["controllers"]:
+            continue
+        worse, calmer = [], 0
+        for p in data["points"]:
+            r = data["results"][p["key"]]
+            if r[variant]["ee_error_max_mm"]["mean"] > r[opponent]["ee_error_max_mm"]["mean"]:
+                worse.append(f"{p['scenario']} at {p['noise_counts']:g} counts, delay {p['delay_steps']}")
+            calmer += r[variant]["u_tv_per_s"]["mean"] <= r[opponent]["u_tv_per_s"]["mean"]
+        n = len(data["points"])
+        lines.append(f"- {variant} against {opponent}: tool error at or below at {n - len(worse)} of {n} points, "
+                     f"TV(u) no higher at {calmer} of {n}" + (f"; behind at {'; '.join(worse)}." if worse else "."))
+    return lines
+
+
 def figure(data: dict[str, Any], path: Path) -> None:
     """Max tool error against noise (one panel per scenario) and against the speed reading's delay."""
     import matplotlib
@@ -201,7 +224,8 @@ def update_docs(data: dict[str, Any], out: Path, docs: Path | None = None) -> No
             "\n\n"
             f"{data['seeds']} seeds per point, {data['duration_s']:g} s each (scored after {data['transient_s']:g} s); "
             f"gain sets: {', '.join(f'{k} = {v}' for k, v in data['gain_sets'].items())}.\n\n"
-            f"{table(data)}\n\n![tool error against noise and delay](figures/noise.png)\n")
+            f"{table(data)}\n\n" + "".join(f"{line}\n" for line in verdict(data))
+            + "\n![tool error against noise and delay](figures/noise.png)\n")
     replace_block(page, BEGIN, END, body)
 
 
@@ -251,6 +275,7 @@ def main(argv: list[str] | None = None) -> int:
     (out / "noise.json").write_text(json.dumps(data, indent=2))
     figure(data, out / "noise.png")
     print(table(data))
+    print("\n".join(verdict(data)))
     print(f"results: {out / 'noise.json'}, figure: {out / 'noise.png'}")
     if args.update_docs:
         update_docs(data, out)
