@@ -1,34 +1,32 @@
 # Gains tuned by ./scripts/tune (Optuna, experiment/tuning.py) for every training scenario at
 # once: objectives, the worst case over the scenarios of the max tool error and of the total
 # variation of u per second. Base: tuned; the wrist keeps the base's gains.
-# Written 2026-12-18T08:19:14+00:00 (as config/kalman_robust.yaml; mode added 2026-12-18 by hand, as
-# tune --compare now writes it: the variant this file selects).
-# kalman: study kalman_robust, 100 trials, trial 61: worst tool error 2.55 mm, worst TV(u) 1991/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay
-#   kalman params: base_joint.sigma_rate 67.86, shoulder_joint.sigma_rate 10.26, arm_joint.sigma_rate 213.9, angle_std 0.007479, speed_std 0.01879, alpha1 29.64, alpha2 36.07
-# pid: study pid_speed, 100 trials, trial 88: worst tool error 3.37 mm, worst TV(u) 2045/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay
-#   pid params: base_joint.bandwidth 15.51, shoulder_joint.bandwidth 20.72, arm_joint.bandwidth 27.72, integral_ratio 0.5336, filter_rad_s 47.17
+# Written 2026-12-21T23:02:40+00:00.
+# kalman: study kalman_noisy, 100 trials, trial 92: worst tool error 3.11 mm, worst TV(u) 1530/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay, nominal-noise-0.5, nominal-noise-1, nominal-noise-3
+#   kalman params: base_joint.sigma_rate 40.75, shoulder_joint.sigma_rate 13.57, arm_joint.sigma_rate 74.52, angle_std 0.006571, speed_std 0.1458, alpha1 15.59, alpha2 27.45
+# pid: study pid_speed_noisy, 100 trials, trial 92: worst tool error 7.43 mm, worst TV(u) 1693/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay, nominal-noise-0.5, nominal-noise-1, nominal-noise-3
+#   pid params: base_joint.bandwidth 12.73, shoulder_joint.bandwidth 13.71, arm_joint.bandwidth 21.73, integral_ratio 0.3801, filter_rad_s 45.49
 /**/ehgo_controller:
   ros__parameters:
-    mode: kalman
     observer_hold: foh
-    base_joint.alpha1: 29.6415088598
-    base_joint.alpha2: 36.0732740875
+    base_joint.alpha1: 15.5893790853
+    base_joint.alpha2: 27.4532529076
     base_joint.epsilon: 0.0066666667
     base_joint.gamma1: 3.0
     base_joint.gamma2: 3.0
     base_joint.gamma3: 1.0
     base_joint.mu: 0.3822
     base_joint.saturation: 15.0
-    shoulder_joint.alpha1: 29.6415088598
-    shoulder_joint.alpha2: 36.0732740875
+    shoulder_joint.alpha1: 15.5893790853
+    shoulder_joint.alpha2: 27.4532529076
     shoulder_joint.epsilon: 0.0066666667
     shoulder_joint.gamma1: 3.0
     shoulder_joint.gamma2: 3.0
     shoulder_joint.gamma3: 1.0
     shoulder_joint.mu: 0.4858
     shoulder_joint.saturation: 15.0
-    arm_joint.alpha1: 29.6415088598
-    arm_joint.alpha2: 36.0732740875
+    arm_joint.alpha1: 15.5893790853
+    arm_joint.alpha2: 27.4532529076
     arm_joint.epsilon: 0.0066666667
     arm_joint.gamma1: 3.0
     arm_joint.gamma2: 3.0
@@ -43,27 +41,28 @@
     wrist_joint.gamma3: 1.0
     wrist_joint.mu: 0.0504
     wrist_joint.saturation: 4.0
-    base_joint.pid_kp: 497.3071660741
-    base_joint.pid_ki: 1991.0359633581
-    base_joint.pid_kd: 39.29697956
-    base_joint.pid_filter_rad_s: 47.1651584543
-    shoulder_joint.pid_kp: 887.6189849421
-    shoulder_joint.pid_ki: 4747.6850643111
-    shoulder_joint.pid_kd: 52.5000967316
-    shoulder_joint.pid_filter_rad_s: 47.1651584543
-    arm_joint.pid_kp: 1587.9100138209
-    arm_joint.pid_ki: 11360.0661379175
-    arm_joint.pid_kd: 70.2198271419
-    arm_joint.pid_filter_rad_s: 47.1651584543
+    base_joint.pid_kp: 285.1287491873
+    base_joint.pid_ki: 783.6749788841
+    base_joint.pid_kd: 30.292252383
+    base_joint.pid_filter_rad_s: 45.4919925412
+    shoulder_joint.pid_kp: 330.7437453205
+    shoulder_joint.pid_ki: 979.0659062987
+    shoulder_joint.pid_kd: 32.6254779095
+    shoulder_joint.pid_filter_rad_s: 45.4919925412
+    arm_joint.pid_kp: 831.4369420785
+    arm_joint.pid_ki: 3902.280134193
+    arm_joint.pid_kd: 51.7280039683
+    arm_joint.pid_filter_rad_s: 45.4919925412
     wrist_joint.pid_kp: 1500.0
     wrist_joint.pid_ki: 9000.0
     wrist_joint.pid_kd: 70.0
     wrist_joint.pid_filter_rad_s: 150.0
+    mode: kalman
     pid_use_speed: true
     kalman_sigma_rate:
-    - 67.85596239310215
-    - 10.256952333994478
-    - 213.93356187592417
+    - 40.75066095136841
+    - 13.573591492384098
+    - 74.52301672351298
     - 50.0
-    kalman_angle_std: 0.0074788438
-    kalman_speed_std: 0.0187904189
+    kalman_angle_std: 0.0065712243
+    kalman_speed_std: 0.1458466662
