@@ -1,32 +1,32 @@
 # Gains tuned by ./scripts/tune (Optuna, experiment/tuning.py) for every training scenario at
 # once: objectives, the worst case over the scenarios of the max tool error and of the total
 # variation of u per second. Base: tuned; the wrist keeps the base's gains.
-# Written 2026-12-21T23:02:40+00:00.
-# kalman: study kalman_noisy, 100 trials, trial 92: worst tool error 3.11 mm, worst TV(u) 1530/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay, nominal-noise-0.5, nominal-noise-1, nominal-noise-3
-#   kalman params: base_joint.sigma_rate 40.75, shoulder_joint.sigma_rate 13.57, arm_joint.sigma_rate 74.52, angle_std 0.006571, speed_std 0.1458, alpha1 15.59, alpha2 27.45
+# Written 2026-12-21T23:06:12+00:00.
+# kalman: study kalman_noisy, 100 trials, trial 83: worst tool error 3.82 mm, worst TV(u) 1015/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay, nominal-noise-0.5, nominal-noise-1, nominal-noise-3
+#   kalman params: base_joint.sigma_rate 25.36, shoulder_joint.sigma_rate 12.58, arm_joint.sigma_rate 55.71, angle_std 0.008076, speed_std 0.04509, alpha1 17.44, alpha2 21.81
 # pid: study pid_speed_noisy, 100 trials, trial 92: worst tool error 7.43 mm, worst TV(u) 1693/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay, nominal-noise-0.5, nominal-noise-1, nominal-noise-3
 #   pid params: base_joint.bandwidth 12.73, shoulder_joint.bandwidth 13.71, arm_joint.bandwidth 21.73, integral_ratio 0.3801, filter_rad_s 45.49
 /**/ehgo_controller:
   ros__parameters:
     observer_hold: foh
-    base_joint.alpha1: 15.5893790853
-    base_joint.alpha2: 27.4532529076
+    base_joint.alpha1: 17.4396675433
+    base_joint.alpha2: 21.8117627454
     base_joint.epsilon: 0.0066666667
     base_joint.gamma1: 3.0
     base_joint.gamma2: 3.0
     base_joint.gamma3: 1.0
     base_joint.mu: 0.3822
     base_joint.saturation: 15.0
-    shoulder_joint.alpha1: 15.5893790853
-    shoulder_joint.alpha2: 27.4532529076
+    shoulder_joint.alpha1: 17.4396675433
+    shoulder_joint.alpha2: 21.8117627454
     shoulder_joint.epsilon: 0.0066666667
     shoulder_joint.gamma1: 3.0
     shoulder_joint.gamma2: 3.0
     shoulder_joint.gamma3: 1.0
     shoulder_joint.mu: 0.4858
     shoulder_joint.saturation: 15.0
-    arm_joint.alpha1: 15.5893790853
-    arm_joint.alpha2: 27.4532529076
+    arm_joint.alpha1: 17.4396675433
+    arm_joint.alpha2: 21.8117627454
     arm_joint.epsilon: 0.0066666667
     arm_joint.gamma1: 3.0
     arm_joint.gamma2: 3.0
@@ -60,9 +60,9 @@
     mode: kalman
     pid_use_speed: true
     kalman_sigma_rate:
-    - 40.75066095136841
-    - 13.573591492384098
-    - 74.52301672351298
+    - 25.355290827446737
+    - 12.576434152536327
+    - 55.70983179231245
     - 50.0
-    kalman_angle_std: 0.0065712243
-    kalman_speed_std: 0.1458466662
+    kalman_angle_std: 0.0080759857
+    kalman_speed_std: 0.0450879839

@@ -41,6 +41,16 @@ def test_the_front_and_its_compromise():
     assert tuning.at_effort(points, front, 0.5) is None
 
 
+def test_the_strict_match_asks_for_no_more_effort_in_every_scenario():
+    errors = [1.0, 2.0, 3.0]
+    efforts = [{"a": 50.0, "b": 300.0}, {"a": 100.0, "b": 90.0}, {"a": 90.0, "b": 80.0}]
+    # the first is calmest in the worst case's scenario (a) but not in b: only the last two qualify
+    assert tuning.at_effort_everywhere(errors, efforts, {"a": 100.0, "b": 100.0}) == 1
+    assert tuning.at_effort_everywhere(errors, efforts, {"a": 95.0, "b": 100.0}) == 2
+    assert tuning.at_effort_everywhere(errors, efforts, {"a": 10.0, "b": 100.0}) is None
+    assert tuning.at_effort_everywhere(errors, [{"a": 1.0}] * 3, {"a": 5.0, "c": 5.0}) is None  # c unscored
+
+
 def test_a_trial_s_values_are_valid_gains_for_every_space():
     base = controller_values("tuned")
     for controller, space in tuning.SPACES.items():

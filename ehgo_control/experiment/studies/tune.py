@@ -211,11 +211,15 @@ def compare(args: argparse.Namespace) -> int:
     fronts = {c: front_of(s) for c, s in studies.items()}
     pid = fronts["pid"]["compromise"]
     e = fronts["ehgo"]
-    idx = tuning.at_effort(e["points"], e["front"], pid.values[1])
+    if args.match == "every":
+        idx = tuning.at_effort_everywhere([t.values[0] for t in e["all"]], [tv_by_scenario(t) for t in e["all"]],
+                                          tv_by_scenario(pid))
+    else:
+        idx = tuning.at_effort(e["points"], e["front"], pid.values[1])
     ehgo = e["all"][idx] if idx is not None else e["all"][min(e["front"], key=lambda i: e["points"][i][1])]
     matched = idx is not None
     rows = verdict_rows(ehgo, pid)
-    text = verdict_text(studies, ehgo, pid, rows, matched, FAMILY_NAMES[observer])
+    text = verdict_text(studies, ehgo, pid, rows, matched, FAMILY_NAMES[observer], args.match)
     print(text)
     out = Path(args.out or Path("runs") / "tuning")
     out.mkdir(parents=True, exist_ok=True)
@@ -240,6 +244,11 @@ def compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def tv_by_scenario(trial: Any) -> dict[str, float]:
+    """A trial's TV(u) per training scenario (1/s)."""
+    return {s: float(m["u_tv_per_s"]) for s, m in trial.user_attrs["per_scenario"].items()}
+
+
 def verdict_rows(ehgo: Any, pid: Any) -> list[dict[str, Any]]:
     e, p = ehgo.user_attrs["per_scenario"], pid.user_attrs["per_scenario"]
     return [{"scenario": s, "ehgo_mm": e[s]["ee_error_max_mm"], "pid_mm": p[s]["ee_error_max_mm"],
@@ -247,14 +256,16 @@ def verdict_rows(ehgo: Any, pid: Any) -> list[dict[str, Any]]:
 
 
 def verdict_text(studies: dict[str, optuna.Study], ehgo: Any, pid: Any, rows: Sequence[dict[str, Any]],
-                 matched: bool, name: str = "EHGO") -> str:
+                 matched: bool, name: str = "EHGO", match: str = "worst") -> str:
     wins = sum(r["ehgo_mm"] <= r["pid_mm"] for r in rows)
     calmer = sum(r["ehgo_tv"] <= r["pid_tv"] for r in rows)
     head = [f"{generated_by('./scripts/tune --compare')} from studies {studies['ehgo'].study_name} "
             f"({len(studies['ehgo'].trials)} trials) and {studies['pid'].study_name} "
             f"({len(studies['pid'].trials)} trials).", "",
             f"The PID's best compromise (trial {pid.number}) sets the effort: worst-case TV(u) "
-            f"{pid.values[1]:.0f}/s. " + (
+            f"{pid.values[1]:.0f}/s" + (" and its TV(u) in each scenario. " if match == "every" else ". ") + (
+                f"The {name}'s most accurate trial with a TV(u) no higher than the PID's in every scenario is trial "
+                f"{ehgo.number} (worst-case TV(u) {ehgo.values[1]:.0f}/s)." if matched and match == "every" else
                 f"The {name}'s most accurate front point within that effort is trial {ehgo.number} "
                 f"(worst-case TV(u) {ehgo.values[1]:.0f}/s)." if matched else
                 f"No {name} front point is that calm; the calmest (trial {ehgo.number}, {ehgo.values[1]:.0f}/s) "
@@ -294,6 +305,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--compare", action="store_true", help="compare the ehgo and pid studies (--studies)")
     ap.add_argument("--studies", nargs=2, default=["ehgo_robust", "pid_robust"], metavar="STUDY")
+    ap.add_argument("--match", choices=("worst", "every"), default="worst",
+                    help="with --compare: the family's pick at the PID's worst-case TV(u) (worst, default) or at no "
+                         "more TV(u) than the PID's in every scenario (every)")
     ap.add_argument("--write", default=None, help="with --compare: write both picks into this gains file")
     ap.add_argument("--update-docs", action="store_true", help="with --compare: rewrite docs/tuning.md's block")
     args = ap.parse_args(argv)

@@ -215,3 +215,12 @@ def at_effort(points: Sequence[tuple[float, float]], front: Sequence[int], budge
     """The front point with the lowest error whose effort is at most `budget`; None if there is none."""
     within = [i for i in front if points[i][1] <= budget]
     return min(within, key=lambda i: points[i][0]) if within else None
+
+
+def at_effort_everywhere(errors: Sequence[float], efforts: Sequence[dict[str, float]],
+                         budget: dict[str, float]) -> int | None:
+    """The index of the lowest error among those whose effort is at most `budget`'s in every one of budget's
+    scenarios (efforts[i]: scenario -> effort, as budget); None if there is none. A stricter match than
+    at_effort's worst case: no more effort in any scenario."""
+    within = [i for i, e in enumerate(efforts) if all(s in e and e[s] <= b for s, b in budget.items())]
+    return min(within, key=lambda i: errors[i]) if within else None
