@@ -169,9 +169,9 @@ def test_update_docs_writes_the_table_the_figure_and_the_readme_line(tmp_path):
     (tmp_path / "docs").mkdir()
     shutil.copy(REPO / "README.md", tmp_path / "README.md")
     shutil.copy(REPO / "docs" / "robustness.md", tmp_path / "docs" / "robustness.md")
-    robustness.update_docs(data, out, docs=tmp_path / "docs")
+    robustness.update_docs(data, out, docs=tmp_path / "docs", options=" --controllers ehgo/tuned pid/tuned")
     page = (tmp_path / "docs" / "robustness.md").read_text()
-    assert robustness.table(data) in page and "--twins 3 --update-docs" in page
+    assert robustness.table(data) in page and "--twins 3 --controllers ehgo/tuned pid/tuned --update-docs" in page
     assert (tmp_path / "docs" / "figures" / "robustness_cdf.png").is_file()
     readme = (tmp_path / "README.md").read_text()
     p95 = data["summary"]["ehgo/tuned"]["ee_error_max_mm"]["p95"]

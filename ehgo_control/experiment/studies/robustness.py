@@ -158,14 +158,15 @@ def cdf_figure(results: dict[tuple[str, str], list[dict[str, Any]]], path: Path,
     plt.close(fig)
 
 
-def update_docs(data: dict[str, Any], out: Path, docs: Path | None = None) -> None:
-    """docs/robustness.md's generated block and figure, and the README's one line."""
+def update_docs(data: dict[str, Any], out: Path, docs: Path | None = None, options: str = "") -> None:
+    """docs/robustness.md's generated block and figure, and the README's one line; `options`: the command's
+    other options that shaped the run (a subset of controllers), named in the block's first line."""
     docs = docs or docs_dir()
     figures = docs / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     (figures / "robustness_cdf.png").write_bytes((out / "robustness_cdf.png").read_bytes())
     minutes = data["wall_s"] / 60.0
-    command = f"./scripts/robustness --twins {data['twins']} --update-docs"
+    command = f"./scripts/robustness --twins {data['twins']}{options} --update-docs"
     worst_lines = []
     for label, s in data["summary"].items():
         w = s["worst"][0]
@@ -250,7 +251,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{w['rerun']}")
     print(f"results: {out / 'robustness.json'}, figure: {out / 'robustness_cdf.png'}")
     if args.update_docs:
-        update_docs(data, out)
+        update_docs(data, out, options=f" --controllers {' '.join(args.controllers)}" if args.controllers else "")
         print("docs/robustness.md and the README's robustness line updated")
     return 0
 
