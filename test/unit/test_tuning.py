@@ -192,6 +192,18 @@ def test_compare_pairs_a_variant_with_the_equally_informed_pid(tmp_path, tiny, c
     assert any(rates[:3] == pytest.approx([t.params[f"{j}.sigma_rate"] for j in tuning.ARM]) for t in trials)
     assert make_controller("pid", {**controller_values("tuned"), **values}).uses_speed  # type: ignore[union-attr]
     assert make_controller("kalman", {**controller_values("tuned"), **values}) is not None
+    strict = tmp_path / "strict.yaml"  # --match every: no more TV(u) than the PID's in any scenario, if one is
+    assert _tune(tmp_path, "--compare", "--match", "every", "--studies", "k", "ps", "--write", str(strict),
+                 "--out", str(tmp_path / "cmp")) == 0
+    pid = tune.front_of(studies["ps"])["compromise"]
+    done = [t for t in studies["k"].trials if t.values]
+    calm = [t for t in done if all(tune.tv_by_scenario(t)[s] <= v for s, v in tune.tv_by_scenario(pid).items())]
+    text = capsys.readouterr().out
+    if calm:
+        best = min(calm, key=lambda t: t.values[0])
+        assert f"in every scenario is trial {best.number}" in text and f"trial {best.number}:" in strict.read_text()
+    else:
+        assert "No Kalman filter front point is that calm" in text
 
 
 def test_bad_options_are_one_line_errors(tmp_path, tiny, capsys):
