@@ -186,6 +186,7 @@ def figure(data: dict[str, Any], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     names = list(dict.fromkeys(p["scenario"] for p in data["points"]))
     fig, ax = plt.subplots(1, len(names) + 1, figsize=(5.0 * (len(names) + 1), 4.2), squeeze=False)
@@ -210,6 +211,10 @@ def figure(data: dict[str, Any], path: Path) -> None:
     ax[0][-1].set(title=f"{scen}: {DELAY_NOISE:g} counts, the reading's delay", xlabel="speed delay (periods)",
                   ylabel="max tool error (mm, mean)", yscale="log")
     ax[0][0].legend(fontsize=7)
+    for a in ax[0]:  # plain numbers at 1, 2 and 5 of each decade, not 6x10^0
+        a.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        a.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+        a.yaxis.set_minor_formatter(NullFormatter())
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
