@@ -6,7 +6,7 @@
     physics_rate_hz: 2000.0       # MuJoCo substeps: 4 per control period
     clock_mode: wall              # wall (500 Hz like the hardware) | lockstep (run_experiment's default)
     real_time_factor: 1.0         # wall mode only
-    lockstep_timeout_s: 1.0
+    lockstep_timeout_s: 10.0
     command_timeout_s: 0.1        # watchdog: torque off after 0.1 s of sim time without a command
     xi: [0.085, 0.065, 0.075, 0.1]  # paper, III-A (wrist not given: 0.1)
     coulomb_scale: [1.0, 1.0, 1.0, 1.0]  # x the model's Coulomb friction per joint

@@ -24,7 +24,7 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "clock_mode": ("wall", "wall (paced at real_time_factor, like hardware) or lockstep (step when the "
                            "command for the last state arrives; deterministic)"),
     "real_time_factor": (1.0, "wall mode: sim seconds per wall second"),
-    "lockstep_timeout_s": (1.0, "lockstep: wall seconds to wait for a command before stepping torque-off"),
+    "lockstep_timeout_s": (10.0, "lockstep: wall seconds to wait for a command before stepping torque-off"),
     "command_timeout_s": (0.1, "sim seconds without a valid command before the torque goes off: until then the "
                                "last command is held (50 periods at 500 Hz; each held period is a late command)"),
     "xi": (list(PAPER_XI), "PWM scaling v_k = xi_k u_k per joint"),
