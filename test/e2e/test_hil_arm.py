@@ -111,8 +111,13 @@ def test_the_controller_killed_leaves_zero_pwm_by_the_watchdog(ros, tmp_path):
         ctl.wait(timeout=10)
         ros.spin_until(lambda: int(watch.sim.get("watchdog_trips", 0)) > before, 30.0, "the watchdog")
         n = len(duty)
-        ros.spin_until(lambda: len(duty) > n + 20, 30.0, "duty after the trip")
-        assert all(d == [0.0] * 4 for d in duty[n:])
+        zero = [0.0] * 4
+        # A duty sent before the trip may arrive after the diagnostics that report it (two topics, a busy
+        # host): from the first zero duty on, every one is zero.
+        ros.spin_until(lambda: zero in duty[n:] and len(duty) > duty.index(zero, n) + 20, 30.0,
+                       "zero duty after the trip")
+        first = duty.index(zero, n)
+        assert all(d == zero for d in duty[first:])
     finally:
         ctl.kill()
         proc.send_signal(signal.SIGINT)
