@@ -136,7 +136,7 @@ class PidController:
         u, u_raw = np.empty(self.n), np.empty(self.n)
         e1 = yv - ref.position
         e2 = self._v - ref.velocity
-        phi = self.nominal.phi0(yv) if self.nominal is not None else np.zeros(self.n)
+        phi = self.nominal.phi(yv, ref.velocity) if self.nominal is not None else np.zeros(self.n)
         for k, g in enumerate(self.gains):
             acc = ref.acceleration[k] - g.kd * e2[k] - g.kp * e1[k] + g.ki * self._i[k] - phi[k]
             u_raw[k] = g.mu * acc

@@ -22,6 +22,7 @@ from ehgo_control.control.types import Angles, ControlStep, Reference, Vec
 MODES = ("ehgo", "no_sigma", "cascade", "model", "kalman")  # cascade: the law (11) on the cascade ESO's
 # estimates; model: the model-assisted EHGO (a nominal model in the observer and the law, control.nominal);
 # kalman: the law (11) on a steady-state Kalman filter that fuses the speed reading (control.kalman)
+NOMINAL_MODES = ("model", "kalman")  # kalman with a nominal model: the same phi0 and b in its extended model
 BANK_MODES = ("ehgo", "no_sigma")  # what EhgoBank steps, vectorised
 MAX_GAP_NS = 500_000_000  # a silence longer than this restarts the observer
 
@@ -47,7 +48,11 @@ class EhgoController:
 
     `mode='kalman'`: eq. (11) on the estimates of a steady-state Kalman filter per joint
     (kalman.KalmanObserver, one KalmanTuning per joint) that takes the servo's speed reading beside
-    the angle (`step(..., speed=...)`; `uses_speed` says whether it wants it).
+    the angle (`step(..., speed=...)`; `uses_speed` says whether it wants it). Given `nominal` (the node's
+    kalman_nominal), the filter's model and the law take the model's b and phi as mode model does.
+
+    The model's phi is phi0(y) plus, where the model has friction (control.nominal), its friction at the
+    reference's speed r1_dot: a feed-forward that turns with the reference, known before the arm moves.
     """
 
     def __init__(self, gains: Sequence[JointGains], hold: str = "zoh", mode: str = "ehgo",
@@ -59,8 +64,10 @@ class EhgoController:
             kalman = list(kalman) if kalman is not None else [KalmanTuning()] * len(gains)
             if len(kalman) != len(gains):
                 raise ValueError(f"mode kalman needs one tuning per joint ({len(gains)}), got {len(kalman)}")
-        if (mode == "model") != (nominal is not None):
-            raise ValueError("mode 'model' needs a nominal model, and only it takes one")
+        if mode == "model" and nominal is None:
+            raise ValueError("mode 'model' needs a nominal model")
+        if nominal is not None and mode not in NOMINAL_MODES:
+            raise ValueError(f"a nominal model is for modes {NOMINAL_MODES}, not {mode!r}")
         if nominal is not None:
             if len(nominal.b) != len(gains):
                 raise ValueError(f"the nominal model has {len(nominal.b)} joints, the gains {len(gains)}")
@@ -115,7 +122,7 @@ class EhgoController:
         u_prev = self._u_prev
         h_ns = 0 if last is None else stamp_ns - last.stamp_ns
         no_sigma = self.mode == "no_sigma"
-        phi = self.nominal.phi0(np.array(ys)).tolist() if self.nominal is not None else self._phi_prev
+        phi = self.nominal.phi(np.array(ys), np.asarray(r1d)).tolist() if self.nominal is not None else self._phi_prev
         cols: list[tuple[float, ...]] = []
         vs = [float(v) for v in speed] if speed is not None and self.uses_speed else None
         for k in range(self.n):

@@ -108,8 +108,12 @@ def load_factory(spec: str) -> Callable[[], Controller]:
 
 
 def nominal_path(name: str) -> Path:
-    """The nominal model's file: `name` as given, or config/NOMINAL_MODEL when empty."""
-    return Path(name) if name else config_dir() / NOMINAL_MODEL
+    """The nominal model's file: config/NOMINAL_MODEL when empty, else `name` as a path, else a file of config/
+    by its name (nominal_friction.yaml)."""
+    if not name:
+        return config_dir() / NOMINAL_MODEL
+    path = Path(name)
+    return config_dir() / name if not path.is_file() and path.name == name else path
 
 
 def kalman_tunings(values: Mapping[str, Any], n: int) -> list[KalmanTuning]:
@@ -139,7 +143,8 @@ def make_controller(mode: str, values: Mapping[str, Any], oracle_twin: QArmTwin 
     """
     v = dict(values)
     if mode in ("ehgo", "no_sigma", "cascade", "model", "kalman"):
-        nominal = nominal_load(nominal_path(str(v.get("nominal_model", "")))) if mode == "model" else None
+        with_model = mode == "model" or (mode == "kalman" and bool(v.get("kalman_nominal", False)))
+        nominal = nominal_load(nominal_path(str(v.get("nominal_model", "")))) if with_model else None
         gains = gains_from(v)
         return EhgoController(gains, hold=str(v.get("observer_hold", "foh")), mode=mode,
                               cascade_ratio=float(v.get("cascade_ratio", CASCADE_RATIO)), nominal=nominal,

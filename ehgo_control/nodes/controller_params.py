@@ -48,8 +48,9 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "observer_hold": ("foh", "y between samples in the exact discretisation: foh (linear) or zoh (held)"),
     "cascade_ratio": (CASCADE_RATIO, "mode cascade: level 2's bandwidth over level 1's (level 1 is the EHGO of "
                                      "each joint's epsilon and gammas), > 0"),
-    "nominal_model": ("", "mode model (and pid with pid_nominal): the identified nominal model's YAML "
-                          "(scripts/identify); empty: config/nominal_model.yaml"),
+    "nominal_model": ("", "mode model (kalman with kalman_nominal, pid with pid_nominal): the identified nominal "
+                          "model's YAML (scripts/identify), a path or a file of config/ by its name; empty: "
+                          "config/nominal_model.yaml"),
     "kalman_sigma_rate": (KALMAN_DEFAULTS["kalman_sigma_rate"], "mode kalman, per joint: how fast sigma may "
                           "wander (its random walk's intensity, rad/s^3 per sqrt(Hz)), > 0: higher is faster and "
                           "noisier"),
@@ -63,6 +64,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
                          "low-pass (Hz, 0: none), as the twin's speed_filter_hz"),
     "kalman_delay_steps": (KALMAN_DEFAULTS["kalman_delay_steps"], "mode kalman: periods the speed reading is "
                            "assumed to lag the angle (0..50), as the twin's speed_delay_steps"),
+    "kalman_nominal": (False, "mode kalman: nominal_model in the filter's model and the law, as mode model (its "
+                              "friction, where the file has it, at the reference's speed)"),
     "pid_use_speed": (False, "mode pid: the derivative term on the speed reading (through pid_filter_rad_s) "
                              "in place of the angles' difference, as informed as mode kalman"),
     "pid_nominal": (False, "mode pid: nominal_model's gravity as feed-forward (and its mu), as informed as "
@@ -79,8 +82,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     **default_pid_params(),
     **_oracle_params(),
 }
-READ_ONLY = ("mode", "observer_hold", "cascade_ratio", "nominal_model", *KALMAN_DEFAULTS, "pid_use_speed",
-             "pid_nominal", "realtime_priority", "publish_sigma_true", "loop_qos")
+READ_ONLY = ("mode", "observer_hold", "cascade_ratio", "nominal_model", *KALMAN_DEFAULTS, "kalman_nominal",
+             "pid_use_speed", "pid_nominal", "realtime_priority", "publish_sigma_true", "loop_qos")
 
 
 def start_problem(values: Mapping[str, Any]) -> str | None:

@@ -51,10 +51,12 @@ def run_samples(folder: Path) -> tuple[np.ndarray, np.ndarray, float]:
     return data.y, data.u, float(np.median(np.diff(data.t)))
 
 
-def twin_truth(twin: QArmTwin, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The twin's own gravity acceleration -(M^-1 G)(q) at each pose, and its input gain d qdd / du."""
+def twin_truth(twin: QArmTwin, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The twin's own gravity acceleration -(M^-1 G)(q) at each pose, its input gain d qdd / du, and the
+    acceleration of its Coulomb friction alone on each joint, (M^-1)_kk times the joint's frictionloss."""
     data = mujoco.MjData(twin.model)
-    phi, b = [], []
+    phi, b, coulomb = [], [], []
+    loss = twin.model.dof_frictionloss[twin.dofs]
     for q in poses:
         data.qpos[:] = 0.0
         data.qpos[twin.dofs] = q
@@ -64,7 +66,8 @@ def twin_truth(twin: QArmTwin, poses: np.ndarray) -> tuple[np.ndarray, np.ndarra
         minv = np.linalg.inv(full[np.ix_(twin.dofs, twin.dofs)])
         phi.append(-minv @ data.qfrc_bias[twin.dofs])
         b.append(twin.input_gain(q))
-    return np.array(phi), np.array(b)
+        coulomb.append(np.diag(minv) * loss)
+    return np.array(phi), np.array(b), np.array(coulomb)
 
 
 def model_error(model: NominalModel, twin: QArmTwin, n: int = 200, seed: int = 0) -> dict[str, list[float]]:
@@ -74,12 +77,15 @@ def model_error(model: NominalModel, twin: QArmTwin, n: int = 200, seed: int = 0
     lo = np.asarray(EXCITATION.offset) - np.asarray(EXCITATION.amplitude)
     hi = np.asarray(EXCITATION.offset) + np.asarray(EXCITATION.amplitude)
     poses = rng.uniform(lo, hi, size=(n, len(ARM_JOINTS)))
-    phi, b = twin_truth(twin, poses)
+    phi, b, coulomb = twin_truth(twin, poses)
     err = model.phi0(poses) - phi
-    return {"gravity_rms": np.sqrt(np.mean(phi**2, axis=0)).tolist(),
-            "gravity_error_rms": np.sqrt(np.mean(err**2, axis=0)).tolist(),
-            "b_twin_mean": b.mean(axis=0).tolist(),
-            "b_error_pct": (100.0 * (np.asarray(model.b) / b.mean(axis=0) - 1.0)).tolist()}
+    out = {"gravity_rms": np.sqrt(np.mean(phi**2, axis=0)).tolist(),
+           "gravity_error_rms": np.sqrt(np.mean(err**2, axis=0)).tolist(),
+           "b_twin_mean": b.mean(axis=0).tolist(),
+           "b_error_pct": (100.0 * (np.asarray(model.b) / b.mean(axis=0) - 1.0)).tolist()}
+    if model.has_friction:
+        out["coulomb_twin_mean"] = coulomb.mean(axis=0).tolist()
+    return out
 
 
 def report(result: Fit, error: dict[str, list[float]] | None) -> str:
@@ -95,6 +101,14 @@ def report(result: Fit, error: dict[str, list[float]] | None) -> str:
         for k, j in enumerate(ARM_JOINTS):
             rows.append(f"| {j} | {error['gravity_rms'][k]:.2f} | {error['gravity_error_rms'][k]:.2f} | "
                         f"{error['b_twin_mean'][k]:.3f} | {error['b_error_pct'][k]:+.1f} % |")
+    m = result.model
+    if m.has_friction:
+        twin = error.get("coulomb_twin_mean") if error is not None else None
+        rows += ["", "| joint | viscous (1/s) | Coulomb (rad/s^2) | twin's Coulomb, (M^-1)_kk frictionloss |",
+                 "|---|---|---|---|"]
+        for k, j in enumerate(ARM_JOINTS):
+            rows.append(f"| {j} | {m.viscous[k]:.3f} | {m.coulomb[k]:.3f} | "
+                        f"{'-' if twin is None else f'{twin[k]:.3f}'} |")
     return "\n".join(rows)
 
 
@@ -102,6 +116,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="identify", description=__doc__.splitlines()[0])
     ap.add_argument("--run", type=Path, help="a recorded run (folder or .mcap) to fit, not the twin's excitation")
     ap.add_argument("--seconds", type=float, default=40.0, help="the twin's excitation, sim seconds (default 40)")
+    ap.add_argument("--friction", action="store_true",
+                    help="keep the fitted viscous and Coulomb friction in the model (a feed-forward on the "
+                         "reference's speed in the controllers; config/nominal_friction.yaml is so written)")
     ap.add_argument("--out", type=Path, default=Path("runs/identify") / NOMINAL_MODEL,
                     help=f"the model's file (default runs/identify/{NOMINAL_MODEL}; the shipped one is "
                          f"config/{NOMINAL_MODEL}; give it to the controller as -p nominal_model:=FILE)")
@@ -116,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             y, u, period = excitation_run(args.seconds)
             source = f"least squares on {args.seconds:g} s of the twin's excitation (scripts/identify)"
-        result = fit(y, u, period, mu, source=source)
+        result = fit(y, u, period, mu, source=source, friction=args.friction)
         model = result.model
         NominalModel.from_dict(model.to_dict())  # refused here, not at the controller's start
     except (ValueError, OSError) as exc:
