@@ -35,6 +35,7 @@ from ehgo_control.experiment.reports.docs_blocks import replace_block
 from ehgo_control.experiment.studies import monte_carlo as mc
 from ehgo_control.experiment.studies.cluster import dask_client, layout
 from ehgo_control.experiment.studies.robustness import evaluate
+from ehgo_control.experiment.studies.tuning import head_to_head
 from qarm_ros.provenance import docs_dir, generated_by, git_commit
 from qarm_sim.twin import TwinConfig
 
@@ -168,12 +169,12 @@ def verdict(data: dict[str, Any]) -> list[str]:
     for variant, opponent in PAIRS:
         if variant not in data["controllers"] or opponent not in data["controllers"]:
             continue
-        worse, calmer = [], 0
-        for p in data["points"]:
-            r = data["results"][p["key"]]
-            if r[variant]["ee_error_max_mm"]["mean"] > r[opponent]["ee_error_max_mm"]["mean"]:
-                worse.append(f"{p['scenario']} at {p['noise_counts']:g} counts, delay {p['delay_steps']}")
-            calmer += r[variant]["u_tv_per_s"]["mean"] <= r[opponent]["u_tv_per_s"]["mean"]
+        res = [data["results"][p["key"]] for p in data["points"]]
+        behind, calmer = head_to_head([tuple(r[c][m]["mean"] for m, c in (
+            ("ee_error_max_mm", variant), ("ee_error_max_mm", opponent), ("u_tv_per_s", variant),
+            ("u_tv_per_s", opponent))) for r in res])
+        worse = [f"{p['scenario']} at {p['noise_counts']:g} counts, delay {p['delay_steps']}"
+                 for p in (data["points"][i] for i in behind)]
         n = len(data["points"])
         lines.append(f"- {variant} against {opponent}: tool error at or below at {n - len(worse)} of {n} points, "
                      f"TV(u) no higher at {calmer} of {n}" + (f"; behind at {'; '.join(worse)}." if worse else "."))

@@ -217,6 +217,13 @@ def at_effort(points: Sequence[tuple[float, float]], front: Sequence[int], budge
     return min(within, key=lambda i: points[i][0]) if within else None
 
 
+def head_to_head(rows: Sequence[tuple[float, float, float, float]]) -> tuple[list[int], int]:
+    """Issue 26's count over points (variant error, opponent error, variant TV(u), opponent TV(u)): the
+    indices where the variant's error is above its opponent's, and at how many points its TV(u) is no higher."""
+    behind = [i for i, (e, e_opp, _tv, _tv_opp) in enumerate(rows) if e > e_opp]
+    return behind, sum(tv <= tv_opp for _e, _e_opp, tv, tv_opp in rows)
+
+
 def at_effort_everywhere(errors: Sequence[float], efforts: Sequence[dict[str, float]],
                          budget: dict[str, float]) -> int | None:
     """The index of the lowest error among those whose effort is at most `budget`'s in every one of budget's
