@@ -250,3 +250,22 @@ def test_a_drawn_front_and_its_star_share_units(tmp_path):
     assert ax.get_ylabel().endswith("(mm)") and ax.get_xlabel().endswith("(1/s)")
     x_lo, x_hi = ax.get_xlim()
     assert x_lo < 1500.0 and x_hi > 3000.0  # the trials' TV on x
+
+
+def test_head_to_head_counts_the_points_behind_and_the_calmer_ones():
+    rows = [(1.0, 2.0, 10.0, 20.0), (2.0, 2.0, 20.0, 20.0), (3.0, 2.0, 5.0, 20.0), (1.0, 2.0, 30.0, 20.0)]
+    assert tuning.head_to_head(rows) == ([2], 3)
+    assert tuning.head_to_head([]) == ([], 0)
+
+
+def test_the_written_file_carries_what_both_studies_bases_knew_and_refuses_two_different_models():
+    """--compare --write: the observer's kalman_nominal, the PID's pid_use_speed and pid_nominal, and the one
+    nominal model they share; two different models are not equally informed."""
+    kalman = controller_values(str(config_dir() / "tuning" / "kalman_friction.yaml"))
+    pid = controller_values(str(config_dir() / "tuning" / "pid_friction.yaml"))
+    assert tune.informed_values(kalman, pid) == {"pid_use_speed": True, "pid_nominal": True, "kalman_nominal": True,
+                                                 "nominal_model": "nominal_friction.yaml"}
+    plain = controller_values(str(config_dir() / "tuning" / "pid_speed.yaml"))
+    assert tune.informed_values(controller_values("tuned"), plain) == {"pid_use_speed": True}
+    with pytest.raises(tuning.TrainingError, match="different nominal models"):
+        tune.informed_values(kalman, {**pid, "nominal_model": "nominal_model.yaml"})

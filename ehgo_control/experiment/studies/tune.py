@@ -21,14 +21,14 @@ import datetime as dt
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import optuna
 import yaml
 
-from ehgo_control.control.controllers import FAMILY, FAMILY_NAMES, load_factory
+from ehgo_control.control.controllers import FAMILY, FAMILY_NAMES, load_factory, nominal_path
 from ehgo_control.control.gain_files import controller_values
 from ehgo_control.experiment.reports.docs_blocks import replace_block
 from ehgo_control.experiment.studies import tuning
@@ -161,7 +161,25 @@ def write_gains(path: Path, picks: dict[str, tuple[optuna.Study, Any]], base_fil
                                                                sort_keys=False))
 
 
-INFORMED = ("pid_use_speed", "pid_nominal", "nominal_model")
+INFORMED = ("kalman_nominal", "pid_use_speed", "pid_nominal", "nominal_model")
+
+
+def informed_values(observer: Mapping[str, Any], pid: Mapping[str, Any]) -> dict[str, Any]:
+    """What the two studies' bases told their controllers beyond the gains (INFORMED): the observer's
+    kalman_nominal, the PID's pid_use_speed and pid_nominal, and the nominal model that both of them use.
+    Refused (TrainingError) when both use a nominal model and name different files: not equally informed."""
+    uses = {"observer": bool(observer.get("kalman_nominal")) or observer.get("mode") == "model",
+            "pid": bool(pid.get("pid_nominal"))}
+    names = {side: str(v.get("nominal_model", "")) for side, v in (("observer", observer), ("pid", pid))}
+    if all(uses.values()) and nominal_path(names["observer"]).resolve() != nominal_path(names["pid"]).resolve():
+        raise tuning.TrainingError(f"the two studies' bases name different nominal models: {names}")
+    out = {k: pid[k] for k in ("pid_use_speed", "pid_nominal") if k in pid}
+    if observer.get("kalman_nominal"):
+        out["kalman_nominal"] = True
+    model = names["observer"] if uses["observer"] else names["pid"] if uses["pid"] else ""
+    if model:
+        out["nominal_model"] = model
+    return out
 
 
 def plot_xy(values: Sequence[float]) -> tuple[float, float]:
@@ -229,13 +247,14 @@ def compare(args: argparse.Namespace) -> int:
                                                   "ehgo_trial": ehgo.number, "pid_trial": pid.number}, indent=1))
     print(f"fronts: {figure}")
     if args.write:
+        bases = [controller_values(str(studies[c].user_attrs.get("base", "tuned"))) for c in ("ehgo", "pid")]
         write_gains(Path(args.write), {observer: (studies["ehgo"], ehgo), "pid": (studies["pid"], pid)},
-                    informed=controller_values(str(studies["pid"].user_attrs.get("base", "tuned"))))
+                    informed=informed_values(*bases))
         print(f"gains written: {args.write} (--gains {args.write}; both controllers)")
     if args.update_docs:
         docs = docs_dir()
         (docs / "figures").mkdir(parents=True, exist_ok=True)
-        tag = "" if observer == "ehgo" else f"_{observer}"  # the EHGO's verdict block, or its variant's own
+        tag = f"_{args.block}" if args.block else "" if observer == "ehgo" else f"_{observer}"  # or its variant's
         (docs / "figures" / f"tuning_fronts{tag}.png").write_bytes(figure.read_bytes())
         begin, end = (BEGIN, END) if not tag else (f"<!-- tuning{tag}:begin -->", f"<!-- tuning{tag}:end -->")
         replace_block(docs / "tuning.md", begin, end,
@@ -257,8 +276,8 @@ def verdict_rows(ehgo: Any, pid: Any) -> list[dict[str, Any]]:
 
 def verdict_text(studies: dict[str, optuna.Study], ehgo: Any, pid: Any, rows: Sequence[dict[str, Any]],
                  matched: bool, name: str = "EHGO", match: str = "worst") -> str:
-    wins = sum(r["ehgo_mm"] <= r["pid_mm"] for r in rows)
-    calmer = sum(r["ehgo_tv"] <= r["pid_tv"] for r in rows)
+    behind, calmer = tuning.head_to_head([(r["ehgo_mm"], r["pid_mm"], r["ehgo_tv"], r["pid_tv"]) for r in rows])
+    wins = len(rows) - len(behind)
     head = [f"{generated_by('./scripts/tune --compare')} from studies {studies['ehgo'].study_name} "
             f"({len(studies['ehgo'].trials)} trials) and {studies['pid'].study_name} "
             f"({len(studies['pid'].trials)} trials).", "",
@@ -310,6 +329,9 @@ def main(argv: list[str] | None = None) -> int:
                          "more TV(u) than the PID's in every scenario (every)")
     ap.add_argument("--write", default=None, help="with --compare: write both picks into this gains file")
     ap.add_argument("--update-docs", action="store_true", help="with --compare: rewrite docs/tuning.md's block")
+    ap.add_argument("--block", default=None, metavar="TAG",
+                    help="with --update-docs: the block tuning_TAG and figure tuning_fronts_TAG.png (default: the "
+                         "variant's own, none for the EHGO)")
     args = ap.parse_args(argv)
     try:
         if args.trials < 1 or (args.timeout is not None and args.timeout <= 0):
