@@ -26,7 +26,7 @@ from typing import Any
 
 from ehgo_control.analysis.figure_names import FIGURES, check_names
 
-PRELOAD = "ehgo_control.analysis.figures"
+PRELOAD = "ehgo_control.analysis.figure_warm"  # figures imported and warmed up in the forkserver
 WORKERS = 2
 # Seconds each figure took to draw on one core (a 16 s run, 4 joints). The pool hands out the heaviest
 # first, so that the slowest is not the last to start: the five took 0.98-1.00 s on two workers so,

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import io
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -26,6 +27,32 @@ if TYPE_CHECKING:  # the readers: not needed to draw (a figure worker imports th
 
 
 TICKS = 4  # at most this many intervals between major ticks on a linear axis: ticks cost most of a figure
+DPI = 110
+PNG_LEVEL = 1  # zlib's fastest: a third of the default's encoding time for about 15 % larger files
+
+
+def _m4(x: np.ndarray, y: np.ndarray, width_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """x, y reduced to the first, last, min and max sample of each pixel column (M4: Jugel et al., VLDB 2014,
+    through tsdownsample), which a line drawn at that width shows the same as the whole series; all of it
+    where the series is short, or without tsdownsample."""
+    n_out = 4 * max(1, math.ceil(width_px))
+    if len(x) <= 2 * n_out:
+        return x, y
+    try:
+        from tsdownsample import M4Downsampler, NaNM4Downsampler  # optional: only for long series
+    except ImportError:
+        return x, y
+    xc, yc = np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(y, dtype=float)
+    sampler = NaNM4Downsampler() if np.isnan(yc).any() else M4Downsampler()
+    i = sampler.downsample(xc, yc, n_out=n_out)
+    return xc[i], yc[i]
+
+
+def _series(ax: plt.Axes, x: np.ndarray, y: np.ndarray, *fmt: str, **kw: Any) -> None:
+    """ax.plot of a time series, reduced by _m4 to the axis' width in pixels (its drawing costs what the
+    pixels need, not what the run recorded)."""
+    width = ax.bbox.width * DPI / ax.figure.dpi  # the axis in pixels of the saved file
+    ax.plot(*_m4(x, y, width), *fmt, **kw)
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
@@ -38,7 +65,7 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     w, h = fig.get_size_inches()  # margins in inches: the labels' room whatever the figure's size
     fig.subplots_adjust(left=0.85 / w, right=1.0 - 0.25 / w, bottom=0.6 / h, top=1.0 - 0.7 / h, hspace=0.35,
                         wspace=0.35)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_LEVEL})
     plt.close(fig)
     return path
 
@@ -86,7 +113,7 @@ def _fig3_path(c: _Ctx, path: Path) -> Path:
     ax[0].plot(c.p[:, 0], c.p[:, 1], "C0", label=c.arm)
     ax[0].set(xlabel="x (m)", ylabel="y (m)", title="Fig. 3a: tool path", aspect="equal")
     ax[0].legend()
-    ax[1].plot(c.t, np.linalg.norm(c.p - c.pr, axis=1) * 1000.0)
+    _series(ax[1], c.t, np.linalg.norm(c.p - c.pr, axis=1) * 1000.0)
     ax[1].set(xlabel="t (s)", ylabel="|p - p_d| (mm)", title="Fig. 3b: tool-point error")
     fig.suptitle(c.title)
     return _save(fig, path)
@@ -96,11 +123,11 @@ def _fig4_joints(c: _Ctx, path: Path) -> Path:
     run, n, t = c.run, c.n, c.t
     fig, ax = plt.subplots(n + 1, 1, figsize=(9, 2.2 * (n + 1)), sharex=True)
     for k in range(n):
-        ax[k].plot(t, run.r[:, k], "k--", label="r")
-        ax[k].plot(t, run.q[:, k], "C0", label=c.q_name)
+        _series(ax[k], t, run.r[:, k], "k--", label="r")
+        _series(ax[k], t, run.q[:, k], "C0", label=c.q_name)
         ax[k].set(ylabel=f"{run.joints[k]} (rad)")
         ax[k].legend(loc="upper right")
-        ax[n].plot(t, run.q[:, k] - run.r[:, k], label=run.joints[k])
+        _series(ax[n], t, run.q[:, k] - run.r[:, k], label=run.joints[k])
     ax[n].set(xlabel="t (s)", ylabel=f"{c.q_name.split()[0]} - r (rad)")
     ax[n].legend(loc="upper right")
     ax[0].set_title(f"Fig. 4: joint tracking - {c.title}")
@@ -112,12 +139,12 @@ def _fig5_estimates(c: _Ctx, path: Path) -> Path:
     run, n, t = c.run, c.n, c.t
     fig, ax = plt.subplots(2, n, figsize=(4 * n, 6), sharex=True, squeeze=False)
     for k in range(n):
-        ax[0][k].plot(t, run.qd[:, k], "k", lw=1, label="speed reading" if c.measured_only else "true")
-        ax[0][k].plot(t, run.eta2[:, k], "C1--", lw=1, label="eta2_hat")
+        _series(ax[0][k], t, run.qd[:, k], "k", lw=1, label="speed reading" if c.measured_only else "true")
+        _series(ax[0][k], t, run.eta2[:, k], "C1--", lw=1, label="eta2_hat")
         ax[0][k].set(title=run.joints[k], ylabel="velocity (rad/s)")
         if not c.measured_only:
-            ax[1][k].plot(t, c.sigma[:, k], "k", lw=0.8, label="true sigma")
-        ax[1][k].plot(t, run.sigma_hat[:, k], "C3--", lw=1, label="sigma_hat")
+            _series(ax[1][k], t, c.sigma[:, k], "k", lw=0.8, label="true sigma")
+        _series(ax[1][k], t, run.sigma_hat[:, k], "C3--", lw=1, label="sigma_hat")
         ax[1][k].set(xlabel="t (s)", ylabel="sigma (rad/s^2)")
     ax[0][0].legend()
     ax[1][0].legend()
@@ -129,11 +156,11 @@ def _fig6_xy(c: _Ctx, path: Path) -> Path:
     t = c.t
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for i, name in enumerate(("x", "y")):
-        ax[i].plot(t, c.pr[:, i], "k--", label="desired")
-        ax[i].plot(t, c.p[:, i], "C0", label=c.arm)
+        _series(ax[i], t, c.pr[:, i], "k--", label="desired")
+        _series(ax[i], t, c.p[:, i], "C0", label=c.arm)
         ax[i].set(ylabel=f"{name} (m)")
         ax[i].legend(loc="upper right")
-        ax[2].plot(t, (c.p[:, i] - c.pr[:, i]) * 1000.0, label=f"{name} error")
+        _series(ax[2], t, (c.p[:, i] - c.pr[:, i]) * 1000.0, label=f"{name} error")
     ax[2].set(xlabel="t (s)", ylabel="error (mm)")
     ax[2].legend()
     ax[0].set_title(f"Fig. 6: x and y - {c.title}")
@@ -145,12 +172,13 @@ def _fig8_control(c: _Ctx, path: Path) -> Path:
     fig, ax = plt.subplots(n, 3, figsize=(15, 2.4 * n), squeeze=False, sharex="col")
     f, pxx = power_spectrum(run.u, 1.0 / run.period_s)
     for k in range(n):
-        ax[k][0].plot(t, run.u_raw[:, k], "C7", lw=0.8, label="Gamma (11)")
-        ax[k][0].plot(t, run.u[:, k], "C0", lw=1, label="u sent (19)")
+        _series(ax[k][0], t, run.u_raw[:, k], "C7", lw=0.8, label="Gamma (11)")
+        _series(ax[k][0], t, run.u[:, k], "C0", lw=1, label="u sent (19)")
         ax[k][0].set(ylabel=f"u {run.joints[k]}")
-        ax[k][1].plot(t, run.sigma_hat[:, k], "C3", lw=1)
+        _series(ax[k][1], t, run.sigma_hat[:, k], "C3", lw=1)
         ax[k][1].set(ylabel="sigma_hat")
-        ax[k][2].semilogy(f[1:], np.maximum(pxx[1:, k], 1e-12), "C0", lw=0.8)
+        _series(ax[k][2], f[1:], np.maximum(pxx[1:, k], 1e-12), "C0", lw=0.8)
+        ax[k][2].set_yscale("log")
         ax[k][2].yaxis.set_minor_locator(NullLocator())
         ax[k][2].axvline(HIGH_FREQUENCY_HZ, color="C7", ls="--", lw=0.8)
         ax[k][2].set(ylabel="PSD of u (1/Hz)")
@@ -197,8 +225,8 @@ def draw_comparison(runs: list[tuple[str, RunData]], out: Path) -> dict[str, str
     for label, run in runs:
         t = run.t - run.t[0]
         ee = np.linalg.norm(tool_points(run.q) - tool_points(run.r), axis=1)
-        ax[0].plot(t, ee * 1000.0, lw=1, label=label)
-        ax[1].plot(t, np.max(np.abs(run.q[:, :3] - run.r[:, :3]), axis=1), lw=1, label=label)
+        _series(ax[0], t, ee * 1000.0, lw=1, label=label)
+        _series(ax[1], t, np.max(np.abs(run.q[:, :3] - run.r[:, :3]), axis=1), lw=1, label=label)
     ax[0].set(ylabel="tool error (mm)", yscale="log")
     ax[1].set(xlabel="t (s)", ylabel="max joint error (rad)", yscale="log")
     ax[0].legend(fontsize=7)
