@@ -5,7 +5,8 @@ One pipeline, each stage taking the previous one's result: load (analysis.run) -
 writes `metrics.json` and `figures/` next to the recording and prints what the paper claims
 against what the run measured. With several it also prints them side by side and draws
 overlaid errors. The readers (analysis.run, .measure, .report) are imported where they are used:
-the command starts its figure workers first, and they import matplotlib while this process reads.
+the command starts its figure workers first, and they import matplotlib while this process reads:
+before the command imports anything of numpy's size (the video options are parsed without it).
 """
 
 from __future__ import annotations
@@ -20,8 +21,7 @@ from typing import TYPE_CHECKING, Any
 from ehgo_control.analysis import figure_pool
 from ehgo_control.analysis.figure_names import FIGURES
 from ehgo_control.analysis.figure_pool import FigurePool
-from ehgo_control.recording.mcap_files import FAULT_FILE, RunReadError
-from ehgo_control.viewing.video import VideoError, VideoOptions, add_video_options, video_options, write_video
+from ehgo_control.viewing.video_options import VideoError, VideoOptions, add_video_options, video_options
 
 if TYPE_CHECKING:
     from ehgo_control.analysis.run import Run
@@ -36,6 +36,7 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
     from ehgo_control.analysis.measure import measure  # the readers: see the module's docstring
     from ehgo_control.analysis.report import claims_table  # (as measure)
     from ehgo_control.analysis.run import load  # (as measure)
+    from ehgo_control.recording.mcap_files import FAULT_FILE  # (as measure)
 
     run = run or load(path)
     measured = measure(run)
@@ -73,6 +74,8 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
         for written in metrics.get("exports", []):
             print(f"export:  {written}")
     if video is not None:  # last, from the run read above: a failed video loses nothing else
+        from ehgo_control.viewing.video import write_video  # numpy and MuJoCo's renderer: only for a video
+
         try:
             metrics["video"] = str(write_video(data, folder, video))
         except VideoError as exc:
@@ -118,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         pool.warm()  # its workers import matplotlib while this process reads the first run
     from ehgo_control.analysis.report import markdown_table, summary_row  # the readers, after the pool started
     from ehgo_control.analysis.run import load  # (as report)
+    from ehgo_control.recording.mcap_files import RunReadError  # (as report)
 
     try:
         for p in args.runs:

@@ -18,7 +18,7 @@ from ehgo_control.experiment.run.procs import ExperimentError
 from ehgo_control.experiment.run.runner import ARMS, CONTROLLERS, RunSpec, run_one, selected_controller
 from ehgo_control.recording.mcap_files import RunReadError
 from ehgo_control.scenarios import ScenarioError
-from ehgo_control.viewing.video import VideoError, add_video_options, video_options
+from ehgo_control.viewing.video_options import VideoError, add_video_options, video_options
 from qarm_ros.interface import LOOP_QOS
 from qarm_ros.launch import exit_process
 

@@ -11,7 +11,6 @@ fresh (spawned) process with MUJOCO_GL set: EGL first, then OSMesa.
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import multiprocessing
 import os
@@ -24,17 +23,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ehgo_control.recording.run_data import RunData
+from ehgo_control.viewing.video_options import BACKENDS, VideoError, VideoOptions
 from qarm_sim.kinematics import tool_points
 from qarm_sim.models import model_path
 
 Vec = NDArray[np.float64]
-BACKENDS = ("egl", "osmesa")
 LINE_PX_PER_WIDTH = 1.0 / 200.0  # line width in pixels per pixel of frame width (GL lines: cheap)
 MAX_PATH_POINTS = 400
-
-
-class VideoError(RuntimeError):
-    """Rendering or encoding failed; the message is one line that names the missing piece."""
 
 
 @dataclass(frozen=True)
@@ -50,17 +45,6 @@ class VideoJob:
     height: int
     trail_frames: int
     progress: bool
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """'640x480' -> (640, 480); both even and at least 16 (H.264's yuv420p needs even sizes)."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise VideoError(f"--size must be WIDTHxHEIGHT, got {text!r}") from None
-    if w < 16 or h < 16 or w % 2 or h % 2:
-        raise VideoError(f"--size must be even and at least 16x16 (H.264), got {w}x{h}")
-    return w, h
 
 
 def frame_indices(t: Vec, fps: float, start: float | None = None, end: float | None = None) -> NDArray[np.int64]:
@@ -209,19 +193,6 @@ def render(job: VideoJob, backend: str = "auto") -> str:
                      "libegl1 (EGL) or libosmesa6 (OSMesa), and PyOpenGL")
 
 
-@dataclass(frozen=True)
-class VideoOptions:
-    """What the command lines' video options ask for; `out` None: video.mp4 in the run's folder."""
-
-    out: Path | None = None
-    fps: float = 30.0
-    size: tuple[int, int] = (640, 480)
-    start: float | None = None
-    end: float | None = None
-    backend: str = "auto"
-    progress: bool = True
-
-
 def write_video(run: RunData, folder: Path, options: VideoOptions) -> Path:
     """Render `run` into options.out (.mp4 or .gif), else folder/video.mp4; VideoError with a one-line reason."""
     out = options.out or folder / "video.mp4"
@@ -229,22 +200,3 @@ def write_video(run: RunData, folder: Path, options: VideoOptions) -> Path:
     o = options
     render(job_for(run, out, o.fps, o.size, o.start, o.end, progress=o.progress), o.backend)
     return out
-
-
-def add_video_options(ap: argparse.ArgumentParser) -> None:
-    g = ap.add_argument_group("video (MuJoCo offscreen, from ground_truth)")
-    g.add_argument("--video", action="store_true", help="render RUN/video.mp4 (or --video-out)")
-    g.add_argument("--video-out", type=Path, default=None, help="video file, .mp4 (H.264) or .gif")
-    g.add_argument("--fps", type=float, default=30.0, help="frames per second of sim time (default 30)")
-    g.add_argument("--size", default="640x480", help="WIDTHxHEIGHT, even (default 640x480)")
-    g.add_argument("--from", dest="video_from", type=float, default=None, help="first sim second drawn")
-    g.add_argument("--to", dest="video_to", type=float, default=None, help="last sim second drawn")
-    g.add_argument("--gl", default="auto", choices=("auto", *BACKENDS), help="auto (EGL, then OSMesa), egl or osmesa")
-
-
-def video_options(args: argparse.Namespace, progress: bool = True) -> VideoOptions | None:
-    """The parsed video options (sizes checked now, before any work), or None without --video."""
-    if not args.video:
-        return None
-    return VideoOptions(args.video_out, args.fps, parse_size(args.size), args.video_from, args.video_to, args.gl,
-                        progress)

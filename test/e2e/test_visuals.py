@@ -21,7 +21,8 @@ from rosbags.highlevel import AnyReader
 from ehgo_control.analysis.measure import run_sigma
 from ehgo_control.analysis.run import load
 from ehgo_control.recording.bag_reader import load_run
-from ehgo_control.viewing.video import VideoError, VideoJob, frame_indices, parse_size, render
+from ehgo_control.viewing.video import VideoJob, frame_indices, render
+from ehgo_control.viewing.video_options import VideoError, parse_size
 from qarm_sim import kinematics
 from qarm_sim.disturbance import Disturbance
 from qarm_sim.models import model_path

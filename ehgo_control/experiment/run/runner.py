@@ -43,7 +43,7 @@ from ehgo_control.experiment.run.procs import (
 )
 from ehgo_control.recording.mcap_files import FAULT_FILE
 from ehgo_control.scenarios import Scenario
-from ehgo_control.viewing.video import VideoOptions
+from ehgo_control.viewing.video_options import VideoOptions
 from qarm_ros.files import config_dir, params_file, params_file_values
 from qarm_ros.interface import HIL_ARM
 from qarm_ros.provenance import git_commit, utc_stamp
