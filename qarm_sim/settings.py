@@ -56,7 +56,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "record_dir": ("", "recording folder; empty: runs/<UTC time>_<scenario>/"),
     "record_backpressure": (True, "lockstep: hold while the recorder is over 75 messages behind (its "
                                   "recorder_progress): none is lost to a slow recorder; false to measure the cost"),
-    "recorder_nice": (10, "niceness added to the recorder process (0-19): it buffers, the loop does not"),
+    "recorder_nice": (10, "niceness the recorder adds to itself (0-19) once it has recorded the loop's first "
+                          "message: it buffers, the loop does not"),
     "scenario": ("manual", "scenario name, recorded with the run"),
     "step_count": (1, "periods the step service advances"),
     "realtime_priority": (0, REALTIME_HELP),

@@ -55,6 +55,8 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "scenario": ("manual", "scenario name, part of the default folder name and the metadata"),
     "run_info": ("{}", "JSON object of extra run facts, stored as metadata"),
     "parent_pid": (0, "finish the bag when this process dies (0: no watch)"),
+    "nice": (0, "niceness (0-19) the recorder adds to itself once it has taken the loop's first message: it "
+                "comes up at its parent's priority, not last of a run's processes, then yields to the loop"),
     "chunk_size": (262144, "MCAP chunk size in bytes (bounds the loss on SIGKILL)"),
     "flush_period_s": (0.5, "wall seconds between file flushes"),
     "max_file_duration_s": (300.0, "seconds of receive time per MCAP file, then the next (rosbag2's "
@@ -107,6 +109,8 @@ class RecorderNode(Node):
         super().__init__("recorder", namespace=namespace, parameter_overrides=overrides or [])
         p = declare_all(self, PARAMS, read_only=PARAMS)
         problem = loop_qos_problem(p["loop_qos"])
+        if problem is None and not 0 <= int(p["nice"]) <= 19:
+            problem = f"nice must be within 0..19, not {p['nice']}"
         if problem is None and not float(p["max_file_duration_s"]) >= 0:
             problem = f"max_file_duration_s must be >= 0 (0: one file), not {p['max_file_duration_s']}"
         if problem:
@@ -116,6 +120,7 @@ class RecorderNode(Node):
                                                    float(p["max_file_duration_s"]))
         self.get_logger().info(f"recording to {self.writer.directory}/ (from {self.writer.path.name})")
         self.parent_pid = int(p["parent_pid"])
+        self.nice_due = int(p["nice"])
         self.param_nodes: set[str] = set()
         self.failed: str | None = None
         self._write_run_info(p)
@@ -190,6 +195,9 @@ class RecorderNode(Node):
         the runner waits on them then)."""
         self.ticks += 1
         taken = sum(self.taken)
+        if self.nice_due and taken:
+            os.nice(self.nice_due)
+            self.nice_due = 0
         self.starting = self.starting and self.ticks <= START_TICKS and taken < STEPPING
         if self.starting or self.ticks % SLOW_TICKS == 0:
             self._discover()

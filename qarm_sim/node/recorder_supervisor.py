@@ -4,7 +4,9 @@ The arm's node starts the installed `recorder` executable of this package, found
 qarm_ehgo recorder` finds it (ament index, `lib/qarm_ehgo/recorder`), as a child process:
 the arm imports nothing of the recording tooling, and by hand the same recorder runs that
 `ros2 run` would start. It passes the namespace, the scenario, `record_dir` and its own pid
-(the recorder finishes its bag when the sim dies), and nices it by `recorder_nice`. The sim
+(the recorder finishes its bag when the sim dies), and `recorder_nice`, the niceness the recorder adds
+to itself once the loop's first message is recorded (it comes up at the sim's priority: niced from its
+start, it came up last of a run's processes on two cores, and the run waited for it). The sim
 publishes its first state only once the recorder says it has matched every topic of the namespace
 that has a publisher (its recorder_status).
 
@@ -69,12 +71,10 @@ class RecorderSupervisor:
             return
         cmd = [str(exe), "--ros-args", "-r", f"__ns:={self.node.get_namespace()}",
                "-p", f"scenario:={self.scenario}", "-p", f"parent_pid:={os.getpid()}",
-               "-p", f"loop_qos:={self.loop_qos}"]
+               "-p", f"loop_qos:={self.loop_qos}", "-p", f"nice:={self.nice}"]
         if self.record_dir:
             cmd += ["-p", f"output_dir:={self.record_dir}"]
-        nice = self.nice
-        lower = (lambda: os.nice(nice)) if nice else None  # runs in the child, before exec
-        self.process = subprocess.Popen(cmd, start_new_session=False, preexec_fn=lower)
+        self.process = subprocess.Popen(cmd, start_new_session=False)
         self.state = "running"
         self.log.info(f"recorder started (pid {self.process.pid})")
 

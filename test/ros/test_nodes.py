@@ -268,8 +268,11 @@ def test_the_recorder_runs_at_a_lower_priority_than_the_loop(ros, tmp_path):
     try:
         ros.spin_until(lambda: sim.recorder.process is not None, 10, "the recorder to start")
         assert sim.recorder.process is not None
-        mine = os.getpriority(os.PRIO_PROCESS, 0)
-        assert os.getpriority(os.PRIO_PROCESS, sim.recorder.process.pid) == min(19, mine + 7)
+        pid, mine = sim.recorder.process.pid, os.getpriority(os.PRIO_PROCESS, 0)
+        assert os.getpriority(os.PRIO_PROCESS, pid) == mine  # it comes up at the sim's priority (nothing taken yet)
+        ros.spin_until(lambda: sim.loop.ready, 30, "the recorder to match and the first state to go out")
+        ros.spin_until(lambda: os.getpriority(os.PRIO_PROCESS, pid) == min(19, mine + 7), 30,
+                       "the recorder to lower its priority once it has the first state")
     finally:
         sim.close()
     with pytest.raises(UserError, match="recorder_nice"):
