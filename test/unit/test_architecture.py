@@ -134,9 +134,10 @@ def test_every_file_of_the_packages_reads_in_one_sitting():
 
 def test_the_analysis_loads_no_physics_engine_and_no_linear_algebra_it_does_not_use():
     """analyze_run waits for its imports: MuJoCo (the video renders in a process of its own, the oracle is
-    control.computed_torque) and scipy.linalg (the observers' discretisation) stay out of it."""
-    code = ("import sys, ehgo_control.analysis.analyze; "
-            "print(sorted(m for m in ('mujoco', 'scipy.linalg', 'matplotlib', 'rclpy') if m in sys.modules))")
+    control.computed_torque) and scipy.linalg (the observers' discretisation) stay out of it, and so do numpy
+    and the readers until its figure workers have started (the command's module imports neither)."""
+    code = ("import sys, ehgo_control.analysis.analyze; print(sorted(m for m in ('mujoco', 'scipy.linalg', "
+            "'matplotlib', 'rclpy', 'numpy', 'mcap', 'ehgo_control.recording.mcap_files') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO)
     assert out.stdout.strip() == "[]", out.stdout
 
