@@ -48,12 +48,13 @@ METRICS = ("ee_error_max_mm", "ee_error_rms_mm", "u_tv_per_s", "u_power_above_20
 BEGIN, END = "<!-- noise:begin -->", "<!-- noise:end -->"
 # LABEL=MODE/GAINS: the tuner's picks (docs/tuning.md): the EHGO and the PID at matched effort
 # (ehgo_robust.yaml), the Kalman filter and the PID on the speed reading at matched effort (robust.yaml), the
-# cascade ESO and the model-assisted EHGO
+# same pair both knowing the identified friction (friction_robust.yaml), the cascade ESO and the model-assisted EHGO
 DEFAULT_CONTROLLERS = ("ehgo=ehgo/ehgo_robust", "pid=pid/ehgo_robust", "kalman=kalman/robust",
-                       "pid_speed=pid/robust", "cascade=cascade/cascade_robust.yaml",
+                       "pid_speed=pid/robust", "kalman_friction=kalman/friction_robust.yaml",
+                       "pid_friction=pid/friction_robust.yaml", "cascade=cascade/cascade_robust.yaml",
                        "model=model/model_robust.yaml")
 # (variant, its equally informed opponent): the pairs issue 26's target compares, where both are in the line-up
-PAIRS = (("kalman", "pid_speed"), ("ehgo", "pid"))
+PAIRS = (("kalman", "pid_speed"), ("kalman_friction", "pid_friction"), ("ehgo", "pid"))
 
 
 @dataclass(frozen=True)
