@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from ehgo_control.analysis import figures
 from ehgo_control.analysis.figures import _m4, _series, plt
@@ -12,8 +13,10 @@ def _pixels(draw) -> np.ndarray:
     fig, ax = plt.subplots(figsize=(9, 2.5))
     draw(ax)
     ax.set(xlim=(0.0, 16.0), ylim=(-4.0, 4.0))
-    fig.canvas.draw()
-    image = np.asarray(fig.canvas.buffer_rgba(), dtype=float)[..., :3]
+    canvas = fig.canvas
+    assert isinstance(canvas, FigureCanvasAgg)
+    canvas.draw()
+    image = np.asarray(canvas.buffer_rgba(), dtype=np.float64)[..., :3]
     plt.close(fig)
     return image
 
