@@ -50,12 +50,15 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
         metrics["exports"] = [str(export_run(rec, fmt)) for fmt in export]
     if figures:
         title = f"{metrics['scenario']} / {metrics['gains']}"
-        if pool is not None:
-            metrics["figures"] = pool.draw(run.data, measured.sigma, folder / "figures", title, which)
-        else:
-            from ehgo_control.analysis.figures import draw_all  # matplotlib: loaded only when figures are drawn
+        try:
+            if pool is not None:
+                metrics["figures"] = pool.draw(run.data, measured.sigma, folder / "figures", title, which)
+            else:
+                from ehgo_control.analysis.figures import draw_all  # matplotlib: only when figures are drawn
 
-            metrics["figures"] = draw_all(run, measured, folder / "figures", title, which)
+                metrics["figures"] = draw_all(run, measured, folder / "figures", title, which)
+        except OSError as exc:  # a full disk: the metrics are still written, the figures said missing
+            metrics["figures_error"] = f"figures not written: {exc.strerror or exc} ({exc.filename or folder})"
     if (folder / FAULT_FILE).is_file():  # the runner's: the fault that stopped the run
         metrics["fault"] = (folder / FAULT_FILE).read_text().strip()
     out = folder / "metrics.json"
@@ -71,6 +74,8 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
             print(f"note: at sim time {c['sim_time']:.3f} s {c['node']} set {c['name']} = {c['value']}")
         print(claims_table(metrics))
         print(f"metrics: {out}")
+        if "figures_error" in metrics:
+            print(f"note: {metrics['figures_error']}")
         for written in metrics.get("exports", []):
             print(f"export:  {written}")
     if video is not None:  # last, from the run read above: a failed video loses nothing else

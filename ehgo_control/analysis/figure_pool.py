@@ -119,6 +119,8 @@ class FigurePool:
         for name in names:
             try:
                 drawn.update(futures[name].result())
+            except OSError:  # the file could not be written (a full disk): here it would fail the same
+                raise
             except Exception as exc:  # not submitted, or its worker failed: drawn here
                 if name in futures:
                     sys.stderr.write(f"note: figure {name} drawn in this process (worker: {exc})\n")

@@ -65,8 +65,13 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     w, h = fig.get_size_inches()  # margins in inches: the labels' room whatever the figure's size
     fig.subplots_adjust(left=0.85 / w, right=1.0 - 0.25 / w, bottom=0.6 / h, top=1.0 - 0.7 / h, hspace=0.35,
                         wspace=0.35)
-    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_LEVEL})
-    plt.close(fig)
+    try:
+        fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_LEVEL})
+    except OSError:
+        path.unlink(missing_ok=True)  # no half-written file (a full disk): the caller says what is missing
+        raise
+    finally:
+        plt.close(fig)
     return path
 
 
