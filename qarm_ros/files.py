@@ -30,6 +30,16 @@ def config_dir() -> Path:
         return Path(sys.prefix) / "share" / PACKAGE / "config"
 
 
+def config_file(name: str | Path) -> Path:
+    """`name` as a path where that file exists, else the file of config/ it names (robust.yaml,
+    tuning/pid_speed.yaml) where that exists, else `name` as given (for the caller to refuse)."""
+    path = Path(name)
+    if path.is_file():
+        return path
+    inside = config_dir() / path
+    return inside if not path.is_absolute() and inside.is_file() else path
+
+
 def key_text(key: Any) -> str:
     """A YAML key as an error message shows it: as written when it is a plain name, else quoted (one line)."""
     return str(key) if str(key).isidentifier() else repr(str(key))

@@ -23,7 +23,7 @@ from ehgo_control.control.kalman import KalmanTuning
 from ehgo_control.control.nominal import load as nominal_load
 from ehgo_control.control.observer import CASCADE_RATIO
 from ehgo_control.control.types import Controller
-from qarm_ros.files import config_dir
+from qarm_ros.files import config_dir, config_file
 from qarm_sim.specs import N_ARM
 
 if TYPE_CHECKING:
@@ -110,10 +110,7 @@ def load_factory(spec: str) -> Callable[[], Controller]:
 def nominal_path(name: str) -> Path:
     """The nominal model's file: config/NOMINAL_MODEL when empty, else `name` as a path, else a file of config/
     by its name (nominal_friction.yaml)."""
-    if not name:
-        return config_dir() / NOMINAL_MODEL
-    path = Path(name)
-    return config_dir() / name if not path.is_file() and path.name == name else path
+    return config_file(name) if name else config_dir() / NOMINAL_MODEL
 
 
 def kalman_tunings(values: Mapping[str, Any], n: int) -> list[KalmanTuning]:

@@ -8,7 +8,7 @@ from typing import Any
 
 from ehgo_control.control.baselines import default_pid_values
 from ehgo_control.control.gains import GainError, default_values
-from qarm_ros.files import config_dir, params_file_values
+from qarm_ros.files import config_dir, config_file, params_file_values
 
 GAINS_FILES = {"paper": "ehgo_paper.yaml", "tuned": "ehgo_tuned.yaml", "robust": "robust.yaml",
                "ehgo_robust": "ehgo_robust.yaml"}
@@ -20,11 +20,9 @@ def gains_path(gains: str) -> Path:
     else a file of config/ by its name (cascade_robust.yaml)."""
     if gains in GAINS_FILES:
         return config_dir() / GAINS_FILES[gains]
-    path = Path(gains)
+    path = config_file(gains)
     if path.is_file():
         return path
-    if path.name == gains and (config_dir() / gains).is_file():
-        return config_dir() / gains
     raise GainError(f"gains {gains!r}: neither {' nor '.join(GAINS_FILES)} nor a file (here or in config/)")
 
 

@@ -35,7 +35,7 @@ from ehgo_control.nodes.controller_node import EhgoControllerNode
 from ehgo_control.nodes.trajectory_node import TrajectoryNode
 from ehgo_control.recording.run_data import RefPoint, RunData, align_series
 from qarm_ros import interface
-from qarm_ros.files import config_dir, params_file_values
+from qarm_ros.files import config_file, params_file_values
 from qarm_ros.interface import ARM_JOINTS, CONTROLLER_STATUS, SIM_STATUS
 from qarm_ros.qos import reliable_qos
 from qarm_ros.services import set_paused
@@ -102,10 +102,7 @@ def ros_session(make_executor: Callable[[], Any] | None = None) -> Iterator[Ros]
 
 def config_values(file: str | Path, node: str, **extra: Any) -> dict[str, Any]:
     """A params file's values for `node` (a name in config/ or a path), with `extra` on top."""
-    path = Path(file)
-    if not path.is_file():
-        path = config_dir() / file
-    return {**params_file_values(path, node), **extra}
+    return {**params_file_values(config_file(file), node), **extra}
 
 
 def as_parameters(values: dict[str, Any]) -> list[Parameter]:

@@ -171,9 +171,9 @@ def verdict(data: dict[str, Any]) -> list[str]:
         if variant not in data["controllers"] or opponent not in data["controllers"]:
             continue
         res = [data["results"][p["key"]] for p in data["points"]]
-        behind, calmer = head_to_head([tuple(r[c][m]["mean"] for m, c in (
-            ("ee_error_max_mm", variant), ("ee_error_max_mm", opponent), ("u_tv_per_s", variant),
-            ("u_tv_per_s", opponent))) for r in res])
+        behind, calmer = head_to_head([(r[variant]["ee_error_max_mm"]["mean"], r[opponent]["ee_error_max_mm"]["mean"],
+                                        r[variant]["u_tv_per_s"]["mean"], r[opponent]["u_tv_per_s"]["mean"])
+                                       for r in res])
         worse = [f"{p['scenario']} at {p['noise_counts']:g} counts, delay {p['delay_steps']}"
                  for p in (data["points"][i] for i in behind)]
         n = len(data["points"])
