@@ -78,6 +78,9 @@ def test_a_trial_s_values_are_valid_gains_for_every_space():
     ("scenarios: [nominal]\nnoisy: {nominal: []}", "noisy"),
     ("scenarios: [nominal]\nnoisy: {nominal: [0.0]}", "noise levels > 0"),
     ("scenarios: [nominal]\nnoisy: {no-such-scenario: [1]}", "no-such-scenario"),
+    ("twins: {draws: robustness/default.yaml, seed: 2026, n: 4}", "seed other than the draws' own"),
+    ("twins: {draws: robustness/default.yaml, seed: 7}", "twins needs exactly"),
+    ("twins: {draws: no-such-file.yaml, seed: 7, n: 4}", "twins:"),
 ])
 def test_a_bad_training_file_is_refused_naming_the_key(tmp_path, text, names):
     path = tmp_path / "train.yaml"
@@ -101,6 +104,22 @@ def test_a_noisy_entry_is_its_scenario_again_at_each_noise_level():
                        "seed": 1}
     two = noisy.sims[plain.names.index("encoder-noise")]["encoder_noise_std"]
     assert two == pytest.approx(2.0 * ENCODER_RESOLUTION, rel=1e-3)  # the shipped noisy scenario: 2 counts
+
+
+def test_training_twins_are_the_robustness_draws_under_another_seed():
+    """config/tuning/train_twins.yaml: twins 0..23 of config/robustness/default.yaml drawn with seed 7, none of
+    them a twin that scripts/robustness scores (seed 2026)."""
+    import dataclasses
+
+    from ehgo_control.experiment.studies import monte_carlo as mc
+
+    train = tuning.load_training(REPO / "config" / "tuning" / "train_twins.yaml")
+    dist = mc.load(REPO / "config" / "robustness" / "default.yaml")
+    assert train.names == [f"twin-7-{i}" for i in range(24)]
+    assert train.sims == dataclasses.replace(dist, seed=7).twins(24)
+    scored = dist.twins(1000)
+    assert not any(s in scored for s in train.sims)
+    assert (train.duration_s, train.transient_s) == (dist.duration_s, dist.transient_s)
 
 
 @pytest.fixture

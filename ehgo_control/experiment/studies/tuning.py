@@ -1,10 +1,11 @@
 """Gain tuning without ROS: the search spaces, the training set, the two objectives, the front.
 
-A trial's gains are scored on every scenario of a training file (config/tuning/train.yaml)
-in batch mode: the EHGO's twins stepped as one by run_sweep, the PID's by run_batch. The
-objectives are the worst case over the scenarios of the tool's max error after the
-transient, and of the effort (total variation of u per second, all joints). Optuna
-(scripts/tune, experiment/tune.py) searches; this module only evaluates.
+A trial's gains are scored on every scenario of a training file (config/tuning/train.yaml),
+and on any twins it draws from a robustness file under a seed of its own (`twins:`,
+config/tuning/train_twins.yaml), in batch mode: the EHGO's twins stepped as one by run_sweep,
+the PID's by run_batch. The objectives are the worst case over the scenarios of the tool's
+max error after the transient, and of the effort (total variation of u per second, all
+joints). Optuna (scripts/tune, experiment/tune.py) searches; this module only evaluates.
 
 Search spaces (one trial = one dict of these names):
 - EHGO: the observer bandwidth 1/epsilon_k per arm joint, one ratio rho for the sigma pole,
@@ -20,6 +21,7 @@ The wrist keeps the base file's gains (it does not move the tool point).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -29,7 +31,7 @@ from typing import Any
 from ehgo_control import scenarios
 from ehgo_control.control.controllers import KALMAN_DEFAULTS
 from ehgo_control.experiment.studies import monte_carlo as mc
-from qarm_ros.files import key_text, yaml_mapping
+from qarm_ros.files import config_file, key_text, yaml_mapping
 from qarm_sim.specs import ARM_JOINTS
 
 ARM = ARM_JOINTS[:3]
@@ -50,7 +52,7 @@ SPACES: dict[str, dict[str, tuple[float, float]]] = {
     "pid": {**{f"{j}.bandwidth": (5.0, 60.0) for j in ARM}, "integral_ratio": (0.05, 1.0),
             "filter_rad_s": (40.0, 400.0)},
 }
-TRAIN_KEYS = {"scenarios", "noisy", "duration_s", "transient_s"}
+TRAIN_KEYS = {"scenarios", "noisy", "twins", "duration_s", "transient_s"}
 TRAIN_SEED = 1  # the noise seed of a `noisy` entry, as the shipped noisy scenario's (encoder-noise); the noise
 # study draws others
 
@@ -134,9 +136,9 @@ class TrainingSet:
 def load_training(path: Path | str) -> TrainingSet:
     path = Path(path)
     data = yaml_mapping(path, TrainingError, str(sorted(TRAIN_KEYS)), known=TRAIN_KEYS)
-    names = data.get("scenarios")
-    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
-        raise TrainingError(f"{path}: scenarios must be a non-empty list of scenario names")
+    names = data.get("scenarios", [] if "twins" in data else None)
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names) or not (names or "twins" in data):
+        raise TrainingError(f"{path}: scenarios must be a non-empty list of scenario names (or give twins)")
     try:
         loaded = [scenarios.load(n) for n in names]
         duration, transient = float(data.get("duration_s", 10.0)), float(data.get("transient_s", 2.0))
@@ -148,10 +150,34 @@ def load_training(path: Path | str) -> TrainingSet:
     if bad:
         raise TrainingError(f"{path}: scenarios {bad} change the trajectory; training runs the paper's circle")
     names, sims = [s.name for s in loaded], [dict(s.sim) for s in loaded]
-    for name, sim in noisy_entries(data.get("noisy", {}), path):
+    for name, sim in [*noisy_entries(data.get("noisy", {}), path), *twin_entries(data.get("twins"), path)]:
         names.append(name)
         sims.append(sim)
     return TrainingSet(names=names, sims=sims, duration_s=duration, transient_s=transient, source=str(path))
+
+
+def twin_entries(twins: Any, path: Path) -> list[tuple[str, dict[str, Any]]]:
+    """A training file's `twins: {draws: FILE, seed: S, n: N}`: twins 0..N-1 of a robustness file's
+    distributions (monte_carlo.Distributions) drawn with seed S in place of the file's, so that a study
+    trains on the distribution without seeing the twins `scripts/robustness` scores (its file's seed)."""
+    if twins is None:
+        return []
+    keys = {"draws", "seed", "n"}
+    if not isinstance(twins, dict) or set(twins) != keys:
+        raise TrainingError(f"{path}: twins needs exactly {sorted(keys)}, got {twins!r}")
+    try:
+        dist = mc.load(config_file(str(twins["draws"])))
+        seed, n = int(twins["seed"]), int(twins["n"])
+    except (mc.DistributionError, OSError, TypeError, ValueError) as exc:
+        raise TrainingError(f"{path}: twins: {exc}") from None
+    if not 1 <= n <= 10000 or seed == dist.seed:
+        raise TrainingError(f"{path}: twins needs n within 1..10000 and a seed other than the draws' own "
+                            f"({dist.seed}: the twins robustness scores), got n {n}, seed {seed}")
+    try:
+        drawn = dataclasses.replace(dist, seed=seed).twins(n)
+    except ValueError as exc:  # numpy's: a negative seed
+        raise TrainingError(f"{path}: twins: seed {seed}: {exc}") from None
+    return [(f"twin-{seed}-{i}", sim) for i, sim in enumerate(drawn)]
 
 
 def noisy_entries(noisy: Any, path: Path) -> list[tuple[str, dict[str, Any]]]:
