@@ -223,6 +223,16 @@ def test_compare_pairs_a_variant_with_the_equally_informed_pid(tmp_path, tiny, c
         assert f"in every scenario is trial {best.number}" in text and f"trial {best.number}:" in strict.read_text()
     else:
         assert "No Kalman filter front point is that calm" in text
+    accurate = tmp_path / "accurate.yaml"  # --match accurate: each family's most accurate trial, at its own effort
+    assert _tune(tmp_path, "--compare", "--match", "accurate", "--studies", "k", "ps", "--write", str(accurate),
+                 "--out", str(tmp_path / "cmp")) == 0
+    best_k = min(done, key=lambda t: t.values[0])
+    best_p = min((t for t in studies["ps"].trials if t.values), key=lambda t: t.values[0])
+    text = capsys.readouterr().out
+    assert f"the Kalman filter's trial {best_k.number} " in text and f"the PID's trial {best_p.number} " in text
+    assert "Each at its own effort" in text and "At matched effort" not in text
+    assert f"study k, 2 trials, trial {best_k.number}:" in accurate.read_text()
+    assert f"study ps, 2 trials, trial {best_p.number}:" in accurate.read_text()
 
 
 def test_bad_options_are_one_line_errors(tmp_path, tiny, capsys):

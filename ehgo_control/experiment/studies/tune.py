@@ -10,8 +10,8 @@ front. Studies live in an Optuna RDB storage, SQLite by default: resumable, read
 `optuna-dashboard sqlite:///runs/tuning/ehgo_robust.db`, and shareable by several tune
 processes on one or many machines (same --storage; give each its own --seed). Each run
 writes the study's best-compromise gains as a params file usable with `--gains FILE`, and
-draws its front. --compare sets the two fronts side by side and, at matched effort, the
-errors per scenario.
+draws its front. --compare sets the two fronts side by side and the errors per scenario, at
+matched effort (--match worst, every) or of each family's most accurate trial (accurate).
 """
 
 from __future__ import annotations
@@ -96,8 +96,7 @@ def run_study(args: argparse.Namespace) -> int:
     url = storage_url(study_name, args.storage)
     study = open_study(study_name, url, args.seed)
     for key, value in (("controller", controller), ("base", args.controller_class or args.base),
-                       ("train", train.source),
-                       ("scenarios", train.names), ("duration_s", train.duration_s)):
+                       ("train", train.source), ("scenarios", train.names), ("duration_s", train.duration_s)):
         if key not in study.user_attrs:
             study.set_user_attr(key, value)
     if study.user_attrs["controller"] != controller:
@@ -109,8 +108,7 @@ def run_study(args: argparse.Namespace) -> int:
     with dask_client(args.workers, args.scheduler) as client:
         study.optimize(objective(controller, base, train, client, space), n_trials=args.trials,
                        timeout=args.timeout, show_progress_bar=not args.no_progress)
-    front = front_of(study)
-    pick = front["compromise"]
+    pick = (front := front_of(study))["compromise"]
     out = Path(args.out or Path("runs") / "tuning" / f"{study_name}_best.yaml")
     if own:  # its factory's keywords, for the user's own node or batch runs
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -229,13 +227,15 @@ def compare(args: argparse.Namespace) -> int:
     fronts = {c: front_of(s) for c, s in studies.items()}
     pid = fronts["pid"]["compromise"]
     e = fronts["ehgo"]
-    if args.match == "every":
+    if args.match == "accurate":  # each family's most accurate trial, no effort matched
+        pid, idx = min(fronts["pid"]["all"], key=lambda t: t.values[0]), min(e["front"], key=lambda i: e["points"][i])
+    elif args.match == "every":
         idx = tuning.at_effort_everywhere([t.values[0] for t in e["all"]], [tv_by_scenario(t) for t in e["all"]],
                                           tv_by_scenario(pid))
     else:
         idx = tuning.at_effort(e["points"], e["front"], pid.values[1])
     ehgo = e["all"][idx] if idx is not None else e["all"][min(e["front"], key=lambda i: e["points"][i][1])]
-    matched = idx is not None
+    matched = idx is not None and args.match != "accurate"
     rows = verdict_rows(ehgo, pid)
     text = verdict_text(studies, ehgo, pid, rows, matched, FAMILY_NAMES[observer], args.match)
     print(text)
@@ -281,6 +281,9 @@ def verdict_text(studies: dict[str, optuna.Study], ehgo: Any, pid: Any, rows: Se
     head = [f"{generated_by('./scripts/tune --compare')} from studies {studies['ehgo'].study_name} "
             f"({len(studies['ehgo'].trials)} trials) and {studies['pid'].study_name} "
             f"({len(studies['pid'].trials)} trials).", "",
+            f"Each family's most accurate trial, no effort matched: the {name}'s trial {ehgo.number} (worst-case "
+            f"TV(u) {ehgo.values[1]:.0f}/s), the PID's trial {pid.number} ({pid.values[1]:.0f}/s)."
+            if match == "accurate" else
             f"The PID's best compromise (trial {pid.number}) sets the effort: worst-case TV(u) "
             f"{pid.values[1]:.0f}/s" + (" and its TV(u) in each scenario. " if match == "every" else ". ") + (
                 f"The {name}'s most accurate trial with a TV(u) no higher than the PID's in every scenario is trial "
@@ -293,7 +296,8 @@ def verdict_text(studies: dict[str, optuna.Study], ehgo: Any, pid: Any, rows: Se
             "|---|---|---|---|---|"]
     body = [f"| {r['scenario']} | {r['ehgo_mm']:.2f} | {r['pid_mm']:.2f} | {r['ehgo_tv']:.0f} | {r['pid_tv']:.0f} |"
             for r in rows]
-    tail = ["", f"At matched effort the {name}'s tool error is at or below the PID's in {wins} of {len(rows)} "
+    tail = ["", f"{'Each at its own effort' if match == 'accurate' else 'At matched effort'} the {name}'s tool "
+            f"error is at or below the PID's in {wins} of {len(rows)} "
             f"scenarios, with a total variation of u no higher in {calmer} of {len(rows)}."]
     best = {c: min((t for t in s.trials if t.values), key=lambda t: t.values[0]) for c, s in studies.items()}
     tail.append("Where each family stops (the most accurate point of each front): " + "; ".join(
@@ -324,9 +328,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--compare", action="store_true", help="compare the ehgo and pid studies (--studies)")
     ap.add_argument("--studies", nargs=2, default=["ehgo_robust", "pid_robust"], metavar="STUDY")
-    ap.add_argument("--match", choices=("worst", "every"), default="worst",
-                    help="with --compare: the family's pick at the PID's worst-case TV(u) (worst, default) or at no "
-                         "more TV(u) than the PID's in every scenario (every)")
+    ap.add_argument("--match", choices=("worst", "every", "accurate"), default="worst", help="with --compare: the "
+                    "family's pick at the PID's worst-case TV(u) (worst, default), at no more TV(u) than the PID's in "
+                    "every scenario (every), or each family's most accurate trial at its own effort (accurate)")
     ap.add_argument("--write", default=None, help="with --compare: write both picks into this gains file")
     ap.add_argument("--update-docs", action="store_true", help="with --compare: rewrite docs/tuning.md's block")
     ap.add_argument("--block", default=None, metavar="TAG",
