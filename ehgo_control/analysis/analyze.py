@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -48,6 +49,10 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
 
         rec = RecordedRun(run, measured)
         metrics["exports"] = [str(export_run(rec, fmt)) for fmt in export]
+    if (folder / FAULT_FILE).is_file():  # the runner's: the fault that stopped the run
+        metrics["fault"] = (folder / FAULT_FILE).read_text().strip()
+    out = folder / "metrics.json"
+    error = _write_metrics(out, metrics)  # before the figures: a disk they fill keeps the metrics
     if figures:
         title = f"{metrics['scenario']} / {metrics['gains']}"
         try:
@@ -59,11 +64,12 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
                 metrics["figures"] = draw_all(run, measured, folder / "figures", title, which)
         except OSError as exc:  # a full disk: the metrics are still written, the figures said missing
             metrics["figures_error"] = f"figures not written: {exc.strerror or exc} ({exc.filename or folder})"
-    if (folder / FAULT_FILE).is_file():  # the runner's: the fault that stopped the run
-        metrics["fault"] = (folder / FAULT_FILE).read_text().strip()
-    out = folder / "metrics.json"
-    out.write_text(json.dumps(metrics, indent=2, default=str))
-    metrics["metrics_path"] = str(out)
+        if _write_metrics(out, metrics) is None:  # with the figures' paths; else the first file stays
+            error = None
+    if error is None:
+        metrics["metrics_path"] = str(out)
+    else:
+        metrics["metrics_error"] = f"metrics not written: {error} ({out})"
     data = run.data
     if not quiet:
         if data.recovered:
@@ -73,7 +79,7 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
         for c in data.parameter_changes:
             print(f"note: at sim time {c['sim_time']:.3f} s {c['node']} set {c['name']} = {c['value']}")
         print(claims_table(metrics))
-        print(f"metrics: {out}")
+        print(f"metrics: {out}" if error is None else f"note: {metrics['metrics_error']}")
         if "figures_error" in metrics:
             print(f"note: {metrics['figures_error']}")
         for written in metrics.get("exports", []):
@@ -86,6 +92,18 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
         except VideoError as exc:
             metrics["video_error"] = str(exc)
     return metrics
+
+
+def _write_metrics(out: Path, metrics: dict[str, Any]) -> str | None:
+    """metrics.json replaced whole or not at all; why not (a full disk), and what was there stays."""
+    tmp = out.with_name(out.name + ".tmp")
+    try:
+        tmp.write_text(json.dumps(metrics, indent=2, default=str))
+        os.replace(tmp, out)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        return str(exc.strerror or exc)
+    return None
 
 
 def export_results(path: Path, formats: Sequence[str]) -> bool:

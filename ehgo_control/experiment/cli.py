@@ -37,8 +37,8 @@ def print_result(folder: Path, metrics: dict[str, Any]) -> None:
     print(claims_table(metrics))
     files = sorted(folder.glob("*.mcap"))
     print(f"recording: {files[0] if len(files) == 1 else folder}")
-    print(f"metrics:   {folder / 'metrics.json'}")
-    print(f"figures:   {folder / 'figures'}")
+    for name, path in (("metrics", folder / "metrics.json"), ("figures", folder / "figures")):  # or why not
+        print(f"note: {metrics[f'{name}_error']}" if f"{name}_error" in metrics else f"{name + ':':10} {path}")
 
 
 def main(argv: list[str] | None = None) -> int:

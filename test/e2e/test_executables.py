@@ -126,7 +126,10 @@ def test_closed_loop_runs_the_three_nodes_in_one_process_and_stops_cleanly(tmp_p
     config = REPO / "config"
     files = [config / "qarm_sim.yaml", config / "ehgo_tuned.yaml", config / "trajectory.yaml"]
     extra = tmp_path / "sim.yaml"
-    extra.write_text(f"/**/qarm_sim:\n  ros__parameters:\n    record_dir: {tmp_path / 'bag'}\n")
+    # lockstep: a wall-clock loop at 500 Hz starves on a machine with no core to spare (seen with five
+    # CPU-bound processes on 2 cores: watchdog trips, 14 commands in 60 s); this test is about the composition
+    extra.write_text(f"/**/qarm_sim:\n  ros__parameters:\n    record_dir: {tmp_path / 'bag'}\n"
+                     "    clock_mode: lockstep\n")
     args = [str(resolve("closed_loop")), "--ros-args", "-r", "__ns:=/arm3"]
     for f in [*files, extra]:
         args += ["--params-file", str(f)]

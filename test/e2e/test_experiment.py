@@ -134,6 +134,44 @@ def test_analyze_run_draws_only_the_figures_asked_for(short_run, tmp_path):
         (out / "metrics.json").read_text())["ee_error_max_m"]
 
 
+@SHORT_RUN
+def test_a_disk_full_at_the_metrics_keeps_the_first_file_or_says_so(short_run, tmp_path, monkeypatch, capsys):
+    """metrics.json is written before the figures and replaced whole after them: a disk that fills meanwhile
+    keeps the first file (no half file, no .tmp); one that is full from the start leaves a one-line note."""
+    import errno
+
+    from ehgo_control.analysis import analyze as module
+
+    out, _res = short_run
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for f in [*out.glob("*.mcap"), out / "metadata.yaml"]:
+        shutil.copy(f, copy)
+    shutil.copytree(out / "params", copy / "params")
+    real, calls = os.replace, []
+
+    def full_after(n: int) -> Any:
+        def replace(src: Any, dst: Any) -> None:
+            calls.append(dst)
+            if len(calls) > n:
+                raise OSError(errno.ENOSPC, "No space left on device", str(src))
+            real(src, dst)
+        return replace
+
+    monkeypatch.setattr(module.os, "replace", full_after(1))
+    metrics = module.analyze(copy, figures=True, which=("fig3_path",))
+    kept = json.loads((copy / "metrics.json").read_text())
+    assert len(calls) == 2 and "figures" not in kept and kept["ee_error_max_m"] == metrics["ee_error_max_m"]
+    assert metrics["metrics_path"] == str(copy / "metrics.json") and not list(copy.glob("*.tmp"))
+    (copy / "metrics.json").unlink()
+    calls.clear()
+    monkeypatch.setattr(module.os, "replace", full_after(0))
+    metrics = module.analyze(copy, figures=False)
+    said = [line for line in capsys.readouterr().out.splitlines() if "metrics not written" in line]
+    assert len(said) == 1 and "No space left on device" in said[0] and "metrics_path" not in metrics
+    assert not (copy / "metrics.json").exists() and not list(copy.glob("*.tmp"))
+
+
 POOLED = """
 import os, sys
 from pathlib import Path
