@@ -116,15 +116,19 @@ def test_observer_rerun_offline_reproduces_the_recorded_estimates(short_run):
     assert float(line.split()[1]) > 1e-3  # other gains, other estimates
 
 
+def recording_copy(run: Path, copy: Path) -> Path:
+    """The recording of `run` alone (its bag, metadata and params), without what analysis wrote."""
+    copy.mkdir()
+    for f in [*run.glob("*.mcap"), run / "metadata.yaml"]:
+        shutil.copy(f, copy)
+    shutil.copytree(run / "params", copy / "params")
+    return copy
+
+
 @SHORT_RUN
 def test_analyze_run_draws_only_the_figures_asked_for(short_run, tmp_path):
     out, _res = short_run
-    copy = tmp_path / "copy"
-    copy.mkdir()
-    for f in out.glob("*.mcap"):
-        shutil.copy(f, copy)
-    shutil.copy(out / "metadata.yaml", copy)
-    shutil.copytree(out / "params", copy / "params")
+    copy = recording_copy(out, tmp_path / "copy")
     res = subprocess.run([str(REPO / "scripts" / "analyze_run"), str(copy), "--figures", "fig8_control", "fig3_path"],
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
@@ -143,11 +147,7 @@ def test_a_disk_full_at_the_metrics_keeps_the_first_file_or_says_so(short_run, t
     from ehgo_control.analysis import analyze as module
 
     out, _res = short_run
-    copy = tmp_path / "copy"
-    copy.mkdir()
-    for f in [*out.glob("*.mcap"), out / "metadata.yaml"]:
-        shutil.copy(f, copy)
-    shutil.copytree(out / "params", copy / "params")
+    copy = recording_copy(out, tmp_path / "copy")
     real, calls = os.replace, []
 
     def full_after(n: int) -> Any:
@@ -196,11 +196,7 @@ def test_figures_drawn_by_workers_are_the_ones_drawn_here(short_run, tmp_path, w
     if (os.cpu_count() or 1) < 2:
         pytest.skip("one core: the figures are drawn in the process itself")
     out, _res = short_run
-    copy = tmp_path / "copy"
-    copy.mkdir()
-    for f in [*out.glob("*.mcap"), out / "metadata.yaml"]:
-        shutil.copy(f, copy)
-    shutil.copytree(out / "params", copy / "params")
+    copy = recording_copy(out, tmp_path / "copy")
     res = subprocess.run([sys.executable, "-c", POOLED, str(copy), workers], capture_output=True, text=True,
                          timeout=180, cwd=REPO)
     assert res.returncode == 0, res.stderr[-3000:]
