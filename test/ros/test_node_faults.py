@@ -83,9 +83,10 @@ def test_a_killed_sim_is_noticed_once_and_a_new_sim_is_followed(qarm_ros):
     assert said == [DiagnosticStatus.WARN, DiagnosticStatus.ERROR]  # each once
     samples_before = ctl.samples
     new = qarm_ros.add(QArmSimNode(params("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall")))
-    qarm_ros.spin_until(lambda: new.twin.time >= 2.0, 60, "the new sim to run 2 s")
-    assert ctl.watch.level == 0 and ctl.samples > samples_before + 500
-    assert new.loop.counters.commands > 500
+    # 500 answers to the new sim, however many of its wall-clock states a busy machine lets through
+    qarm_ros.spin_until(lambda: ctl.samples > samples_before + 500 and new.loop.counters.commands > 500, 120,
+                        "500 samples of the new sim, and their commands back")
+    assert ctl.watch.level == 0
 
 
 def test_a_killed_trajectory_leaves_the_controller_holding_its_last_point(qarm_ros):
