@@ -1,10 +1,12 @@
-"""The package's YAML files: config/ (in a checkout or installed), ROS 2 params files, mappings.
+"""The package's YAML files: config/ (in a checkout or installed), ROS 2 params files, mappings; and
+files replaced whole.
 
 No rclpy: the ROS-free cores read their config files through here too.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Collection, Sequence
 from pathlib import Path
@@ -112,3 +114,15 @@ def check_params_files(argv: Sequence[str]) -> None:
             isinstance(v, dict) and isinstance(v.get("ros__parameters"), dict) for v in data.values()
         ):
             raise ValueError(f"parameters file {name}: expected '<node name or /**>: ros__parameters: {{...}}'")
+
+
+def replace_text(path: Path, text: str) -> None:
+    """Write `path` whole or not at all: a .tmp beside it, then os.replace. On OSError (a full disk) the
+    .tmp is removed, what was at `path` stays, and the error is raised."""
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        raise

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -23,6 +22,7 @@ from ehgo_control.analysis import figure_pool
 from ehgo_control.analysis.figure_names import FIGURES
 from ehgo_control.analysis.figure_pool import FigurePool
 from ehgo_control.viewing.video_options import VideoError, VideoOptions, add_video_options, video_options
+from qarm_ros.files import replace_text
 
 if TYPE_CHECKING:
     from ehgo_control.analysis.run import Run
@@ -96,12 +96,9 @@ def analyze(path: Path, figures: bool = True, quiet: bool = False, video: VideoO
 
 def _write_metrics(out: Path, metrics: dict[str, Any]) -> str | None:
     """metrics.json replaced whole or not at all; why not (a full disk), and what was there stays."""
-    tmp = out.with_name(out.name + ".tmp")
     try:
-        tmp.write_text(json.dumps(metrics, indent=2, default=str))
-        os.replace(tmp, out)
+        replace_text(out, json.dumps(metrics, indent=2, default=str))
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         return str(exc.strerror or exc)
     return None
 

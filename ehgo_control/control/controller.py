@@ -105,6 +105,10 @@ class EhgoController:
     def reset(self) -> None:
         self._last = None
 
+    def tone_hz(self) -> list[float | None]:
+        """Per joint, the disturbance frequency its internal-model filter is at (Hz); None without one."""
+        return [o.f_hz if isinstance(o, KalmanObserver) else None for o in self.observers]
+
     def step(self, stamp_ns: int, y: Angles, ref: Reference, speed: Angles | None = None) -> ControlStep:
         """One sample: propagate the observers to `stamp_ns`, then evaluate (11) and (19).
 

@@ -22,6 +22,7 @@ from ehgo_control.control.gains import gains_from
 from ehgo_control.control.kalman import KalmanTuning
 from ehgo_control.control.nominal import load as nominal_load
 from ehgo_control.control.observer import CASCADE_RATIO
+from ehgo_control.control.tone import ToneBand
 from ehgo_control.control.types import Controller
 from qarm_ros.files import config_dir, config_file
 from qarm_sim.specs import N_ARM
@@ -64,7 +65,8 @@ def display_name(controller: str) -> str:
 _K = KalmanTuning()
 KALMAN_DEFAULTS: dict[str, Any] = {
     "kalman_sigma_rate": [_K.sigma_rate] * N_ARM, "kalman_angle_std": _K.angle_std, "kalman_speed_std": _K.speed_std,
-    "kalman_use_speed": _K.use_speed, "kalman_filter_hz": _K.filter_hz, "kalman_delay_steps": _K.delay_steps}
+    "kalman_use_speed": _K.use_speed, "kalman_filter_hz": _K.filter_hz, "kalman_delay_steps": _K.delay_steps,
+    "kalman_tone_rate": [_K.tone_rate] * N_ARM, "kalman_tone_band": [_K.band.low_hz, _K.band.high_hz]}
 # The oracle's knowledge of the twin: controller parameter -> sim parameter.
 ORACLE_KEYS = {"oracle_mass_scale": "mass_scale", "oracle_payload_mass": "payload_mass", "oracle_xi": "xi",
                "oracle_coulomb_scale": "coulomb_scale", "oracle_viscous_scale": "viscous_scale",
@@ -116,12 +118,17 @@ def nominal_path(name: str) -> Path:
 def kalman_tunings(values: Mapping[str, Any], n: int) -> list[KalmanTuning]:
     """Mode kalman's tuning per joint from the flat kalman_* values (KALMAN_DEFAULTS where absent)."""
     v = {**KALMAN_DEFAULTS, **{k: values[k] for k in KALMAN_DEFAULTS if k in values}}
-    rates = list(v["kalman_sigma_rate"])
-    if len(rates) < n:
-        raise ValueError(f"kalman_sigma_rate needs a value per joint ({n}), got {rates}")
+    rates, tones, band = list(v["kalman_sigma_rate"]), list(v["kalman_tone_rate"]), list(v["kalman_tone_band"])
+    for name, per_joint in (("kalman_sigma_rate", rates), ("kalman_tone_rate", tones)):
+        if len(per_joint) < n:
+            raise ValueError(f"{name} needs a value per joint ({n}), got {per_joint}")
+    if len(band) != 2:
+        raise ValueError(f"kalman_tone_band needs [low_hz, high_hz], got {band}")
+    tone_band = ToneBand(low_hz=float(band[0]), high_hz=float(band[1]))
     return [KalmanTuning(sigma_rate=float(rates[k]), angle_std=float(v["kalman_angle_std"]),
                          speed_std=float(v["kalman_speed_std"]), use_speed=bool(v["kalman_use_speed"]),
-                         filter_hz=float(v["kalman_filter_hz"]), delay_steps=int(v["kalman_delay_steps"]))
+                         filter_hz=float(v["kalman_filter_hz"]), delay_steps=int(v["kalman_delay_steps"]),
+                         tone_rate=float(tones[k]), band=tone_band)
             for k in range(n)]
 
 

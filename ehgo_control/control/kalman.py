@@ -18,17 +18,24 @@ The gain is the steady-state one of the discrete algebraic Riccati equation
 (scipy.linalg.solve_discrete_are), in filter form: z- = F z + G u, z = z- + K (m - H z-). A sample
 without a speed reading (NaN, or none sent) takes the angle-only gain of the same model; states lost
 between two samples are bridged by prediction alone.
+
+With tone_rate > 0 the model carries an internal model of a sinusoidal disturbance: sigma = b + r1,
+b' = w_b (the random walk above), r1' = r2, r2' = -omega^2 r1 + w_r (intensity tone_rate^2), so that
+z = (eta1, eta2, b, r1, r2, s_k, ...). omega is the frequency of control.tone's estimate, taken from a
+shadow filter of the plain model (the same noise levels, no tone: its sigma_hat is not shaped by the
+omega it feeds), and the gains are those of the nearest point of tone_grid.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ehgo_control.control.gains import JointGains
+from ehgo_control.control.tone import ToneBand, ToneEstimator, grid_index, tone_grid
 from qarm_sim.sensors import SPEED_DELAY_STEPS, SPEED_FILTER_HZ
 from qarm_sim.specs import CONTROL_RATE_HZ, ENCODER_RESOLUTION, VELOCITY_UNIT
 
@@ -47,12 +54,14 @@ class KalmanTuning:
     delay_steps: int = SPEED_DELAY_STEPS  # periods the speed reading is assumed to lag
     period_s: float = 1.0 / CONTROL_RATE_HZ
     resolution: float = ENCODER_RESOLUTION
+    tone_rate: float = 0.0  # rad/s^4 per sqrt(Hz): how fast the sinusoid's amplitude may wander (0: no tone)
+    band: ToneBand = field(default_factory=ToneBand)  # where the tone's frequency is looked for
 
     def __post_init__(self) -> None:
         for name in ("sigma_rate", "period_s"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
                 raise ValueError(f"kalman {name} must be finite and > 0, got {getattr(self, name)}")
-        for name in ("angle_std", "speed_std", "filter_hz", "resolution"):
+        for name in ("angle_std", "speed_std", "filter_hz", "resolution", "tone_rate"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0.0):
                 raise ValueError(f"kalman {name} must be finite and >= 0, got {getattr(self, name)}")
         if not 0 <= self.delay_steps <= 50:
@@ -73,52 +82,64 @@ class KalmanModel:
     k_both: Vec  # gain with both measurements (n x 2)
     k_angle: Vec  # gain with the angle alone (n x 1)
     p_both: Vec  # the a-priori steady-state covariance with both
+    m: int = 3  # the extended model's states: 3 (eta1, eta2, sigma), 5 with the tone (eta1, eta2, b, r1, r2)
 
 
-def extended_model(mu: float, t: KalmanTuning) -> tuple[Vec, Vec, Vec]:
-    """(Ad, Bd, Qd) of (eta1, eta2, sigma) over one period: exact ZOH, Van Loan's process noise."""
+def extended_model(mu: float, t: KalmanTuning, omega: float | None = None) -> tuple[Vec, Vec, Vec]:
+    """(Ad, Bd, Qd) of (eta1, eta2, sigma), or with omega (rad/s) of (eta1, eta2, b, r1, r2), over one
+    period: exact ZOH, Van Loan's process noise."""
     from scipy.linalg import expm  # 0.4 s of import: a controller node of another mode starts without it
 
     h = t.period_s
-    a = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
-    b = np.array([0.0, 1.0 / mu, 0.0])
-    big = np.zeros((4, 4))
-    big[:3, :3], big[:3, 3] = a, b
+    m = 3 if omega is None else 5
+    a = np.zeros((m, m))
+    a[0, 1] = a[1, 2] = 1.0
+    qc = np.zeros((m, m))
+    qc[2, 2] = t.sigma_rate ** 2
+    if omega is not None:
+        a[1, 3] = a[3, 4] = 1.0
+        a[4, 3] = -omega * omega
+        qc[4, 4] = t.tone_rate ** 2
+    b = np.zeros(m)
+    b[1] = 1.0 / mu
+    big = np.zeros((m + 1, m + 1))
+    big[:m, :m], big[:m, m] = a, b
     phi = expm(big * h)
-    ad, bd = phi[:3, :3], phi[:3, 3]
-    w = np.zeros((6, 6))  # Van Loan: [[-A, G Qc G'], [0, A']]
-    w[:3, :3], w[3:, 3:] = -a, a.T
-    w[2, 5] = t.sigma_rate ** 2
+    ad, bd = phi[:m, :m], phi[:m, m]
+    w = np.zeros((2 * m, 2 * m))  # Van Loan: [[-A, G Qc G'], [0, A']]
+    w[:m, :m], w[m:, m:], w[:m, m:] = -a, a.T, qc
     e = expm(w * h)
-    qd = e[3:, 3:].T @ e[:3, 3:]
+    qd = e[m:, m:].T @ e[:m, m:]
     return ad, bd, 0.5 * (qd + qd.T)
 
 
-def kalman_model(mu: float, t: KalmanTuning) -> KalmanModel:
-    """The extended model augmented with the servo's speed reading (its low-pass and delay line), and its
-    steady-state filter gains from the discrete Riccati equation, with the reading and without."""
+def kalman_model(mu: float, t: KalmanTuning, omega: float | None = None) -> KalmanModel:
+    """The extended model (with omega: and its tone) augmented with the servo's speed reading (its low-pass
+    and delay line), and its steady-state filter gains from the discrete Riccati equation, with the reading
+    and without."""
     from scipy.linalg import solve_discrete_are  # as in extended_model
 
-    ad, bd, qd = extended_model(mu, t)
+    ad, bd, qd = extended_model(mu, t, omega)
+    m = len(bd)
     d = t.delay_steps
-    n = 4 + d
+    n = m + 1 + d
     h = t.period_s
     alpha = math.exp(-2.0 * math.pi * t.filter_hz * h) if t.filter_hz > 0.0 else 0.0
     f = np.zeros((n, n))
     g = np.zeros(n)
-    gw = np.zeros((n, 3))  # how (eta1, eta2, sigma)'s process noise enters z
-    f[:3, :3], g[:3], gw[:3, :3] = ad, bd, np.eye(3)
+    gw = np.zeros((n, m))  # how the extended model's process noise enters z
+    f[:m, :m], g[:m], gw[:m, :m] = ad, bd, np.eye(m)
     # s_{k+1} = a s_k + (1 - a) (eta1_{k+1} - eta1_k) / T
     c = (1.0 - alpha) / h
-    f[3, :3] = c * (ad[0] - np.array([1.0, 0.0, 0.0]))
-    f[3, 3] = alpha
-    g[3] = c * bd[0]
-    gw[3, 0] = c
-    for i in range(4, n):  # the delay line: s_{k-i+4}
+    f[m, :m] = c * (ad[0] - np.eye(m)[0])
+    f[m, m] = alpha
+    g[m] = c * bd[0]
+    gw[m, 0] = c
+    for i in range(m + 1, n):  # the delay line: s_{k-i+m+1}
         f[i, i - 1] = 1.0
     q = gw @ qd @ gw.T
     r_angle = t.resolution ** 2 / 12.0 + t.angle_std ** 2
-    q[3, 3] += c * c * 2.0 * r_angle  # the servo differences its own (noisy, quantised) angle
+    q[m, m] += c * c * 2.0 * r_angle  # the servo differences its own (noisy, quantised) angle
     hm = np.zeros((2, n))
     hm[0, 0] = 1.0
     hm[1, n - 1] = 1.0
@@ -128,54 +149,92 @@ def kalman_model(mu: float, t: KalmanTuning) -> KalmanModel:
     k_both = p_both @ hm.T @ np.linalg.inv(hm @ p_both @ hm.T + r)
     p_angle = solve_discrete_are(f.T, hm[:1].T, q_reg, r[:1, :1])
     k_angle = p_angle @ hm[:1].T / float(hm[0] @ p_angle @ hm[0] + r[0, 0])
-    return KalmanModel(f, g, hm, q, r, k_both, k_angle, p_both)
+    return KalmanModel(f, g, hm, q, r, k_both, k_angle, p_both, m)
 
 
 class KalmanObserver:
     """The steady-state Kalman filter of one joint; estimates (eta1_hat, eta2_hat, sigma_hat) as the EHGO's.
 
     The gains' mu is the model's input gain; epsilon and gamma are not used (the noise levels of
-    `tuning` take their place).
+    `tuning` take their place). With tuning.tone_rate > 0, sigma_hat = b + r1 of the internal model,
+    at the frequency the shadow filter's sigma_hat shows (module docstring).
     """
 
     def __init__(self, gains: JointGains, tuning: KalmanTuning) -> None:
         self.tuning = tuning
+        self.tone = tuning.tone_rate > 0.0
+        self.grid = tone_grid(tuning.band) if self.tone else np.zeros(0)
+        self._estimator = ToneEstimator(tuning.band, tuning.period_s) if self.tone else None
         self.set_gains(gains)
         self._z = np.zeros(self.model.f.shape[0])
+        self._zs = np.zeros(self._shadow.f.shape[0])
 
     @property
     def x(self) -> Vec:
         return self._z.copy()
 
+    @property
+    def f_hz(self) -> float | None:
+        """The tone's frequency the gains are at (Hz); None without a tone."""
+        return float(self.grid[self._at]) if self.tone else None
+
     def estimates(self) -> tuple[float, float, float]:
         z = self._z
-        return float(z[0]), float(z[1]), float(z[2])
+        sigma = z[2] + z[3] if self.tone else z[2]
+        return float(z[0]), float(z[1]), float(sigma)
 
     def set_gains(self, gains: JointGains) -> None:
         """A new mu (the model's input gain): the gains are recomputed, the state kept."""
         self.gains = gains
-        self.model = kalman_model(gains.mu, self.tuning)
+        self._models: dict[int, KalmanModel] = {}
+        if self.tone:
+            band = self.tuning.band
+            self._shadow = kalman_model(gains.mu, self.tuning)
+            self._at = grid_index(self.grid, math.sqrt(band.low_hz * band.high_hz))
+            self.model = self._tone_model(self._at)
+        else:
+            self.model = self._shadow = kalman_model(gains.mu, self.tuning)
+
+    def _tone_model(self, i: int) -> KalmanModel:
+        if i not in self._models:
+            self._models[i] = kalman_model(self.gains.mu, self.tuning, 2.0 * math.pi * float(self.grid[i]))
+        return self._models[i]
 
     def reset(self, y: float, speed: float | None = None) -> tuple[float, float, float]:
-        """At the measured angle, at the speed read (or rest), with no unknown dynamics."""
+        """At the measured angle, at the speed read (or rest), with no unknown dynamics (and no tone yet)."""
         v = float(speed) if speed is not None and math.isfinite(speed) else 0.0
-        z = np.full(self.model.f.shape[0], v)
-        z[0], z[1], z[2] = float(y), v, 0.0
-        self._z = z
+        if self._estimator is not None:
+            self._estimator.reset()
+            self.set_gains(self.gains)
+        self._z = self._start(self.model, y, v)
+        self._zs = self._start(self._shadow, y, v)
         return self.estimates()
+
+    @staticmethod
+    def _start(m: KalmanModel, y: float, v: float) -> Vec:
+        z = np.full(m.f.shape[0], v)  # the speed reading's filter and delay line at the speed read
+        z[:m.m] = 0.0
+        z[0], z[1] = float(y), v
+        return z
 
     def propagate(self, h_ns: int, u: float, y0: float, y1: float, speed: float | None = None
                   ) -> tuple[float, float, float]:
         """Advance over a gap of h_ns (whole periods: the ones missed by prediction alone) and take y1
         and the speed reading; u held. y0 is not used (the filter keeps its own angle)."""
-        m = self.model
         periods = max(1, round(h_ns * 1e-9 / self.tuning.period_s))
-        z = self._z
+        use = self.tuning.use_speed and speed is not None and math.isfinite(speed)
+        self._z = self._step(self.model, self._z, periods, u, y1, speed if use else None)
+        if self._estimator is not None:
+            self._zs = self._step(self._shadow, self._zs, periods, u, y1, speed if use else None)
+            f = self._estimator.push(float(self._zs[2]))
+            if f is not None and (i := grid_index(self.grid, f)) != self._at:
+                self._at, self.model = i, self._tone_model(i)
+        return self.estimates()
+
+    @staticmethod
+    def _step(m: KalmanModel, z: Vec, periods: int, u: float, y1: float, speed: float | None) -> Vec:
         for _ in range(periods):
             z = m.f @ z + m.g * u
-        if self.tuning.use_speed and speed is not None and math.isfinite(speed):
-            z = z + m.k_both @ (np.array([y1, speed]) - m.h @ z)
-        else:
-            z = z + m.k_angle[:, 0] * (y1 - float(m.h[0] @ z))
-        self._z = z
-        return self.estimates()
+        if speed is not None:
+            return z + m.k_both @ (np.array([y1, speed]) - m.h @ z)
+        return z + m.k_angle[:, 0] * (y1 - float(m.h[0] @ z))

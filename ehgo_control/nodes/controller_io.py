@@ -4,6 +4,7 @@ and controller_status."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -157,8 +158,10 @@ def silence_status(level: int, silent: float, samples: int) -> tuple[DiagnosticA
 
 
 def loop_status(mode: str, out: ControlStep, samples: int, waiting_first: bool, stale: bool, before_first: int,
-                rejected: dict[str, int], rejecting: bool, bridged: int = 0) -> DiagnosticArray:
-    """controller_status of one sample: for people and tools watching the loop (run_experiment's progress)."""
+                rejected: dict[str, int], rejecting: bool, bridged: int = 0,
+                tone_hz: Sequence[float | None] = ()) -> DiagnosticArray:
+    """controller_status of one sample: for people and tools watching the loop (run_experiment's progress);
+    tone_hz: the disturbance frequency of each joint's internal-model filter, where it has one."""
     st = DiagnosticStatus(name=CONTROLLER_STATUS, hardware_id=HARDWARE_ID, level=DiagnosticStatus.OK)
     st.message = f"mode {mode}" + ("; waiting for the first reference" if waiting_first else "")
     if rejecting:  # WARN while inputs are being rejected, not for ever after
@@ -170,6 +173,8 @@ def loop_status(mode: str, out: ControlStep, samples: int, waiting_first: bool, 
               "samples_before_first_reference": before_first, "holding_last_reference": str(stale).lower(),
               "bridged_states": bridged,
               "e1_max_abs_rad": f"{float(np.max(np.abs(out.e1[:3]))):.9f}",
+              **{f"tone_hz_{j}": f"{f:.3f}" for j, f in zip(ARM_JOINTS[:len(tone_hz)], tone_hz, strict=True)
+                 if f is not None},
               **{f"rejected_{k}": v for k, v in rejected.items()}}
     st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
     arr = DiagnosticArray()

@@ -214,10 +214,14 @@ class EhgoControllerNode(Node):
             rejected = self.problems.counts.total()
             arr = loop_status(self.mode, out, self.samples, self.gate.refs.empty, self.gate.stale_reference,
                               self.gate.samples_before_first_reference, dict(self.problems.counts),
-                              rejected > self._status_counts, self.bridged)
+                              rejected > self._status_counts, self.bridged, self._tones())
             self._status_counts = rejected
             set_stamp(arr.header.stamp, stamp)
             self.pub_diag.publish(arr)
+
+    def _tones(self) -> list[float | None]:
+        tone_hz = getattr(self.core, "tone_hz", None)
+        return tone_hz() if callable(tone_hz) else []
 
     def _publish(self, stamp_ns: int, out: ControlStep) -> None:
         self.answers.publish(stamp_ns, out, self.last_goal)

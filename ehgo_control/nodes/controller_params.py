@@ -64,6 +64,11 @@ PARAMS: dict[str, tuple[Any, str]] = {
                          "low-pass (Hz, 0: none), as the twin's speed_filter_hz"),
     "kalman_delay_steps": (KALMAN_DEFAULTS["kalman_delay_steps"], "mode kalman: periods the speed reading is "
                            "assumed to lag the angle (0..50), as the twin's speed_delay_steps"),
+    "kalman_tone_rate": (KALMAN_DEFAULTS["kalman_tone_rate"], "mode kalman, per joint: the internal model of a "
+                         "sinusoidal disturbance, how fast its amplitude may wander (rad/s^4 per sqrt(Hz)), >= 0; "
+                         "0: none (its frequency is estimated online within kalman_tone_band)"),
+    "kalman_tone_band": (KALMAN_DEFAULTS["kalman_tone_band"], "mode kalman: [low_hz, high_hz], where the "
+                         "disturbance's frequency is looked for, 0 < low_hz < high_hz"),
     "kalman_nominal": (False, "mode kalman: nominal_model in the filter's model and the law, as mode model (its "
                               "friction, where the file has it, at the reference's speed)"),
     "pid_use_speed": (False, "mode pid: the derivative term on the speed reading (through pid_filter_rad_s) "

@@ -25,6 +25,7 @@ import yaml
 from mcap.writer import CompressionType, Writer
 
 from ehgo_control.recording.ros2_schema import message_definition, type_hash
+from qarm_ros.files import replace_text
 
 BAG_VERSION = 9
 # The room kept free on the bag's filesystem: the writer stops while the bag can still be finished
@@ -201,9 +202,7 @@ class BagWriter:
         self._finish_file()
         info = self.bag_info()
         meta = self.directory / "metadata.yaml"
-        tmp = meta.with_suffix(".yaml.tmp")
-        tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))
-        tmp.replace(meta)
+        replace_text(meta, yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))
 
     def abort(self) -> None:
         """Stop without finishing (e.g. the disk is full): close what can be closed."""

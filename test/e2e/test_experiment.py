@@ -158,14 +158,14 @@ def test_a_disk_full_at_the_metrics_keeps_the_first_file_or_says_so(short_run, t
             real(src, dst)
         return replace
 
-    monkeypatch.setattr(module.os, "replace", full_after(1))
+    monkeypatch.setattr(os, "replace", full_after(1))
     metrics = module.analyze(copy, figures=True, which=("fig3_path",))
     kept = json.loads((copy / "metrics.json").read_text())
     assert len(calls) == 2 and "figures" not in kept and kept["ee_error_max_m"] == metrics["ee_error_max_m"]
     assert metrics["metrics_path"] == str(copy / "metrics.json") and not list(copy.glob("*.tmp"))
     (copy / "metrics.json").unlink()
     calls.clear()
-    monkeypatch.setattr(module.os, "replace", full_after(0))
+    monkeypatch.setattr(os, "replace", full_after(0))
     metrics = module.analyze(copy, figures=False)
     said = [line for line in capsys.readouterr().out.splitlines() if "metrics not written" in line]
     assert len(said) == 1 and "No space left on device" in said[0] and "metrics_path" not in metrics

@@ -73,6 +73,21 @@ def test_the_model_and_kalman_modes_close_the_loop_in_the_node(ros, mode):
     assert res.controller.get_parameter("mode").value == mode
 
 
+def test_the_internal_model_finds_the_disturbance_s_frequency_and_says_it_in_the_status(ros):
+    """mode kalman with kalman_tone_rate (config/tone_robust.yaml) under the paper's 0.75 Hz disturbance: the
+    filter's frequency estimate reaches controller_status for each disturbed joint, and the loop tracks."""
+    res = closed_loop(ros, "kalman", scenario="disturbance", gains="tone_robust.yaml", seconds=3.0)
+    run = res.run
+    late = run.t >= 2.0
+    err = np.max(np.abs(run.q[late] - run.r[late]), axis=0)
+    assert np.all(err[:3] < 0.01), err
+    status = res.samples.controller_status
+    ros.spin_until(lambda: len(status) >= 28, 10, "controller_status")
+    last = status[-1]
+    assert all(abs(float(last[f"tone_hz_{j}"]) / 0.75 - 1.0) < 0.1 for j in ARM_JOINTS[:3]), last
+    assert f"tone_hz_{ARM_JOINTS[3]}" not in last  # the wrist has no tone in that file
+
+
 def test_lockstep_is_deterministic(ros):
     stamps, u = closed_loop(ros, seconds=1.0).samples.commands()  # the float commands, not quantised states
     first = sorted({(s, tuple(c)) for s, c in zip(stamps.tolist(), u.tolist(), strict=True)})

@@ -11,9 +11,11 @@ import pytest
 from conftest import REPO
 
 from ehgo_control import scenarios
+from ehgo_control.control.gain_files import controller_values
 from ehgo_control.experiment.studies import monte_carlo as mc
 from ehgo_control.experiment.studies import robustness
 from ehgo_control.experiment.studies.cluster import dask_client
+from qarm_ros.files import config_file
 from qarm_sim.twin import QArmTwin, TwinConfig
 
 DEFAULT = REPO / "config" / "robustness" / "default.yaml"
@@ -152,12 +154,28 @@ def test_a_gain_set_given_as_a_file_names_its_worst_twins_by_the_file(tmp_path):
     assert len(json.loads((out / "scores.json").read_text())[f"kalman/{gains}"]) == 3
 
 
+def test_another_seed_draws_the_training_twins_the_tuner_scores(tmp_path):
+    from ehgo_control.experiment.studies import tuning
+
+    assert robustness.main(["--twins", "2", "--seed", "7", "--duration", "0.5", "--controllers", "ehgo/tuned",
+                            "--out", str(tmp_path), "--no-progress"]) == 0
+    data = json.loads((tmp_path / "robustness.json").read_text())
+    train = tuning.load_training(config_file("tuning/train_twins.yaml"))
+    expected, _ = mc.run_chunk("ehgo", controller_values("tuned"), train.sims[:2], 0.5, data["transient_s"],
+                               data["claims"])
+    assert data["seed"] == 7 and data["twins"] == 2
+    got = [t["ee_error_max_m"] for t in data["scores"]["ehgo/tuned"]]
+    assert got == [s["ee_error_max_m"] for s in expected]
+
+
 def test_bad_options_are_one_line_errors(tmp_path, capsys):
     assert robustness.main(["--twins", "0", "--out", str(tmp_path)]) == 2
+    assert robustness.main(["--seed", "-1", "--out", str(tmp_path)]) == 2
     assert robustness.main(["--controllers", "lqr", "--out", str(tmp_path)]) == 2
     assert robustness.main(["--controllers", "kalman/no_such_gains.yaml", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 3 and "--twins" in err[0] and "lqr" in err[1] and "no_such_gains" in err[2]
+    assert len(err) == 4 and "--twins" in err[0] and "--seed" in err[1]
+    assert "lqr" in err[2] and "no_such_gains" in err[3]
     assert robustness._controllers(["kalman/tuned", "pid"]) == [("kalman", "tuned"), ("pid", "tuned")]
 
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from qarm_ros.files import yaml_mapping
+from qarm_ros.files import replace_text, yaml_mapping
 from qarm_sim.validation import (
     CommandRejected,
     Watchdog,
@@ -88,3 +88,21 @@ def test_every_config_file_reader_says_which_file_and_why_in_one_line(tmp_path):
         with pytest.raises(Bad) as err:
             yaml_mapping(path, Bad, "scenario keys")
         assert str(path) in str(err.value) and reason in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_file_replaced_whole_keeps_what_was_there_when_the_disk_is_full(tmp_path, monkeypatch):
+    import errno
+    import os
+
+    path = tmp_path / "metrics.json"
+    replace_text(path, "first")
+    replace_text(path, "second")
+    assert path.read_text() == "second" and sorted(p.name for p in tmp_path.iterdir()) == ["metrics.json"]
+
+    def full(src: object, dst: object) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", full)
+    with pytest.raises(OSError, match="No space"):
+        replace_text(path, "third")
+    assert path.read_text() == "second" and sorted(p.name for p in tmp_path.iterdir()) == ["metrics.json"]

@@ -14,6 +14,7 @@ twins, which `run_experiment --scenario FILE` re-runs through ROS.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime as dt
 import json
 import sys
@@ -205,6 +206,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--twins", type=int, default=64, help="N, the number of twins drawn (default 64)")
     ap.add_argument("--file", type=Path, default=None,
                     help="distributions file (default config/robustness/default.yaml)")
+    ap.add_argument("--seed", type=int, default=None, help="draw under this seed in place of the file's (the "
+                    "training twins of config/tuning/train_twins.yaml: --twins 24 --seed 7)")
     ap.add_argument("--workers", type=int, default=0, help="run on a LocalCluster of this many worker processes")
     ap.add_argument("--scheduler", default=None, help="run on the Dask scheduler at this address (tcp://host:8786)")
     ap.add_argument("--controllers", nargs="+", default=None, metavar="CONTROLLER/GAINS",
@@ -222,6 +225,10 @@ def main(argv: list[str] | None = None) -> int:
         dist = mc.load(args.file or config_dir() / "robustness" / "default.yaml")
         if args.duration is not None:
             dist = dist.with_duration(args.duration)
+        if args.seed is not None:
+            if args.seed < 0:
+                raise mc.DistributionError(f"--seed must be >= 0, got {args.seed}")
+            dist = dataclasses.replace(dist, seed=args.seed)
         if args.twins < 1:
             raise mc.DistributionError(f"--twins must be >= 1, got {args.twins}")
         controllers = _controllers(args.controllers)
@@ -251,7 +258,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{w['rerun']}")
     print(f"results: {out / 'robustness.json'}, figure: {out / 'robustness_cdf.png'}")
     if args.update_docs:
-        update_docs(data, out, options=f" --controllers {' '.join(args.controllers)}" if args.controllers else "")
+        options = (f" --seed {args.seed}" if args.seed is not None else "") + (
+            f" --controllers {' '.join(args.controllers)}" if args.controllers else "")
+        update_docs(data, out, options=options)
         print("docs/robustness.md and the README's robustness line updated")
     return 0
 

@@ -1,0 +1,162 @@
+"""The internal-model filter (control.kalman with a tone) and its frequency estimate (control.tone),
+checked against independent computations."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+
+from ehgo_control.control.controllers import kalman_tunings
+from ehgo_control.control.gains import JointGains
+from ehgo_control.control.kalman import KalmanObserver, KalmanTuning, extended_model, kalman_model
+from ehgo_control.control.tone import ToneBand, ToneEstimator, grid_index, peak_frequency, tone_grid
+from qarm_sim.sensors import ServoSpeed
+
+MU = 0.3
+GAINS = JointGains(alpha1=20.0, alpha2=20.0, epsilon=0.01, gamma1=3.0, gamma2=3.0, gamma3=1.0, mu=MU,
+                   saturation=15.0)
+STEP = 2 * math.pi / 4096
+
+
+@pytest.mark.parametrize("f_true", [0.6, 1.37, 3.3, 4.9])
+def test_the_peak_of_a_noisy_tone_is_its_frequency(f_true):
+    rate, rng = 50.0, np.random.default_rng(int(f_true * 100))
+    t = np.arange(200) / rate  # 4 s
+    x = 2.0 * np.sin(2 * np.pi * f_true * t + 0.7) + 0.5 * t + rng.normal(0.0, 0.5, t.size)  # a trend too
+    f = peak_frequency(x, rate, 0.25, 5.0)
+    assert f is not None and abs(f - f_true) < 0.02 * f_true + 0.01
+
+
+def test_a_flat_signal_or_an_empty_band_gives_no_frequency():
+    assert peak_frequency(np.ones(100), 50.0, 0.25, 5.0) is None
+    assert peak_frequency(np.sin(np.arange(100.0)), 50.0, 30.0, 40.0) is None  # above Nyquist
+    assert peak_frequency(np.ones(4), 50.0, 0.25, 5.0) is None
+
+
+def test_the_estimator_waits_for_its_first_history_then_follows_and_forgets_on_reset():
+    band = ToneBand(window_s=4.0, first_s=1.0)
+    est = ToneEstimator(band, 0.002)
+    f_seen = []
+    for k in range(3000):  # 6 s at 500 Hz
+        f_seen.append(est.push(math.sin(2 * math.pi * 2.2 * k * 0.002)))
+    assert all(f is None for f in f_seen[:490])  # 1 s of history first
+    assert f_seen[-1] is not None and abs(f_seen[-1] - 2.2) < 0.02
+    est.push(float("nan"))  # a lost sample changes nothing
+    assert est.f_hz == f_seen[-1]
+    est.reset()
+    assert est.f_hz is None and est.push(1.0) is None
+
+
+def test_the_grid_spans_the_band_in_its_ratio_and_the_nearest_point_is_found_on_a_log_scale():
+    band = ToneBand(low_hz=0.25, high_hz=5.0, grid_ratio=1.02)
+    g = tone_grid(band)
+    assert g[0] == 0.25 and g[-1] >= 5.0 > g[-2]
+    assert np.allclose(g[1:] / g[:-1], 1.02)
+    for f in (0.3, 1.0, 4.99):
+        i = grid_index(g, f)
+        assert all(abs(math.log(g[i] / f)) <= abs(math.log(x / f)) for x in g)
+
+
+@pytest.mark.parametrize(("kwargs", "name"), [({"low_hz": 0.0}, "low_hz"), ({"low_hz": 6.0}, "low_hz < high_hz"),
+                                              ({"first_s": 5.0}, "first_s"), ({"decimate": 0}, "decimate"),
+                                              ({"grid_ratio": 1.0}, "grid_ratio"), ({"every_s": math.nan}, "every_s")])
+def test_bad_bands_are_refused_with_the_value_named(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        ToneBand(**kwargs)
+
+
+def test_bad_tone_values_of_the_node_are_refused_with_the_parameter_named():
+    for bad, name in (({"kalman_tone_rate": [-1.0] * 4}, "tone_rate"),
+                      ({"kalman_tone_rate": [1.0]}, "kalman_tone_rate"),
+                      ({"kalman_tone_band": [5.0, 1.0]}, "high_hz"), ({"kalman_tone_band": [1.0]}, "kalman_tone_band")):
+        with pytest.raises(ValueError, match=name):
+            kalman_tunings(bad, 4)
+
+
+def test_the_tone_model_is_the_continuous_one_integrated_finely():
+    omega = 2 * math.pi * 1.7
+    t = KalmanTuning(sigma_rate=40.0, tone_rate=300.0)
+    ad, bd, qd = extended_model(MU, t, omega)
+    x0, u = np.array([0.3, -1.2, 4.0, 2.0, -5.0]), 2.5
+
+    def f(_t: float, x: np.ndarray) -> list[float]:
+        return [x[1], u / MU + x[2] + x[3], 0.0, x[4], -omega * omega * x[3]]
+
+    sol = solve_ivp(f, (0.0, t.period_s), x0, method="DOP853", rtol=1e-12, atol=1e-14)
+    assert np.allclose(ad @ x0 + bd * u, sol.y[:, -1], rtol=0, atol=1e-11)
+    a = np.zeros((5, 5))
+    a[0, 1] = a[1, 2] = a[1, 3] = a[3, 4] = 1.0
+    a[4, 3] = -omega * omega
+    qc = np.diag([0.0, 0.0, t.sigma_rate ** 2, 0.0, t.tone_rate ** 2])
+    s = np.linspace(0.0, t.period_s, 2001)
+    terms = [expm(a * si) @ qc @ expm(a * si).T for si in s]
+    assert np.allclose(qd, np.trapezoid(np.array(terms), s, axis=0), rtol=1e-6, atol=1e-20)
+
+
+def test_the_tone_model_s_steady_state_gain_is_where_the_time_varying_filter_ends():
+    t = KalmanTuning(sigma_rate=30.0, angle_std=2e-3, speed_std=0.1, tone_rate=300.0)
+    m = kalman_model(MU, t, 2 * math.pi * 2.0)
+    n = m.f.shape[0]
+    p = np.eye(n)
+    for _ in range(30000):
+        k = p @ m.h.T @ np.linalg.inv(m.h @ p @ m.h.T + m.r)
+        p = m.f @ ((np.eye(n) - k @ m.h) @ p) @ m.f.T + m.q
+    assert m.m == 5 and n == 5 + 1 + t.delay_steps
+    assert np.allclose(k, m.k_both, rtol=1e-5, atol=1e-9)
+
+
+def _track(tuning: KalmanTuning, f_sigma: float, seconds: float = 8.0) -> tuple[float, KalmanObserver]:
+    """RMS error of sigma_hat over the last half of a run of a noisy, quantised double integrator
+    qdd = u / mu + sigma with sigma = 10 sin(2 pi f t) + 1, the speed read as the servo gives it."""
+    h, noise = 0.002, STEP
+    steps = round(seconds / h)
+    rng = np.random.default_rng(0)
+    servo = ServoSpeed(1, h, 20.0, 1, noise_std=noise, seed=1)
+    obs = KalmanObserver(GAINS, tuning)
+    q = qd = 0.0
+    servo.reset(np.array([q]))
+    obs.reset(q, 0.0)
+    err = []
+    for k in range(steps):
+        sigma = 10.0 * math.sin(2 * math.pi * f_sigma * k * h) + 1.0
+        u = MU * (-400.0 * q - 40.0 * qd)
+        acc = u / MU + sigma
+        q, qd = q + qd * h + 0.5 * acc * h * h, qd + acc * h
+        v = servo.update(np.array([q]))[0]
+        y = round((q + rng.normal(0.0, noise)) / STEP) * STEP
+        est = obs.propagate(2_000_000, u, 0.0, y, v)
+        if k > steps // 2:
+            err.append(est[2] - sigma)
+    return float(np.sqrt(np.mean(np.square(err)))), obs
+
+
+def test_the_internal_model_tracks_a_sinusoidal_sigma_the_random_walk_lags_at_any_rate():
+    rms_tone, obs = _track(KalmanTuning(sigma_rate=5.0, angle_std=STEP, tone_rate=30.0), 3.1)
+    assert obs.f_hz is not None and abs(obs.f_hz / 3.1 - 1.0) < 0.03  # the grid point found
+    for rate in (5.0, 20.0, 40.0, 80.0):  # the plain filter's best is near 40 here (4 rad/s^2)
+        rms_plain, _ = _track(KalmanTuning(sigma_rate=rate, angle_std=STEP), 3.1)
+        assert rms_tone < 0.25 * rms_plain, (rate, rms_tone, rms_plain)
+
+
+def test_a_new_frequency_changes_the_gains_not_the_state():
+    obs = KalmanObserver(GAINS, KalmanTuning(tone_rate=100.0))
+    obs.reset(0.1, 0.0)
+    before_model, before = obs.model, obs.x
+    i = grid_index(obs.grid, 3.0)
+    obs._at, obs.model = i, obs._tone_model(i)  # what propagate does when the estimate moves
+    assert obs.model is not before_model and np.array_equal(obs.x, before)
+    assert obs._tone_model(i) is obs.model  # each grid point's Riccati equation is solved once
+    assert obs.f_hz == pytest.approx(obs.grid[i])
+
+
+def test_without_a_tone_the_filter_is_the_plain_one():
+    a, b = KalmanObserver(GAINS, KalmanTuning()), KalmanObserver(GAINS, KalmanTuning(tone_rate=0.0))
+    assert a.f_hz is None and a.model.m == 3
+    for obs in (a, b):
+        obs.reset(0.0, 0.0)
+    for k in range(50):
+        assert a.propagate(2_000_000, 1.0, 0.0, 1e-3 * k, 0.1) == b.propagate(2_000_000, 1.0, 0.0, 1e-3 * k, 0.1)
