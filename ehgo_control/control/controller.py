@@ -105,6 +105,10 @@ class EhgoController:
     def reset(self) -> None:
         self._last = None
 
+    def warm(self) -> int:
+        """Solve every internal-model filter's gains ahead (KalmanObserver.warm); how many were solved."""
+        return sum(o.warm() for o in self.observers if isinstance(o, KalmanObserver) and o.tone)
+
     def tone_hz(self) -> list[float | None]:
         """Per joint, the disturbance frequency its internal-model filter is at (Hz); None without one."""
         return [o.f_hz if isinstance(o, KalmanObserver) else None for o in self.observers]

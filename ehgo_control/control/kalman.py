@@ -19,7 +19,8 @@ The gain is the steady-state one of the discrete algebraic Riccati equation
 without a speed reading (NaN, or none sent) takes the angle-only gain of the same model; states lost
 between two samples are bridged by prediction alone.
 
-With tone_rate > 0 the model carries an internal model of a sinusoidal disturbance: sigma = b + r1,
+With tone_rate > 0 the model carries an internal model of a sinusoidal disturbance (the internal-model
+principle, Francis & Wonham, Automatica 1976): sigma = b + r1,
 b' = w_b (the random walk above), r1' = r2, r2' = -omega^2 r1 + w_r (intensity tone_rate^2), so that
 z = (eta1, eta2, b, r1, r2, s_k, ...). omega is the frequency of control.tone's estimate, taken from a
 shadow filter of the plain model (the same noise levels, no tone: its sigma_hat is not shaped by the
@@ -160,12 +161,19 @@ class KalmanObserver:
     at the frequency the shadow filter's sigma_hat shows (module docstring).
     """
 
+    gains: JointGains
+    model: KalmanModel  # the filter's (with a tone: at grid[_at])
+    _shadow: KalmanModel  # the plain model's, whose sigma_hat the tone's frequency comes from
+    _models: dict[int, KalmanModel]  # the tone's, by grid index, solved once each
+
     def __init__(self, gains: JointGains, tuning: KalmanTuning) -> None:
         self.tuning = tuning
         self.tone = tuning.tone_rate > 0.0
         self.grid = tone_grid(tuning.band) if self.tone else np.zeros(0)
         self._estimator = ToneEstimator(tuning.band, tuning.period_s) if self.tone else None
-        self.set_gains(gains)
+        band = tuning.band
+        self._at = grid_index(self.grid, math.sqrt(band.low_hz * band.high_hz)) if self.tone else 0
+        self._build(gains)
         self._z = np.zeros(self.model.f.shape[0])
         self._zs = np.zeros(self._shadow.f.shape[0])
 
@@ -184,16 +192,29 @@ class KalmanObserver:
         return float(z[0]), float(z[1]), float(sigma)
 
     def set_gains(self, gains: JointGains) -> None:
-        """A new mu (the model's input gain): the gains are recomputed, the state kept."""
+        """A new mu (the model's input gain): the gains are recomputed (those of the tone's frequencies as the
+        estimate reaches them), the state kept. Other gains (the law's) leave the filter as it is."""
+        if gains.mu == self.gains.mu:
+            self.gains = gains
+            return
+        self._build(gains)
+
+    def _build(self, gains: JointGains) -> None:
         self.gains = gains
-        self._models: dict[int, KalmanModel] = {}
+        self._models = {}
         if self.tone:
-            band = self.tuning.band
             self._shadow = kalman_model(gains.mu, self.tuning)
-            self._at = grid_index(self.grid, math.sqrt(band.low_hz * band.high_hz))
             self.model = self._tone_model(self._at)
         else:
             self.model = self._shadow = kalman_model(gains.mu, self.tuning)
+
+    def warm(self) -> int:
+        """Solve the gains of every grid frequency now (a node does so before its loop: each takes a few ms,
+        which a wall-clock loop should not spend when the estimate moves); how many were solved."""
+        todo = [i for i in range(len(self.grid)) if i not in self._models]
+        for i in todo:
+            self._tone_model(i)
+        return len(todo)
 
     def _tone_model(self, i: int) -> KalmanModel:
         if i not in self._models:
@@ -205,7 +226,9 @@ class KalmanObserver:
         v = float(speed) if speed is not None and math.isfinite(speed) else 0.0
         if self._estimator is not None:
             self._estimator.reset()
-            self.set_gains(self.gains)
+            band = self.tuning.band
+            self._at = grid_index(self.grid, math.sqrt(band.low_hz * band.high_hz))
+            self.model = self._tone_model(self._at)
         self._z = self._start(self.model, y, v)
         self._zs = self._start(self._shadow, y, v)
         return self.estimates()

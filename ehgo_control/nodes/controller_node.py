@@ -64,6 +64,9 @@ class EhgoControllerNode(Node):
         self.mode = str(self.values["mode"])
         try:
             self.core = cast("Tunable | None", make_controller(self.mode, self.values))
+            warm = getattr(self.core, "warm", None)
+            if callable(warm) and (solved := warm()):  # the internal model's gains, before the loop needs them
+                self.get_logger().info(f"internal model: the gains of {solved} frequencies solved ahead")
             self.mu = mu_of(self.values)  # the input gains in effect (eq. 3), kept with the parameters
         except (GainError, ValueError) as exc:
             raise UserError(f"ehgo_controller: {exc}") from None

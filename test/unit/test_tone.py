@@ -153,6 +153,20 @@ def test_a_new_frequency_changes_the_gains_not_the_state():
     assert obs.f_hz == pytest.approx(obs.grid[i])
 
 
+def test_warming_solves_each_frequency_once_and_a_new_mu_solves_them_again_keeping_the_state():
+    from dataclasses import replace
+
+    obs = KalmanObserver(GAINS, KalmanTuning(tone_rate=100.0, band=ToneBand(low_hz=1.0, high_hz=2.0)))
+    assert obs.warm() == len(obs.grid) - 1 and obs.warm() == 0  # the start point was solved already
+    obs.reset(0.2, 0.0)
+    model, x = obs.model, obs.x
+    obs.set_gains(replace(GAINS, alpha1=30.0))  # the law's gain: the filter unchanged
+    assert obs.model is model
+    obs.set_gains(replace(GAINS, mu=0.5))
+    assert obs.model is not model and not np.allclose(obs.model.g, model.g) and np.array_equal(obs.x, x)
+    assert obs.warm() == len(obs.grid) - 1
+
+
 def test_without_a_tone_the_filter_is_the_plain_one():
     a, b = KalmanObserver(GAINS, KalmanTuning()), KalmanObserver(GAINS, KalmanTuning(tone_rate=0.0))
     assert a.f_hz is None and a.model.m == 3
