@@ -3,8 +3,9 @@
 # on the 24 training twins of config/tuning/train_twins.yaml (seed 7; none of scripts/robustness' twins):
 # config/twins_robust.yaml's filter (study kalman_twins, trial 27) with a tone of rate 100 on joints 1-3 and
 # its sigma rates scaled by 0.3 (the bias now carries only the slow part). Of the nine variants tried there
-# (docs/robustness.md, "The internal model"), it has the lowest worst tool error (1.85 mm worst of 24,
-# against 2.93 for trial 27), at a lower median TV(u) than any other under 2 mm (680/s, against 1467).
+# (docs/robustness.md), it has the lowest worst tool error (1.85 mm worst of 24, against 2.93 for trial 27),
+# at a median TV(u) of 722/s against 1467 (`./scripts/robustness --twins 24 --seed 7`). The wrist keeps its
+# sigma rate (it does not move the tool point).
 # The PID is config/twins_robust.yaml's (study pid_twins, trial 42), unchanged: a sinusoid of unknown
 # frequency is not a thing it is given.
 /**/ehgo_controller:
