@@ -1,5 +1,5 @@
 # The Kalman filter with an internal model of the disturbance (control.kalman, kalman_tone_rate > 0; its
-# frequency estimated online, control.tone), beside the equally informed PID. Picked by hand, not by the tuner,
+# frequency estimated online, control.tone), beside twins_robust.yaml's PID. Picked by hand, not by the tuner,
 # on the 24 training twins of config/tuning/train_twins.yaml (seed 7; none of scripts/robustness' twins):
 # config/twins_robust.yaml's filter (study kalman_twins, trial 27) with a tone of rate 100 on joints 1-3 and
 # its sigma rates scaled by 0.3 (the bias now carries only the slow part). Of the nine variants tried there
