@@ -107,7 +107,7 @@ class EhgoController:
 
     def warm(self) -> int:
         """Solve every internal-model filter's gains ahead (KalmanObserver.warm); how many were solved."""
-        return sum(o.warm() for o in self.observers if isinstance(o, KalmanObserver) and o.tone)
+        return sum(o.warm() for o in self.observers if isinstance(o, KalmanObserver))
 
     def tone_hz(self) -> list[float | None]:
         """Per joint, the disturbance frequency its internal-model filter is at (Hz); None without one."""

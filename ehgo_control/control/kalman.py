@@ -172,7 +172,9 @@ class KalmanObserver:
         self.grid = tone_grid(tuning.band) if self.tone else np.zeros(0)
         self._estimator = ToneEstimator(tuning.band, tuning.period_s) if self.tone else None
         band = tuning.band
-        self._at = grid_index(self.grid, math.sqrt(band.low_hz * band.high_hz)) if self.tone else 0
+        self._home = grid_index(self.grid, math.sqrt(band.low_hz * band.high_hz)) if self.tone else 0
+        self._at = self._home  # the grid point in use
+        self._f_seen: float | None = None  # the estimate it was taken for
         self._build(gains)
         self._z = np.zeros(self.model.f.shape[0])
         self._zs = np.zeros(self._shadow.f.shape[0])
@@ -226,8 +228,7 @@ class KalmanObserver:
         v = float(speed) if speed is not None and math.isfinite(speed) else 0.0
         if self._estimator is not None:
             self._estimator.reset()
-            band = self.tuning.band
-            self._at = grid_index(self.grid, math.sqrt(band.low_hz * band.high_hz))
+            self._at, self._f_seen = self._home, None
             self.model = self._tone_model(self._at)
         self._z = self._start(self.model, y, v)
         self._zs = self._start(self._shadow, y, v)
@@ -250,8 +251,10 @@ class KalmanObserver:
         if self._estimator is not None:
             self._zs = self._step(self._shadow, self._zs, periods, u, y1, speed if use else None)
             f = self._estimator.push(float(self._zs[2]))
-            if f is not None and (i := grid_index(self.grid, f)) != self._at:
-                self._at, self.model = i, self._tone_model(i)
+            if f is not None and f != self._f_seen:  # renewed every every_s, not every sample
+                self._f_seen = f
+                if (i := grid_index(self.grid, f)) != self._at:
+                    self._at, self.model = i, self._tone_model(i)
         return self.estimates()
 
     @staticmethod

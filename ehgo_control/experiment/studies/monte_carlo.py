@@ -82,6 +82,12 @@ class Distributions:
     def twins(self, n: int) -> list[dict[str, Any]]:
         return [self.twin(i) for i in range(n)]
 
+    def with_seed(self, seed: int) -> Distributions:
+        """The same distributions drawn under another seed (twin i from (seed, i))."""
+        if not seed >= 0:
+            raise DistributionError(f"seed must be >= 0, got {seed}")
+        return dataclasses.replace(self, seed=int(seed))
+
     def with_duration(self, duration_s: float) -> Distributions:
         """The same draws run for `duration_s`; shorter than the transient, the second half is scored."""
         if not duration_s > 0.0:

@@ -14,7 +14,6 @@ twins, which `run_experiment --scenario FILE` re-runs through ROS.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import datetime as dt
 import json
 import sys
@@ -228,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.seed is not None:
             if args.seed < 0:
                 raise mc.DistributionError(f"--seed must be >= 0, got {args.seed}")
-            dist = dataclasses.replace(dist, seed=args.seed)
+            dist = dist.with_seed(args.seed)
         if args.twins < 1:
             raise mc.DistributionError(f"--twins must be >= 1, got {args.twins}")
         controllers = _controllers(args.controllers)

@@ -21,7 +21,6 @@ The wrist keeps the base file's gains (it does not move the tool point).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -174,9 +173,9 @@ def twin_entries(twins: Any, path: Path) -> list[tuple[str, dict[str, Any]]]:
         raise TrainingError(f"{path}: twins needs n within 1..10000 and a seed other than the draws' own "
                             f"({dist.seed}: the twins robustness scores), got n {n}, seed {seed}")
     try:
-        drawn = dataclasses.replace(dist, seed=seed).twins(n)
-    except ValueError as exc:  # numpy's: a negative seed
-        raise TrainingError(f"{path}: twins: seed {seed}: {exc}") from None
+        drawn = dist.with_seed(seed).twins(n)
+    except mc.DistributionError as exc:  # a negative seed
+        raise TrainingError(f"{path}: twins: {exc}") from None
     return [(f"twin-{seed}-{i}", sim) for i, sim in enumerate(drawn)]
 
 
