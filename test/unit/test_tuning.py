@@ -14,6 +14,7 @@ from ehgo_control.control.baselines import pid_gains_from
 from ehgo_control.control.controllers import make_controller
 from ehgo_control.control.gain_files import controller_values
 from ehgo_control.control.gains import JointGains, gains_from
+from ehgo_control.experiment.reports import fronts_figure
 from ehgo_control.experiment.run.runner import selected_controller
 from ehgo_control.experiment.studies import tune, tuning
 from qarm_ros.files import config_dir, params_file_values
@@ -59,7 +60,7 @@ def test_a_trial_s_values_are_valid_gains_for_every_space():
             values = tuning.gain_values(controller, params, base)
             gains_from(values)
             pid_gains_from(values)
-            assert make_controller(controller, values) is not None
+            assert make_controller(tuning.MODES.get(controller, controller), values) is not None
             if controller == "cascade":
                 assert values["cascade_ratio"] == space["cascade_ratio"][corner]
     values = tuning.gain_values("ehgo", {"base_joint.bandwidth": 100.0, "shoulder_joint.bandwidth": 50.0,
@@ -235,6 +236,75 @@ def test_compare_pairs_a_variant_with_the_equally_informed_pid(tmp_path, tiny, c
     assert f"study ps, 2 trials, trial {best_p.number}:" in accurate.read_text()
 
 
+@pytest.mark.parametrize(("controller", "gains"), [("kalman", "friction_robust.yaml"), ("tone", "tone_robust.yaml")])
+def test_a_start_point_gives_back_the_gains_it_was_read_from(controller, gains):
+    shipped = controller_values(gains)
+    point = tuning.start_params(controller, shipped)
+    assert set(point) == set(tuning.SPACES[controller])
+    values = tuning.gain_values(controller, point, controller_values("tuned"))
+    for key in ("kalman_angle_std", "kalman_speed_std", "arm_joint.alpha1", "base_joint.alpha2"):
+        assert values[key] == pytest.approx(shipped[key])
+    assert values["kalman_sigma_rate"][:3] == pytest.approx(shipped["kalman_sigma_rate"][:3])
+    if controller == "tone":
+        assert values["kalman_tone_rate"][:3] == pytest.approx(shipped["kalman_tone_rate"][:3])
+    low = tuning.start_params(controller, {**shipped, "kalman_angle_std": 1e-9})  # clipped into the space
+    assert low["angle_std"] == tuning.SPACES[controller]["angle_std"][0]
+    with pytest.raises(tuning.TrainingError, match="pid"):
+        tuning.start_params("pid", shipped)
+
+
+def test_the_constraints_against_an_opponent_are_its_worst_ratios_less_one():
+    mine = {"a": {"ee_error_max_mm": 1.0, "u_tv_per_s": 90.0}, "b": {"ee_error_max_mm": 3.0, "u_tv_per_s": 200.0}}
+    theirs = {"a": {"ee_error_max_mm": 2.0, "u_tv_per_s": 100.0}, "b": {"ee_error_max_mm": 2.0, "u_tv_per_s": 400.0}}
+    assert tuning.against(mine, theirs) == pytest.approx([0.5, -0.1])  # b's error 1.5x theirs, a's TV 0.9x
+    assert max(tuning.against(theirs, theirs)) == pytest.approx(0.0)  # level with them: feasible
+    with pytest.raises(tuning.TrainingError, match="scored on"):
+        tuning.against(mine, {"a": theirs["a"]})
+
+
+def test_a_study_against_a_pid_keeps_to_what_beats_it_in_every_scenario(tmp_path, tiny, capsys):
+    """The internal-model filter (`tone`) tuned against a PID study's pick: each trial's constraints are its
+    worst ratios to that pick's scores, its compromise and --compare --match every take only trials within
+    them, and the file selects the Kalman mode with the trial's tone rate."""
+    assert _tune(tmp_path, "--controller", "pid", "--trials", "2", "--study", "p", "--base", "twins_robust.yaml",
+                 "--out", str(tmp_path / "p.yaml")) == 0
+    assert _tune(tmp_path, "--controller", "tone", "--trials", "3", "--study", "t", "--against", "p",
+                 "--base", "tone_robust.yaml", "--start", "tone_robust.yaml", "--out", str(tmp_path / "t.yaml")) == 0
+    storage = f"sqlite:///{tmp_path / 'studies.db'}"
+    studies = {n: optuna.load_study(study_name=n, storage=storage) for n in ("t", "p")}
+    pid = tune.front_of(studies["p"])["compromise"]
+    assert studies["t"].user_attrs["against"] == ["p", pid.number]
+    assert studies["t"].trials[0].params == tuning.start_params("tone", controller_values("tone_robust.yaml"))
+    theirs = pid.user_attrs["per_scenario"]
+    for trial in studies["t"].trials:
+        mine = trial.user_attrs["per_scenario"]
+        worst = [max(mine[s][m] / theirs[s][m] for s in theirs) - 1.0 for m in ("ee_error_max_mm", "u_tv_per_s")]
+        assert [trial.constraints[k] for k in ("error", "tv")] == pytest.approx(worst)
+    ok = [t for t in studies["t"].trials if max(t.constraints.values()) <= 0.0]
+    assert (tune.front_of(studies["t"])["compromise"] in ok) or not ok
+    gains = tmp_path / "tone.yaml"
+    assert _tune(tmp_path, "--compare", "--match", "every", "--studies", "t", "p", "--write", str(gains),
+                 "--out", str(tmp_path / "cmp")) == 0
+    text = capsys.readouterr().out
+    values = params_file_values(gains, "ehgo_controller")
+    assert values["mode"] == "kalman" and values["pid_use_speed"] is True
+    if ok:
+        best = min(ok, key=lambda t: t.values[0])
+        assert f"in every scenario is trial {best.number}" in text
+        assert values["kalman_tone_rate"][:3] == pytest.approx([best.params["tone_rate"]] * 3)
+    else:
+        assert "No Kalman filter with an internal model front point is that calm" in text
+    assert values["kalman_tone_rate"][3] == 0.0  # the wrist keeps the base's
+    # Resumed against another study, or against one trained on other scenarios: refused.
+    assert _tune(tmp_path, "--controller", "tone", "--trials", "1", "--study", "t", "--against", "t") == 2
+    other = tmp_path / "other.yaml"
+    other.write_text("scenarios: [nominal]\nduration_s: 1.0\ntransient_s: 0.5\n")
+    assert tune.main(["--train", str(other), "--no-progress", "--storage", storage, "--controller", "tone",
+                      "--trials", "1", "--study", "t2", "--against", "p"]) == 2
+    err = capsys.readouterr().err
+    assert "against" in err and "training scenarios are not this study's" in err and err.count("\n") == 2
+
+
 def test_bad_options_are_one_line_errors(tmp_path, tiny, capsys):
     assert _tune(tmp_path, "--trials", "0") == 2
     assert _tune(tmp_path, "--compare", "--studies", "nope", "nada") == 2
@@ -271,7 +341,7 @@ def test_a_drawn_front_and_its_star_share_units(tmp_path):
     trials = [SimpleNamespace(values=p, number=i) for i, p in enumerate(points)]
     front = tuning.pareto(points)
     fronts = {"ehgo": {"all": trials, "points": points, "front": front, "compromise": trials[1]}}
-    ax = tune.draw_fronts(fronts, tmp_path / "fronts.png")
+    ax = fronts_figure.draw_fronts(fronts, tmp_path / "fronts.png")
     assert (tmp_path / "fronts.png").stat().st_size > 0
     cloud, star = (c.get_offsets() for c in ax.collections)
     np.testing.assert_allclose(sorted(map(tuple, cloud)), sorted((tv, mm) for mm, tv in points))
@@ -292,9 +362,9 @@ def test_the_written_file_carries_what_both_studies_bases_knew_and_refuses_two_d
     nominal model they share; two different models are not equally informed."""
     kalman = controller_values(str(config_dir() / "tuning" / "kalman_friction.yaml"))
     pid = controller_values(str(config_dir() / "tuning" / "pid_friction.yaml"))
-    assert tune.informed_values(kalman, pid) == {"pid_use_speed": True, "pid_nominal": True, "kalman_nominal": True,
+    assert tuning.informed_values(kalman, pid) == {"pid_use_speed": True, "pid_nominal": True, "kalman_nominal": True,
                                                  "nominal_model": "nominal_friction.yaml"}
     plain = controller_values(str(config_dir() / "tuning" / "pid_speed.yaml"))
-    assert tune.informed_values(controller_values("tuned"), plain) == {"pid_use_speed": True}
+    assert tuning.informed_values(controller_values("tuned"), plain) == {"pid_use_speed": True}
     with pytest.raises(tuning.TrainingError, match="different nominal models"):
-        tune.informed_values(kalman, {**pid, "nominal_model": "nominal_model.yaml"})
+        tuning.informed_values(kalman, {**pid, "nominal_model": "nominal_model.yaml"})

@@ -21,22 +21,24 @@ import datetime as dt
 import json
 import math
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import optuna
 import yaml
 
-from ehgo_control.control.controllers import FAMILY, FAMILY_NAMES, load_factory, nominal_path
+from ehgo_control.control.controllers import FAMILY_NAMES, load_factory
 from ehgo_control.control.gain_files import controller_values
 from ehgo_control.experiment.reports.docs_blocks import replace_block
+from ehgo_control.experiment.reports.fronts_figure import draw_fronts
 from ehgo_control.experiment.studies import tuning
 from ehgo_control.experiment.studies.cluster import dask_client
 from qarm_ros.files import config_dir
 from qarm_ros.provenance import docs_dir, generated_by
 
 BEGIN, END = "<!-- tuning:begin -->", "<!-- tuning:end -->"
+NAMES = {**FAMILY_NAMES, "tone": "Kalman filter with an internal model"}  # what --compare sets beside a PID
 NODE = "/**/ehgo_controller"
 
 
@@ -46,6 +48,14 @@ def storage_url(study: str, storage: str | None) -> str:
     folder = Path("runs") / "tuning"
     folder.mkdir(parents=True, exist_ok=True)
     return f"sqlite:///{folder / study}.db"
+
+
+CONSTRAINTS = ("error", "tv")  # tuning.against's two, as Optuna trial constraints (TPE favours the feasible)
+
+
+def feasible(trial: optuna.trial.FrozenTrial) -> bool:
+    """Within its constraints against the opponent, if it has any (Optuna: all <= 0)."""
+    return all(v <= 0.0 for v in trial.constraints.values())
 
 
 def open_study(name: str, url: str, seed: int) -> optuna.Study:
@@ -68,13 +78,21 @@ def open_study(name: str, url: str, seed: int) -> optuna.Study:
 
 
 def objective(controller: str, base: dict[str, Any], train: tuning.TrainingSet, client: Any = None,
-              space: dict[str, tuple[float, float]] | None = None) -> Any:
+              space: dict[str, tuple[float, float]] | None = None,
+              opponent: dict[str, dict[str, float]] | None = None) -> Any:
+    """Optuna's objective: the worst-case error and TV(u); with an `opponent`'s scores per scenario, the
+    trial also records its constraints against them (tuning.against)."""
     space = space or tuning.SPACES[controller]
 
     def run(trial: optuna.Trial) -> tuple[float, float]:
         params = {name: trial.suggest_float(name, lo, hi, log=True) for name, (lo, hi) in space.items()}
         result = tuning.evaluate(controller, tuning.gain_values(controller, params, base), train, client)
         trial.set_user_attr("per_scenario", result["per_scenario"])
+        if opponent is not None:
+            bad = not math.isfinite(result["worst_error_mm"])
+            limits = [math.inf] * 2 if bad else tuning.against(result["per_scenario"], opponent)
+            for key, limit in zip(CONSTRAINTS, limits, strict=True):
+                trial.set_constraint(key, limit)
         return result["worst_error_mm"], result["worst_tv_per_s"]
     return run
 
@@ -93,20 +111,25 @@ def run_study(args: argparse.Namespace) -> int:
     else:
         base, space = controller_values(args.base), tuning.SPACES[args.controller]
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    opponent, against = opponent_scores(args.against, args.storage, train.names) if args.against else (None, None)
     url = storage_url(study_name, args.storage)
     study = open_study(study_name, url, args.seed)
     for key, value in (("controller", controller), ("base", args.controller_class or args.base),
-                       ("train", train.source), ("scenarios", train.names), ("duration_s", train.duration_s)):
+                       ("train", train.source), ("scenarios", train.names), ("duration_s", train.duration_s),
+                       ("against", against)):
         if key not in study.user_attrs:
             study.set_user_attr(key, value)
-    if study.user_attrs["controller"] != controller:
-        raise tuning.TrainingError(f"study {study_name} tunes {study.user_attrs['controller']}, not {controller}")
+    for key, value in (("controller", controller), ("against", against)):
+        if study.user_attrs.get(key) != value:
+            raise tuning.TrainingError(f"study {study_name} has {key} {study.user_attrs.get(key)}, not {value}")
     before = len(study.trials)
     print(f"tune: study {study_name} ({controller}, {before} trials so far), {args.trials} more trials"
           + (f" or {args.timeout:g} s" if args.timeout else "") + f", {len(train.names)} scenarios x "
           f"{train.duration_s:g} s each; storage {url}", flush=True)
+    for start in args.start or []:  # first in the queue; a point the study has already tried is skipped
+        study.enqueue_trial(tuning.start_params(controller, controller_values(start)), skip_if_exists=True)
     with dask_client(args.workers, args.scheduler) as client:
-        study.optimize(objective(controller, base, train, client, space), n_trials=args.trials,
+        study.optimize(objective(controller, base, train, client, space, opponent), n_trials=args.trials,
                        timeout=args.timeout, show_progress_bar=not args.no_progress)
     pick = (front := front_of(study))["compromise"]
     out = Path(args.out or Path("runs") / "tuning" / f"{study_name}_best.yaml")
@@ -124,15 +147,28 @@ def run_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def opponent_scores(name: str, storage: str | None, names: Sequence[str]) -> tuple[dict[str, Any], list[Any]]:
+    """The per-scenario scores of study `name`'s best compromise, which must have the same training
+    scenarios; and [name, trial number], stored with the study tuned against it."""
+    study = optuna.load_study(study_name=name, storage=storage_url(name, storage))
+    if list(study.user_attrs.get("scenarios", [])) != list(names):
+        raise tuning.TrainingError(f"--against {name}: its training scenarios are not this study's")
+    pick = front_of(study)["compromise"]
+    return pick.user_attrs["per_scenario"], [name, pick.number]
+
+
 def front_of(study: optuna.Study) -> dict[str, Any]:
+    """Every finished trial, the front and its best compromise: of the feasible trials when there are any."""
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE
             and all(math.isfinite(v) for v in t.values)]
     if not done:
         raise tuning.TrainingError(f"study {study.study_name} has no finished trial")
     points = [(t.values[0], t.values[1]) for t in done]
     idx = tuning.pareto(points)
+    ok = [i for i in range(len(done)) if feasible(done[i])] or list(range(len(done)))
+    sub = [points[i] for i in ok]
     return {"all": done, "trials": [done[i] for i in idx], "points": points, "front": idx,
-            "compromise": done[tuning.best_compromise(points, idx)]}
+            "compromise": done[ok[tuning.best_compromise(sub, tuning.pareto(sub))]]}
 
 
 def write_gains(path: Path, picks: dict[str, tuple[optuna.Study, Any]], base_file: str = "tuned",
@@ -141,7 +177,7 @@ def write_gains(path: Path, picks: dict[str, tuple[optuna.Study, Any]], base_fil
     PID was tuned knowing (`informed`: its base's pid_use_speed, pid_nominal, nominal_model), and the `mode`
     of the first pick (the variant the file selects; the PID's gains beside it serve --controller pid)."""
     values = controller_values(base_file)
-    values.update({k: v for k, v in (informed or {}).items() if k in INFORMED})
+    values.update({k: v for k, v in (informed or {}).items() if k in tuning.INFORMED})
     header = ["# Gains tuned by ./scripts/tune (Optuna, experiment/tuning.py) for every training scenario at",
               "# once: objectives, the worst case over the scenarios of the max tool error and of the total",
               f"# variation of u per second. Base: {base_file}; the wrist keeps the base's gains.",
@@ -152,64 +188,11 @@ def write_gains(path: Path, picks: dict[str, tuple[optuna.Study, Any]], base_fil
                       f"worst tool error {trial.values[0]:.2f} mm, worst TV(u) {trial.values[1]:.0f}/s over "
                       f"{', '.join(study.user_attrs.get('scenarios', []))}")
         header.append(f"#   {controller} params: " + ", ".join(f"{k} {v:.4g}" for k, v in trial.params.items()))
-    values["mode"] = next(iter(picks))
+    values["mode"] = tuning.MODES.get(first := next(iter(picks)), first)
     params = {k: (round(v, 10) if isinstance(v, float) else v) for k, v in values.items()}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(header) + "\n" + yaml.safe_dump({NODE: {"ros__parameters": params}},
                                                                sort_keys=False))
-
-
-INFORMED = ("kalman_nominal", "pid_use_speed", "pid_nominal", "nominal_model")
-
-
-def informed_values(observer: Mapping[str, Any], pid: Mapping[str, Any]) -> dict[str, Any]:
-    """What the two studies' bases told their controllers beyond the gains (INFORMED): the observer's
-    kalman_nominal, the PID's pid_use_speed and pid_nominal, and the nominal model that both of them use.
-    Refused (TrainingError) when both use a nominal model and name different files: not equally informed."""
-    uses = {"observer": bool(observer.get("kalman_nominal")) or observer.get("mode") == "model",
-            "pid": bool(pid.get("pid_nominal"))}
-    names = {side: str(v.get("nominal_model", "")) for side, v in (("observer", observer), ("pid", pid))}
-    if all(uses.values()) and nominal_path(names["observer"]).resolve() != nominal_path(names["pid"]).resolve():
-        raise tuning.TrainingError(f"the two studies' bases name different nominal models: {names}")
-    out = {k: pid[k] for k in ("pid_use_speed", "pid_nominal") if k in pid}
-    if observer.get("kalman_nominal"):
-        out["kalman_nominal"] = True
-    model = names["observer"] if uses["observer"] else names["pid"] if uses["pid"] else ""
-    if model:
-        out["nominal_model"] = model
-    return out
-
-
-def plot_xy(values: Sequence[float]) -> tuple[float, float]:
-    """A trial's objectives (tool error mm, TV of u 1/s) as the fronts figure's point: (TV, error)."""
-    return float(values[1]), float(values[0])
-
-
-def draw_fronts(fronts: dict[str, dict[str, Any]], path: Path, marks: dict[str, Any] | None = None) -> Any:
-    """Every trial, each front and the gains written (a star), all through plot_xy; returns the figure's axes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 5))
-    for k, (controller, f) in enumerate(fronts.items()):
-        colour = f"C{k}"
-        xs, ys = zip(*(plot_xy(p) for p in f["points"]), strict=True)
-        ax.scatter(xs, ys, s=8, color=colour, alpha=0.25)
-        fx, fy = zip(*sorted(plot_xy(f["points"][i]) for i in f["front"]), strict=True)
-        ax.step(fx, fy, where="post", color=colour, lw=1.5, label=f"{controller}: front of {len(f['all'])} trials")
-        mark = (marks or {}).get(controller, f["compromise"])
-        sx, sy = plot_xy(mark.values)
-        ax.scatter([sx], [sy], s=80, marker="*", color=colour, edgecolor="k", zorder=5)
-    ax.set(xscale="log", yscale="log", xlabel="worst-case total variation of u (1/s)",
-           ylabel="worst-case max tool error (mm)", title="Tuned fronts (star: the gains written)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return ax
 
 
 def compare(args: argparse.Namespace) -> int:
@@ -220,8 +203,9 @@ def compare(args: argparse.Namespace) -> int:
         study = optuna.load_study(study_name=name, storage=storage_url(name, args.storage))
         studies[study.user_attrs["controller"]] = study
     family = [c for c in studies if c != "pid"]
-    if "pid" not in studies or len(family) != 1 or family[0] not in FAMILY:
-        raise tuning.TrainingError(f"--compare needs one study of {FAMILY} and one pid study, got {sorted(studies)}")
+    if "pid" not in studies or len(family) != 1 or family[0] not in NAMES:
+        raise tuning.TrainingError(f"--compare needs one study of {sorted(NAMES)} and one pid study, "
+                                   f"got {sorted(studies)}")
     observer = family[0]
     studies = {"ehgo": studies[observer], "pid": studies["pid"]}  # the family's study under the EHGO's key
     fronts = {c: front_of(s) for c, s in studies.items()}
@@ -229,15 +213,20 @@ def compare(args: argparse.Namespace) -> int:
     e = fronts["ehgo"]
     if args.match == "accurate":  # each family's most accurate trial, no effort matched
         pid, idx = min(fronts["pid"]["all"], key=lambda t: t.values[0]), min(e["front"], key=lambda i: e["points"][i])
-    elif args.match == "every":
-        idx = tuning.at_effort_everywhere([t.values[0] for t in e["all"]], [tv_by_scenario(t) for t in e["all"]],
-                                          tv_by_scenario(pid))
+    elif args.match == "every":  # of a study tuned against this PID's pick, only its feasible trials
+        against = studies["ehgo"].user_attrs.get("against")
+        if against and against != [studies["pid"].study_name, pid.number]:
+            raise tuning.TrainingError(f"study {studies['ehgo'].study_name} was tuned against {against}, not this PID")
+        pool = [t for t in e["all"] if feasible(t)]
+        k = tuning.at_effort_everywhere([t.values[0] for t in pool], [tv_by_scenario(t) for t in pool],
+                                        tv_by_scenario(pid))
+        idx = None if k is None else e["all"].index(pool[k])
     else:
         idx = tuning.at_effort(e["points"], e["front"], pid.values[1])
     ehgo = e["all"][idx] if idx is not None else e["all"][min(e["front"], key=lambda i: e["points"][i][1])]
     matched = idx is not None and args.match != "accurate"
     rows = verdict_rows(ehgo, pid)
-    text = verdict_text(studies, ehgo, pid, rows, matched, FAMILY_NAMES[observer], args.match)
+    text = verdict_text(studies, ehgo, pid, rows, matched, NAMES[observer], args.match)
     print(text)
     out = Path(args.out or Path("runs") / "tuning")
     out.mkdir(parents=True, exist_ok=True)
@@ -249,7 +238,7 @@ def compare(args: argparse.Namespace) -> int:
     if args.write:
         bases = [controller_values(str(studies[c].user_attrs.get("base", "tuned"))) for c in ("ehgo", "pid")]
         write_gains(Path(args.write), {observer: (studies["ehgo"], ehgo), "pid": (studies["pid"], pid)},
-                    informed=informed_values(*bases))
+                    informed=tuning.informed_values(*bases))
         print(f"gains written: {args.write} (--gains {args.write}; both controllers)")
     if args.update_docs:
         docs = docs_dir()
@@ -320,6 +309,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="tune your own controller (batch protocol): its factory, called with the trial's keywords")
     ap.add_argument("--space", type=Path, default=None,
                     help="with --controller-class: YAML of keyword -> [low, high] (log-uniform)")
+    ap.add_argument("--against", default=None, metavar="STUDY", help="constrain the trials to at or below this "
+                    "study's best compromise in tool error and TV(u) in every training scenario (tuning.against)")
+    ap.add_argument("--start", nargs="+", default=None, metavar="GAINS", help="kalman, tone: gain sets the "
+                    "study tries first (tuning.start_params)")
     ap.add_argument("--base", default="tuned", help="gain set the tuned gains replace (default tuned)")
     ap.add_argument("--out", default=None, help="gains file to write (default runs/tuning/<study>_best.yaml); "
                                                 "with --compare, the folder of the figure")

@@ -14,6 +14,9 @@ Search spaces (one trial = one dict of these names):
   Hurwitz for every rho > 0. rho < 1 makes the sigma estimate slower than the velocity's.
 - Cascade ESO: the EHGO's space for its level 1 (bandwidth, rho, alpha1, alpha2), and the ratio of
   level 2's bandwidth to level 1's (observer.CascadeEso).
+- Kalman filter with an internal model of the disturbance (`tone`, mode kalman): the filter's space and one
+  tone_rate for joints 1-3 (control.kalman, control.tone); sigma's rate may go lower, as the tone carries
+  the sinusoid.
 - PID: the bandwidth omega_k per arm joint and one ratio kappa for the integral pole,
   error poles (s + omega)^2 (s + kappa omega), and the derivative filter.
 The wrist keeps the base file's gains (it does not move the tool point).
@@ -28,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from ehgo_control import scenarios
-from ehgo_control.control.controllers import KALMAN_DEFAULTS
+from ehgo_control.control.controllers import KALMAN_DEFAULTS, nominal_path
 from ehgo_control.experiment.studies import monte_carlo as mc
 from qarm_ros.files import config_file, key_text, yaml_mapping
 from qarm_sim.specs import ARM_JOINTS
@@ -48,9 +51,12 @@ SPACES: dict[str, dict[str, tuple[float, float]]] = {
     # levels it assumes; the law's poles as the EHGO's
     "kalman": {**{f"{j}.sigma_rate": (5.0, 2000.0) for j in ARM}, "angle_std": (1e-5, 1e-2),
                "speed_std": (1e-3, 2.0), "alpha1": (5.0, 60.0), "alpha2": (5.0, 60.0)},
+    "tone": {**{f"{j}.sigma_rate": (1.0, 500.0) for j in ARM}, "angle_std": (1e-4, 1e-2),
+             "speed_std": (1e-3, 0.5), "alpha1": (5.0, 60.0), "alpha2": (5.0, 60.0), "tone_rate": (10.0, 1000.0)},
     "pid": {**{f"{j}.bandwidth": (5.0, 60.0) for j in ARM}, "integral_ratio": (0.05, 1.0),
             "filter_rad_s": (40.0, 400.0)},
 }
+MODES = {"tone": "kalman"}  # a space's controller mode where the two names differ
 TRAIN_KEYS = {"scenarios", "noisy", "twins", "duration_s", "transient_s"}
 TRAIN_SEED = 1  # the noise seed of a `noisy` entry, as the shipped noisy scenario's (encoder-noise); the noise
 # study draws others
@@ -104,7 +110,10 @@ def gain_values(controller: str, params: Mapping[str, float], base: Mapping[str,
             out.update({f"{j}.epsilon": 1.0 / float(params[f"{j}.bandwidth"]), f"{j}.gamma1": g1,
                         f"{j}.gamma2": g2, f"{j}.gamma3": g3, f"{j}.alpha1": float(params["alpha1"]),
                         f"{j}.alpha2": float(params["alpha2"])})
-    elif controller == "kalman":
+    elif controller in ("kalman", "tone"):
+        if controller == "tone":
+            tones = list(out.get("kalman_tone_rate", KALMAN_DEFAULTS["kalman_tone_rate"]))
+            out["kalman_tone_rate"] = [float(params["tone_rate"])] * len(ARM) + tones[len(ARM):]
         rates = list(out.get("kalman_sigma_rate", KALMAN_DEFAULTS["kalman_sigma_rate"]))
         for k, j in enumerate(ARM):
             rates[k] = float(params[f"{j}.sigma_rate"])
@@ -119,6 +128,20 @@ def gain_values(controller: str, params: Mapping[str, float], base: Mapping[str,
     else:
         raise ValueError(f"tuning covers {sorted(SPACES)}, not {controller!r}")
     return out
+
+
+def start_params(controller: str, values: Mapping[str, Any]) -> dict[str, float]:
+    """The inverse of gain_values for the Kalman spaces: a gain set's point in `controller`'s space, clipped
+    to its bounds, for a study to start from (scripts/tune --start)."""
+    if controller not in ("kalman", "tone"):
+        raise TrainingError(f"--start covers the kalman and tone spaces, not {controller!r}")
+    v = {**KALMAN_DEFAULTS, **values}
+    point = {f"{j}.sigma_rate": float(v["kalman_sigma_rate"][k]) for k, j in enumerate(ARM)}
+    point.update(angle_std=float(v["kalman_angle_std"]), speed_std=float(v["kalman_speed_std"]),
+                 alpha1=float(v[f"{ARM[0]}.alpha1"]), alpha2=float(v[f"{ARM[0]}.alpha2"]))
+    if controller == "tone":
+        point["tone_rate"] = float(v["kalman_tone_rate"][0])
+    return {k: min(max(x, SPACES[controller][k][0]), SPACES[controller][k][1]) for k, x in point.items()}
 
 
 @dataclass
@@ -206,6 +229,7 @@ def evaluate(controller: str, values: Mapping[str, Any], train: TrainingSet, cli
     reference = mc.reference_for(train.duration_s)
     claims: dict[str, float] = {}
     rest = (train.duration_s, train.transient_s, claims, reference)
+    controller = MODES.get(controller, controller)
     if client is None:
         scores, _elapsed = mc.run_chunk(controller, values, train.sims, *rest)
     else:
@@ -220,6 +244,39 @@ def evaluate(controller: str, values: Mapping[str, Any], train: TrainingSet, cli
     if not (math.isfinite(worst_err) and math.isfinite(worst_tv)):
         worst_err, worst_tv = math.inf, math.inf
     return {"per_scenario": per, "worst_error_mm": worst_err, "worst_tv_per_s": worst_tv}
+
+
+def against(per: Mapping[str, Mapping[str, float]], opponent: Mapping[str, Mapping[str, float]]) -> list[float]:
+    """Issue 26's target on the training set as two constraints (feasible when <= 0): the worst ratio over the
+    scenarios of the tool error to the opponent's, less 1, and of TV(u) to the opponent's, less 1. Feasible:
+    at or below the opponent's error in every scenario, at no more TV(u). `per` and `opponent` are
+    evaluate()'s per_scenario of the same training set."""
+    if set(per) != set(opponent):
+        raise TrainingError(f"the opponent was scored on {sorted(opponent)}, not on {sorted(per)}")
+    ratio = {k: max(per[s][m] / max(opponent[s][m], 1e-12) for s in per) for k, m in
+             (("error", "ee_error_max_mm"), ("tv", "u_tv_per_s"))}
+    return [ratio["error"] - 1.0, ratio["tv"] - 1.0]
+
+
+INFORMED = ("kalman_nominal", "pid_use_speed", "pid_nominal", "nominal_model")
+
+
+def informed_values(observer: Mapping[str, Any], pid: Mapping[str, Any]) -> dict[str, Any]:
+    """What the two studies' bases told their controllers beyond the gains (INFORMED): the observer's
+    kalman_nominal, the PID's pid_use_speed and pid_nominal, and the nominal model that both of them use.
+    Refused (TrainingError) when both use a nominal model and name different files: not equally informed."""
+    uses = {"observer": bool(observer.get("kalman_nominal")) or observer.get("mode") == "model",
+            "pid": bool(pid.get("pid_nominal"))}
+    names = {side: str(v.get("nominal_model", "")) for side, v in (("observer", observer), ("pid", pid))}
+    if all(uses.values()) and nominal_path(names["observer"]).resolve() != nominal_path(names["pid"]).resolve():
+        raise TrainingError(f"the two studies' bases name different nominal models: {names}")
+    out = {k: pid[k] for k in ("pid_use_speed", "pid_nominal") if k in pid}
+    if observer.get("kalman_nominal"):
+        out["kalman_nominal"] = True
+    model = names["observer"] if uses["observer"] else names["pid"] if uses["pid"] else ""
+    if model:
+        out["nominal_model"] = model
+    return out
 
 
 def pareto(points: Sequence[tuple[float, float]]) -> list[int]:
