@@ -55,9 +55,11 @@ def test_run_experiment_runs_it_and_batch_mode_gives_the_same_run_bit_for_bit(tm
 
 
 def test_a_controller_that_never_answers_is_named_in_the_error(tmp_path):
+    # 20 s for the graph: the sim and the recorder must be up by then on a slow, busy machine (failed once
+    # at 8 s beside a Dask tuning test), so that the controller is what is missing.
     idle = tmp_path / "idle.py"
     idle.write_text("import time\nwhile True:\n    time.sleep(1)\n")
-    res = subprocess.run([str(REPO / "scripts" / "run_experiment"), "--duration", "1", "--graph-timeout", "8",
+    res = subprocess.run([str(REPO / "scripts" / "run_experiment"), "--duration", "1", "--graph-timeout", "20",
                           "--controller-exe",
                           f"{sys.executable} {idle}", "--out", str(tmp_path / "run"), "--no-progress"],
                          capture_output=True, text=True, timeout=300)

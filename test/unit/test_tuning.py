@@ -292,8 +292,9 @@ def test_a_study_against_a_pid_keeps_to_what_beats_it_in_every_scenario(tmp_path
         best = min(ok, key=lambda t: t.values[0])
         assert f"in every scenario is trial {best.number}" in text
         assert values["kalman_tone_rate"][:3] == pytest.approx([best.params["tone_rate"]] * 3)
-    else:
-        assert "No Kalman filter with an internal model front point is that calm" in text
+    else:  # the nearest miss: the least violation, as Optuna sums it
+        near = min(studies["t"].trials, key=lambda t: sum(max(v, 0.0) for v in t.constraints.values()))
+        assert f"the nearest (trial {near.number}) is shown: at worst {1 + near.constraints['error']:.2f}x" in text
     assert values["kalman_tone_rate"][3] == 0.0  # the wrist keeps the base's
     # Resumed against another study, or against one trained on other scenarios: refused.
     assert _tune(tmp_path, "--controller", "tone", "--trials", "1", "--study", "t", "--against", "t") == 2

@@ -210,11 +210,10 @@ def compare(args: argparse.Namespace) -> int:
     studies = {"ehgo": studies[observer], "pid": studies["pid"]}  # the family's study under the EHGO's key
     fronts = {c: front_of(s) for c, s in studies.items()}
     pid = fronts["pid"]["compromise"]
-    e = fronts["ehgo"]
+    e, against = fronts["ehgo"], studies["ehgo"].user_attrs.get("against")
     if args.match == "accurate":  # each family's most accurate trial, no effort matched
         pid, idx = min(fronts["pid"]["all"], key=lambda t: t.values[0]), min(e["front"], key=lambda i: e["points"][i])
     elif args.match == "every":  # of a study tuned against this PID's pick, only its feasible trials
-        against = studies["ehgo"].user_attrs.get("against")
         if against and against != [studies["pid"].study_name, pid.number]:
             raise tuning.TrainingError(f"study {studies['ehgo'].study_name} was tuned against {against}, not this PID")
         pool = [t for t in e["all"] if feasible(t)]
@@ -224,9 +223,16 @@ def compare(args: argparse.Namespace) -> int:
     else:
         idx = tuning.at_effort(e["points"], e["front"], pid.values[1])
     ehgo = e["all"][idx] if idx is not None else e["all"][min(e["front"], key=lambda i: e["points"][i][1])]
+    miss = None
+    if idx is None and args.match == "every" and against:  # none within: the nearest miss, and by how much
+        ehgo = min(e["all"], key=lambda t: sum(max(v, 0.0) for v in t.constraints.values()))
+        miss = (f"No {NAMES[observer]} trial is at or below the PID's tool error at no more TV(u) in every scenario "
+                f"(it was tuned against it); the nearest (trial {ehgo.number}) is shown: at worst "
+                f"{1 + ehgo.constraints['error']:.2f}x the PID's error and "
+                f"{1 + ehgo.constraints['tv']:.2f}x its TV(u).")
     matched = idx is not None and args.match != "accurate"
     rows = verdict_rows(ehgo, pid)
-    text = verdict_text(studies, ehgo, pid, rows, matched, NAMES[observer], args.match)
+    text = verdict_text(studies, ehgo, pid, rows, matched, NAMES[observer], args.match, miss)
     print(text)
     out = Path(args.out or Path("runs") / "tuning")
     out.mkdir(parents=True, exist_ok=True)
@@ -264,7 +270,7 @@ def verdict_rows(ehgo: Any, pid: Any) -> list[dict[str, Any]]:
 
 
 def verdict_text(studies: dict[str, optuna.Study], ehgo: Any, pid: Any, rows: Sequence[dict[str, Any]],
-                 matched: bool, name: str = "EHGO", match: str = "worst") -> str:
+                 matched: bool, name: str = "EHGO", match: str = "worst", miss: str | None = None) -> str:
     behind, calmer = tuning.head_to_head([(r["ehgo_mm"], r["pid_mm"], r["ehgo_tv"], r["pid_tv"]) for r in rows])
     wins = len(rows) - len(behind)
     head = [f"{generated_by('./scripts/tune --compare')} from studies {studies['ehgo'].study_name} "
@@ -278,7 +284,7 @@ def verdict_text(studies: dict[str, optuna.Study], ehgo: Any, pid: Any, rows: Se
                 f"The {name}'s most accurate trial with a TV(u) no higher than the PID's in every scenario is trial "
                 f"{ehgo.number} (worst-case TV(u) {ehgo.values[1]:.0f}/s)." if matched and match == "every" else
                 f"The {name}'s most accurate front point within that effort is trial {ehgo.number} "
-                f"(worst-case TV(u) {ehgo.values[1]:.0f}/s)." if matched else
+                f"(worst-case TV(u) {ehgo.values[1]:.0f}/s)." if matched else miss if miss else
                 f"No {name} front point is that calm; the calmest (trial {ehgo.number}, {ehgo.values[1]:.0f}/s) "
                 "is shown."), "",
             f"| scenario | {name} tool error (mm) | PID tool error (mm) | {name} TV(u) (1/s) | PID TV(u) (1/s) |",
