@@ -112,3 +112,21 @@ def test_the_performance_tables_are_written_from_the_committed_benchmark_records
     if writer == "write_table":
         assert benchmark_report.performance_table(record["results"]) in page
     assert page == (REPO / "docs" / "performance.md").read_text()  # the committed page is that file's table
+
+
+def test_every_page_and_figure_the_docs_link_is_in_the_repository():
+    """What a fresh clone has: each relative link of README.md and docs/*.md names a file git tracks."""
+    import subprocess  # only this test asks git
+
+    tracked = set(subprocess.run(["git", "ls-files"], cwd=REPO, capture_output=True, text=True,
+                                 check=True).stdout.splitlines()) if (REPO / ".git").exists() else None
+    missing = []
+    for page in [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]:
+        for target in re.findall(r"\]\(([^)#\s]+)", page.read_text()):
+            if re.match(r"[a-z]+:", target):
+                continue
+            path = (page.parent / target).resolve()
+            rel = path.relative_to(REPO.resolve()).as_posix() if path.is_relative_to(REPO.resolve()) else None
+            if not path.exists() or (tracked is not None and rel is not None and path.is_file() and rel not in tracked):
+                missing.append(f"{page.name}: {target}")
+    assert not missing, missing

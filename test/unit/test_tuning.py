@@ -304,6 +304,8 @@ def test_a_study_against_a_pid_keeps_to_what_beats_it_in_every_scenario(tmp_path
                       "--trials", "1", "--study", "t2", "--against", "p"]) == 2
     err = capsys.readouterr().err
     assert "against" in err and "training scenarios are not this study's" in err and err.count("\n") == 2
+    assert _tune(tmp_path, "--controller", "tone", "--trials", "1", "--study", "t3", "--against", "nosuch") == 2
+    assert "--against nosuch: no such study in sqlite:///" in capsys.readouterr().err
 
 
 def test_bad_options_are_one_line_errors(tmp_path, tiny, capsys):

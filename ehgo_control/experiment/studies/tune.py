@@ -40,6 +40,7 @@ from qarm_ros.provenance import docs_dir, generated_by
 BEGIN, END = "<!-- tuning:begin -->", "<!-- tuning:end -->"
 NAMES = {**FAMILY_NAMES, "tone": "Kalman filter with an internal model"}  # what --compare sets beside a PID
 NODE = "/**/ehgo_controller"
+CONSTRAINTS = ("error", "tv")  # tuning.against's two, as Optuna trial constraints (TPE favours the feasible)
 
 
 def storage_url(study: str, storage: str | None) -> str:
@@ -48,9 +49,6 @@ def storage_url(study: str, storage: str | None) -> str:
     folder = Path("runs") / "tuning"
     folder.mkdir(parents=True, exist_ok=True)
     return f"sqlite:///{folder / study}.db"
-
-
-CONSTRAINTS = ("error", "tv")  # tuning.against's two, as Optuna trial constraints (TPE favours the feasible)
 
 
 def feasible(trial: optuna.trial.FrozenTrial) -> bool:
@@ -150,7 +148,10 @@ def run_study(args: argparse.Namespace) -> int:
 def opponent_scores(name: str, storage: str | None, names: Sequence[str]) -> tuple[dict[str, Any], list[Any]]:
     """The per-scenario scores of study `name`'s best compromise, which must have the same training
     scenarios; and [name, trial number], stored with the study tuned against it."""
-    study = optuna.load_study(study_name=name, storage=storage_url(name, storage))
+    try:
+        study = optuna.load_study(study_name=name, storage=(url := storage_url(name, storage)))
+    except KeyError:
+        raise tuning.TrainingError(f"--against {name}: no such study in {url}") from None
     if list(study.user_attrs.get("scenarios", [])) != list(names):
         raise tuning.TrainingError(f"--against {name}: its training scenarios are not this study's")
     pick = front_of(study)["compromise"]
