@@ -24,7 +24,11 @@ principle, Francis & Wonham, Automatica 1976): sigma = b + r1,
 b' = w_b (the random walk above), r1' = r2, r2' = -omega^2 r1 + w_r (intensity tone_rate^2), so that
 z = (eta1, eta2, b, r1, r2, s_k, ...). omega is the frequency of control.tone's estimate, taken from a
 shadow filter of the plain model (the same noise levels, no tone: its sigma_hat is not shaped by the
-omega it feeds), and the gains are those of the nearest point of tone_grid.
+omega it feeds), and the gains are those of the nearest point of tone_grid. With a detection gate
+(band.gate > 1, control.tone) the oscillator is switched in only while the shadow's periodogram shows a
+tone: until then the estimates are the shadow's, and the internal-model state is held at the shadow's
+(b = its sigma, r1 = r2 = 0), so that the hand-over is bumpless; when the tone is lost the shadow's
+estimates take over again.
 """
 
 from __future__ import annotations
@@ -185,8 +189,13 @@ class KalmanObserver:
 
     @property
     def f_hz(self) -> float | None:
-        """The tone's frequency the gains are at (Hz); None without a tone."""
-        return float(self.grid[self._at]) if self.tone else None
+        """The tone's frequency the gains are at (Hz); None without a tone, or while the gate holds it out."""
+        return float(self.grid[self._at]) if self.tone_on else None
+
+    @property
+    def tone_on(self) -> bool:
+        """Whether the internal model is in (a tone, not held out by the detection gate)."""
+        return self._estimator is not None and self._estimator.present
 
     def estimates(self) -> tuple[float, float, float]:
         z = self._z
@@ -246,16 +255,27 @@ class KalmanObserver:
         """Advance over a gap of h_ns (whole periods: the ones missed by prediction alone) and take y1
         and the speed reading; u held. y0 is not used (the filter keeps its own angle)."""
         periods = max(1, round(h_ns * 1e-9 / self.tuning.period_s))
-        use = self.tuning.use_speed and speed is not None and math.isfinite(speed)
-        self._z = self._step(self.model, self._z, periods, u, y1, speed if use else None)
-        if self._estimator is not None:
-            self._zs = self._step(self._shadow, self._zs, periods, u, y1, speed if use else None)
-            f = self._estimator.push(float(self._zs[2]))
-            if f is not None and f != self._f_seen:  # renewed every every_s, not every sample
-                self._f_seen = f
-                if (i := grid_index(self.grid, f)) != self._at:
-                    self._at, self.model = i, self._tone_model(i)
+        read = speed if self.tuning.use_speed and speed is not None and math.isfinite(speed) else None
+        if self._estimator is None:
+            self._z = self._step(self.model, self._z, periods, u, y1, read)
+            return self.estimates()
+        was_on = self._estimator.present
+        if was_on:
+            self._z = self._step(self.model, self._z, periods, u, y1, read)
+        self._zs = self._step(self._shadow, self._zs, periods, u, y1, read)
+        f = self._estimator.push(float(self._zs[2]))
+        if f is not None and f != self._f_seen:  # renewed every every_s, not every sample
+            self._f_seen = f
+            if (i := grid_index(self.grid, f)) != self._at:
+                self._at, self.model = i, self._tone_model(i)
+        if not (was_on and self._estimator.present):  # held, or just let in: from the shadow's state now
+            self._z = self._held(self._zs)
         return self.estimates()
+
+    @staticmethod
+    def _held(zs: Vec) -> Vec:
+        """The internal-model state that the shadow's state stands for: b = its sigma, no tone yet."""
+        return np.concatenate([zs[:3], np.zeros(2), zs[3:]])
 
     @staticmethod
     def _step(m: KalmanModel, z: Vec, periods: int, u: float, y1: float, speed: float | None) -> Vec:

@@ -9,6 +9,17 @@ magnitudes of the peak and its neighbours. The signal is averaged over blocks of
 first (a boxcar before the decimation), its linear trend removed (the slow part belongs to the bias)
 and Hann-windowed. The filter's gains are then taken on a logarithmic grid of frequencies
 (`tone_grid`), so that each grid point's Riccati equation is solved once.
+
+Whether a tone is there at all is a detection test on the same periodogram: the peak's power against
+the floor around it, in the spirit of Fisher's g test for a periodic component (Fisher, Proc. R. Soc. A
+1929). The floor is the median power of the bins 3 to 8 natural resolutions (1 / the window) from the
+peak: beyond the Hann window's main lobe, and local, because sigma_hat's noise is not white (a filter's
+estimate of a derivative has a floor that rises with frequency, which a band-wide median would take for
+a tone at the band's top). Where the largest bin of the band widened by a resolution lies more than a
+quarter of one outside the band, the band holds the flank of something outside it (a slow trend, the
+trajectory's own fundamental), not a tone: its prominence is 0. The tone is declared present when the
+prominence reaches `gate`, and absent again when it falls below gate / 2 (the hysteresis keeps the
+filter from chattering at the threshold). A gate <= 1 leaves the tone always in.
 """
 
 from __future__ import annotations
@@ -34,6 +45,7 @@ class ToneBand:
     every_s: float = 0.1  # how often the estimate is renewed
     decimate: int = 10  # samples averaged into one before the periodogram
     grid_ratio: float = 1.02  # neighbouring frequencies of the gain grid
+    gate: float = 0.0  # peak-to-floor power ratio at which a tone is declared present (<= 1: always)
 
     def __post_init__(self) -> None:
         for name in ("low_hz", "high_hz", "window_s", "first_s", "every_s"):
@@ -48,6 +60,13 @@ class ToneBand:
             raise ValueError(f"tone decimate must be within 1..100, got {self.decimate}")
         if not (math.isfinite(self.grid_ratio) and 1.0 < self.grid_ratio <= 1.5):
             raise ValueError(f"tone grid_ratio must be within (1, 1.5], got {self.grid_ratio}")
+        if not (math.isfinite(self.gate) and 0.0 <= self.gate <= 1e6):
+            raise ValueError(f"tone gate must be within 0..1e6, got {self.gate}")
+
+    @property
+    def gated(self) -> bool:
+        """Whether the detection test can hold the tone out (gate > 1)."""
+        return self.gate > 1.0
 
 
 def tone_grid(band: ToneBand) -> Vec:
@@ -61,10 +80,23 @@ def grid_index(grid: Vec, f_hz: float) -> int:
     return int(np.argmin(np.abs(np.log(grid / f_hz))))
 
 
-def peak_frequency(x: Vec, rate_hz: float, low_hz: float, high_hz: float) -> float | None:
+RING = (3.0, 8.0)  # the floor's bins: this many natural resolutions from the peak, beyond Hann's main lobe (2)
+
+
+@dataclass(frozen=True)
+class Peak:
+    """The periodogram's peak within the band: its frequency and its power against its neighbourhood's median."""
+
+    f_hz: float
+    prominence: float
+
+
+def peak_frequency(x: Vec, rate_hz: float, low_hz: float, high_hz: float) -> Peak | None:
     """The single tone's frequency in [low_hz, high_hz] from samples x at rate_hz: the Hann-windowed,
-    detrended periodogram's peak, refined by a parabola in log magnitude; None if the band is empty or
-    the signal is flat."""
+    detrended periodogram's peak, refined by a parabola in log magnitude, and its prominence (the peak's
+    power over the median power of the bins RING natural resolutions away; 0 where the spectrum's peak
+    over the band widened by a resolution lies more than a quarter of one outside it); None if the band is
+    empty or the signal is flat."""
     n = len(x)
     if n < 8:
         return None
@@ -86,7 +118,16 @@ def peak_frequency(x: Vec, rate_hz: float, low_hz: float, high_hz: float) -> flo
         den = lm - 2.0 * l0 + lp
         if den < 0.0:
             f += 0.5 * (lm - lp) / den * float(freqs[1] - freqs[0])
-    return min(max(f, low_hz), high_hz)
+    near = np.abs(freqs - freqs[i]) * n / rate_hz  # in natural resolutions (1 / the window's length)
+    ring = (near >= RING[0]) & (near <= RING[1]) & (freqs > 0.0)
+    floor = float(np.median(mag[ring])) if ring.any() else 0.0
+    prominence = (float(mag[i]) / floor) ** 2 if floor > 0.0 else math.inf
+    res = rate_hz / n  # the natural resolution
+    wide = np.flatnonzero((freqs >= low_hz - res) & (freqs <= high_hz + res) & (freqs > 0.0))
+    f_wide = float(freqs[wide[np.argmax(mag[wide])]])
+    if not low_hz - 0.25 * res <= f_wide <= high_hz + 0.25 * res:
+        prominence = 0.0  # the band's largest bin is the flank of a peak outside it: no tone within
+    return Peak(min(max(f, low_hz), high_hz), prominence)
 
 
 class ToneEstimator:
@@ -104,9 +145,12 @@ class ToneEstimator:
         self._blocks: deque[float] = deque(maxlen=self._keep)
         self._acc, self._count, self._since = 0.0, 0, 0
         self.f_hz: float | None = None
+        self.prominence = 0.0  # the last estimate's (0 before the first)
+        self.present = not self.band.gated  # the detection test's verdict, with its hysteresis
 
     def push(self, sigma_hat: float) -> float | None:
-        """Take one sample; the estimate in Hz (renewed every every_s), None before first_s of history."""
+        """Take one sample; the estimate in Hz (renewed every every_s), None before first_s of history.
+        `present` and `prominence` are renewed with it."""
         if not math.isfinite(sigma_hat):
             return self.f_hz
         self._acc += sigma_hat
@@ -118,6 +162,10 @@ class ToneEstimator:
         self._since += 1
         if len(self._blocks) >= self._first and self._since >= self._every:
             self._since = 0
-            f = peak_frequency(np.fromiter(self._blocks, float), self.rate_hz, self.band.low_hz, self.band.high_hz)
-            self.f_hz = f if f is not None else self.f_hz
+            peak = peak_frequency(np.fromiter(self._blocks, float), self.rate_hz, self.band.low_hz,
+                                  self.band.high_hz)
+            if peak is not None:
+                self.f_hz, self.prominence = peak.f_hz, peak.prominence
+                if self.band.gated:
+                    self.present = peak.prominence >= self.band.gate * (0.5 if self.present else 1.0)
         return self.f_hz

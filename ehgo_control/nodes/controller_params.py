@@ -69,6 +69,9 @@ PARAMS: dict[str, tuple[Any, str]] = {
                          "0: none (its frequency is estimated online within kalman_tone_band)"),
     "kalman_tone_band": (KALMAN_DEFAULTS["kalman_tone_band"], "mode kalman: [low_hz, high_hz], where the "
                          "disturbance's frequency is looked for, 0 < low_hz < high_hz"),
+    "kalman_tone_gate": (KALMAN_DEFAULTS["kalman_tone_gate"], "mode kalman: the tone's detection test, the "
+                         "periodogram peak's power over the band's median at which the internal model is "
+                         "switched in (out again below half of it), 0..1e6; <= 1: always in"),
     "kalman_nominal": (False, "mode kalman: nominal_model in the filter's model and the law, as mode model (its "
                               "friction, where the file has it, at the reference's speed)"),
     "pid_use_speed": (False, "mode pid: the derivative term on the speed reading (through pid_filter_rad_s) "

@@ -4,6 +4,7 @@ checked against independent computations."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -27,8 +28,8 @@ def test_the_peak_of_a_noisy_tone_is_its_frequency(f_true):
     rate, rng = 50.0, np.random.default_rng(int(f_true * 100))
     t = np.arange(200) / rate  # 4 s
     x = 2.0 * np.sin(2 * np.pi * f_true * t + 0.7) + 0.5 * t + rng.normal(0.0, 0.5, t.size)  # a trend too
-    f = peak_frequency(x, rate, 0.25, 5.0)
-    assert f is not None and abs(f - f_true) < 0.02 * f_true + 0.01
+    peak = peak_frequency(x, rate, 0.25, 5.0)
+    assert peak is not None and abs(peak.f_hz - f_true) < 0.02 * f_true + 0.01
 
 
 def test_a_flat_signal_or_an_empty_band_gives_no_frequency():
@@ -109,9 +110,11 @@ def test_the_tone_model_s_steady_state_gain_is_where_the_time_varying_filter_end
     assert np.allclose(k, m.k_both, rtol=1e-5, atol=1e-9)
 
 
-def _track(tuning: KalmanTuning, f_sigma: float, seconds: float = 8.0) -> tuple[float, KalmanObserver]:
+def _track(tuning: KalmanTuning, f_sigma: float, seconds: float = 8.0, amplitude: float = 10.0,
+           seen: list[tuple[float, ...]] | None = None) -> tuple[float, KalmanObserver]:
     """RMS error of sigma_hat over the last half of a run of a noisy, quantised double integrator
-    qdd = u / mu + sigma with sigma = 10 sin(2 pi f t) + 1, the speed read as the servo gives it."""
+    qdd = u / mu + sigma with sigma = amplitude sin(2 pi f t) + 1, the speed read as the servo gives it;
+    `seen` collects every sample's estimates and whether the tone is in."""
     h, noise = 0.002, STEP
     steps = round(seconds / h)
     rng = np.random.default_rng(0)
@@ -122,13 +125,15 @@ def _track(tuning: KalmanTuning, f_sigma: float, seconds: float = 8.0) -> tuple[
     obs.reset(q, 0.0)
     err = []
     for k in range(steps):
-        sigma = 10.0 * math.sin(2 * math.pi * f_sigma * k * h) + 1.0
+        sigma = amplitude * math.sin(2 * math.pi * f_sigma * k * h) + 1.0
         u = MU * (-400.0 * q - 40.0 * qd)
         acc = u / MU + sigma
         q, qd = q + qd * h + 0.5 * acc * h * h, qd + acc * h
         v = servo.update(np.array([q]))[0]
         y = round((q + rng.normal(0.0, noise)) / STEP) * STEP
         est = obs.propagate(2_000_000, u, 0.0, y, v)
+        if seen is not None:
+            seen.append((*est, float(obs.tone_on)))
         if k > steps // 2:
             err.append(est[2] - sigma)
     return float(np.sqrt(np.mean(np.square(err)))), obs
@@ -154,8 +159,6 @@ def test_a_new_frequency_changes_the_gains_not_the_state():
 
 
 def test_warming_solves_each_frequency_once_and_a_new_mu_solves_them_again_keeping_the_state():
-    from dataclasses import replace
-
     obs = KalmanObserver(GAINS, KalmanTuning(tone_rate=100.0, band=ToneBand(low_hz=1.0, high_hz=2.0)))
     assert obs.warm() == len(obs.grid) - 1 and obs.warm() == 0  # the start point was solved already
     obs.reset(0.2, 0.0)
@@ -174,3 +177,77 @@ def test_without_a_tone_the_filter_is_the_plain_one():
         obs.reset(0.0, 0.0)
     for k in range(50):
         assert a.propagate(2_000_000, 1.0, 0.0, 1e-3 * k, 0.1) == b.propagate(2_000_000, 1.0, 0.0, 1e-3 * k, 0.1)
+
+
+def test_the_prominence_tells_a_tone_from_white_noise():
+    rate, n = 50.0, 200  # the estimator's 4 s at 50 Hz
+    noise = [peak_frequency(np.random.default_rng(s).normal(size=n), rate, 0.25, 5.0) for s in range(300)]
+    prominences = np.array([p.prominence for p in noise if p is not None])
+    # the peak is never below its floor's median, unless it is the flank of one outside the band (0)
+    assert prominences.size == 300 and np.all((prominences >= 1.0) | (prominences == 0.0))
+    assert np.mean(prominences >= 40.0) < 0.01  # a gate of 40 or more rarely opens on noise
+    t = np.arange(n) / rate
+    for s in range(20):  # a tone of 4.5 times the noise's power stands far out
+        x = 3.0 * np.sin(2 * np.pi * 1.9 * t + s) + np.random.default_rng(s).normal(size=n)
+        peak = peak_frequency(x, rate, 0.25, 5.0)
+        assert peak is not None and peak.prominence > 100.0 and abs(peak.f_hz - 1.9) < 0.05
+
+
+GATED = KalmanTuning(sigma_rate=5.0, angle_std=STEP, tone_rate=30.0, band=ToneBand(gate=60.0))
+
+
+def test_a_gate_holds_the_tone_out_without_one_the_estimates_then_are_the_plain_filter_s():
+    seen: list[tuple[float, ...]] = []
+    plain: list[tuple[float, ...]] = []
+    _, obs = _track(GATED, 3.1, amplitude=0.0, seen=seen)
+    _track(KalmanTuning(sigma_rate=5.0, angle_std=STEP), 3.1, amplitude=0.0, seen=plain)
+    assert not obs.tone_on and obs.f_hz is None and obs._estimator is not None
+    assert 1.0 <= obs._estimator.prominence < 60.0
+    assert [e[:3] for e in seen] == [e[:3] for e in plain]  # sample by sample, to the last bit
+
+
+def test_a_gate_lets_a_tone_in_bumplessly_and_then_tracks_as_the_ungated_filter():
+    seen: list[tuple[float, ...]] = []
+    rms_gated, obs = _track(GATED, 3.1, seen=seen)
+    rms_open, _ = _track(replace(GATED, band=ToneBand()), 3.1)
+    rms_plain, _ = _track(KalmanTuning(sigma_rate=40.0, angle_std=STEP), 3.1)
+    assert obs.tone_on and obs.f_hz is not None and abs(obs.f_hz / 3.1 - 1.0) < 0.03
+    assert rms_gated < 0.25 * rms_plain and rms_gated < 1.5 * rms_open
+    on = np.array([e[3] for e in seen])
+    k = int(np.argmax(on))  # the first sample with the tone in
+    assert 490 <= k <= 600 and np.all(on[k:] == 1.0)  # once the first estimate is made, and for good
+    jumps = np.abs(np.diff([e[2] for e in seen]))
+    assert max(jumps[k - 1], jumps[k]) <= np.max(jumps[k - 200:k - 1])  # the hand-over: no step beyond the noise's
+
+
+def test_a_gate_at_or_below_one_is_always_met_the_tone_is_in_from_the_start():
+    a = KalmanObserver(GAINS, KalmanTuning(tone_rate=100.0))
+    b = KalmanObserver(GAINS, KalmanTuning(tone_rate=100.0, band=ToneBand(gate=1.0)))
+    for obs in (a, b):
+        obs.reset(0.0, 0.0)
+        assert obs.tone_on
+    for k in range(1500):
+        u = math.sin(0.01 * k)
+        assert a.propagate(2_000_000, u, 0.0, 1e-3 * math.sin(0.02 * k), 0.1) == \
+            b.propagate(2_000_000, u, 0.0, 1e-3 * math.sin(0.02 * k), 0.1)
+
+
+def test_bad_gates_are_refused_with_the_value_named():
+    for bad in (-1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="gate"):
+            ToneBand(gate=bad)
+    with pytest.raises(ValueError, match="gate"):
+        kalman_tunings({"kalman_tone_gate": -2.0}, 4)
+
+
+def test_the_flank_of_a_peak_below_the_band_is_no_tone_within_it_a_tone_on_an_edge_is():
+    rate, n = 50.0, 200
+    t = np.arange(n) / rate
+    rng = np.random.default_rng(3)
+    slow = 5.0 * np.sin(2 * np.pi * 0.125 * t + 0.3) + rng.normal(0.0, 0.1, n)  # the circle's own frequency
+    peak = peak_frequency(slow, rate, 0.5, 5.0)
+    assert peak is not None and peak.prominence == 0.0
+    for f_edge in (0.5, 5.0):
+        x = np.sin(2 * np.pi * f_edge * t + 0.3) + rng.normal(0.0, 0.1, n)
+        peak = peak_frequency(x, rate, 0.5, 5.0)
+        assert peak is not None and peak.prominence > 100.0 and abs(peak.f_hz - f_edge) < 0.05

@@ -247,6 +247,8 @@ def test_a_start_point_gives_back_the_gains_it_was_read_from(controller, gains):
     assert values["kalman_sigma_rate"][:3] == pytest.approx(shipped["kalman_sigma_rate"][:3])
     if controller == "tone":
         assert values["kalman_tone_rate"][:3] == pytest.approx(shipped["kalman_tone_rate"][:3])
+        # no gate in the file (0): the space's floor, 1, which is always met as well
+        assert values["kalman_tone_gate"] == max(1.0, float(shipped.get("kalman_tone_gate", 0.0)))
     low = tuning.start_params(controller, {**shipped, "kalman_angle_std": 1e-9})  # clipped into the space
     assert low["angle_std"] == tuning.SPACES[controller]["angle_std"][0]
     with pytest.raises(tuning.TrainingError, match="pid"):
@@ -292,6 +294,7 @@ def test_a_study_against_a_pid_keeps_to_what_beats_it_in_every_scenario(tmp_path
         best = min(ok, key=lambda t: t.values[0])
         assert f"in every scenario is trial {best.number}" in text
         assert values["kalman_tone_rate"][:3] == pytest.approx([best.params["tone_rate"]] * 3)
+        assert values["kalman_tone_gate"] == pytest.approx(best.params["tone_gate"])
     else:  # the nearest miss: the least violation, as Optuna sums it
         near = min(studies["t"].trials, key=lambda t: sum(max(v, 0.0) for v in t.constraints.values()))
         assert f"the nearest (trial {near.number}) is shown: at worst {1 + near.constraints['error']:.2f}x" in text

@@ -15,8 +15,8 @@ Search spaces (one trial = one dict of these names):
 - Cascade ESO: the EHGO's space for its level 1 (bandwidth, rho, alpha1, alpha2), and the ratio of
   level 2's bandwidth to level 1's (observer.CascadeEso).
 - Kalman filter with an internal model of the disturbance (`tone`, mode kalman): the filter's space and one
-  tone_rate for joints 1-3 (control.kalman, control.tone); sigma's rate may go lower, as the tone carries
-  the sinusoid.
+  tone_rate for joints 1-3 (control.kalman, control.tone), and the tone's detection gate (its peak-to-floor
+  ratio; near 1 the tone is always in); sigma's rate may go lower, as the tone carries the sinusoid.
 - PID: the bandwidth omega_k per arm joint and one ratio kappa for the integral pole,
   error poles (s + omega)^2 (s + kappa omega), and the derivative filter.
 The wrist keeps the base file's gains (it does not move the tool point).
@@ -52,7 +52,8 @@ SPACES: dict[str, dict[str, tuple[float, float]]] = {
     "kalman": {**{f"{j}.sigma_rate": (5.0, 2000.0) for j in ARM}, "angle_std": (1e-5, 1e-2),
                "speed_std": (1e-3, 2.0), "alpha1": (5.0, 60.0), "alpha2": (5.0, 60.0)},
     "tone": {**{f"{j}.sigma_rate": (1.0, 500.0) for j in ARM}, "angle_std": (1e-4, 1e-2),
-             "speed_std": (1e-3, 0.5), "alpha1": (5.0, 60.0), "alpha2": (5.0, 60.0), "tone_rate": (10.0, 1000.0)},
+             "speed_std": (1e-3, 0.5), "alpha1": (5.0, 60.0), "alpha2": (5.0, 60.0), "tone_rate": (10.0, 1000.0),
+             "tone_gate": (1.0, 300.0)},
     "pid": {**{f"{j}.bandwidth": (5.0, 60.0) for j in ARM}, "integral_ratio": (0.05, 1.0),
             "filter_rad_s": (40.0, 400.0)},
 }
@@ -114,6 +115,7 @@ def gain_values(controller: str, params: Mapping[str, float], base: Mapping[str,
         if controller == "tone":
             tones = list(out.get("kalman_tone_rate", KALMAN_DEFAULTS["kalman_tone_rate"]))
             out["kalman_tone_rate"] = [float(params["tone_rate"])] * len(ARM) + tones[len(ARM):]
+            out["kalman_tone_gate"] = float(params["tone_gate"])
         rates = list(out.get("kalman_sigma_rate", KALMAN_DEFAULTS["kalman_sigma_rate"]))
         for k, j in enumerate(ARM):
             rates[k] = float(params[f"{j}.sigma_rate"])
@@ -140,7 +142,7 @@ def start_params(controller: str, values: Mapping[str, Any]) -> dict[str, float]
     point.update(angle_std=float(v["kalman_angle_std"]), speed_std=float(v["kalman_speed_std"]),
                  alpha1=float(v[f"{ARM[0]}.alpha1"]), alpha2=float(v[f"{ARM[0]}.alpha2"]))
     if controller == "tone":
-        point["tone_rate"] = float(v["kalman_tone_rate"][0])
+        point.update(tone_rate=float(v["kalman_tone_rate"][0]), tone_gate=float(v["kalman_tone_gate"]))
     return {k: min(max(x, SPACES[controller][k][0]), SPACES[controller][k][1]) for k, x in point.items()}
 
 
