@@ -11,10 +11,11 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
+from ehgo_control.control import tone
 from ehgo_control.control.controllers import kalman_tunings
 from ehgo_control.control.gains import JointGains
 from ehgo_control.control.kalman import KalmanObserver, KalmanTuning, extended_model, kalman_model
-from ehgo_control.control.tone import ToneBand, ToneEstimator, grid_index, peak_frequency, tone_grid
+from ehgo_control.control.tone import Peak, ToneBand, ToneEstimator, grid_index, peak_frequency, tone_grid
 from qarm_sim.sensors import ServoSpeed
 
 MU = 0.3
@@ -218,6 +219,7 @@ def test_a_gate_lets_a_tone_in_bumplessly_and_then_tracks_as_the_ungated_filter(
     assert 490 <= k <= 600 and np.all(on[k:] == 1.0)  # once the first estimate is made, and for good
     jumps = np.abs(np.diff([e[2] for e in seen]))
     assert max(jumps[k - 1], jumps[k]) <= np.max(jumps[k - 200:k - 1])  # the hand-over: no step beyond the noise's
+    assert jumps[k - 1] > 0.0  # nor a sample held over: the first one with the tone in starts from the shadow's now
 
 
 def test_a_gate_at_or_below_one_is_always_met_the_tone_is_in_from_the_start():
@@ -251,3 +253,15 @@ def test_the_flank_of_a_peak_below_the_band_is_no_tone_within_it_a_tone_on_an_ed
         x = np.sin(2 * np.pi * f_edge * t + 0.3) + rng.normal(0.0, 0.1, n)
         peak = peak_frequency(x, rate, 0.5, 5.0)
         assert peak is not None and peak.prominence > 100.0 and abs(peak.f_hz - f_edge) < 0.05
+
+
+def test_the_gate_opens_at_its_value_and_closes_only_below_half_of_it(monkeypatch):
+    seen = iter([12.0, 7.0, 4.0, 7.0, 10.0])
+    monkeypatch.setattr(tone, "peak_frequency", lambda *_: Peak(1.0, next(seen)))
+    band = ToneBand(gate=10.0, first_s=0.1, every_s=0.02, decimate=1)
+    est = ToneEstimator(band, 0.02)  # one estimate per sample once 8 samples of history are there
+    verdicts = []
+    for k in range(12):
+        est.push(float(k))
+        verdicts.append(est.present)
+    assert verdicts == [False] * 7 + [True, True, False, False, True]  # held out until a tone is shown
