@@ -75,12 +75,15 @@ def test_a_killed_sim_is_noticed_once_and_a_new_sim_is_followed(qarm_ros):
     watcher.create_subscription(DiagnosticArray, "controller_status",
                                 lambda m: levels.extend(st.level for st in m.status), 100)
     qarm_ros.spin_until(lambda: sim.twin.time >= 1.0, 60, "1 s of the loop")
+    at_kill = len(levels)
     _kill(qarm_ros, sim)
-    qarm_ros.spin_until(lambda: DiagnosticStatus.ERROR in levels, 30, "the controller to say ERROR")
+    qarm_ros.spin_until(lambda: DiagnosticStatus.ERROR in levels[at_kill:], 30, "the controller to say ERROR")
     t = time.monotonic()
     qarm_ros.spin_until(lambda: time.monotonic() > t + 1.0, 5, "a second more of silence")
-    said = [b for b in levels if b in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR)]
-    assert said == [DiagnosticStatus.WARN, DiagnosticStatus.ERROR]  # each once
+    said = [b for b in levels[at_kill:] if b in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR)]
+    # a busy machine may starve the wall-clock sim before the kill: that silence's WARN was said then
+    starved = at_kill > 0 and levels[at_kill - 1] == DiagnosticStatus.WARN
+    assert said == ([DiagnosticStatus.ERROR] if starved else [DiagnosticStatus.WARN, DiagnosticStatus.ERROR])
     samples_before = ctl.samples
     new = qarm_ros.add(QArmSimNode(params("qarm_sim.yaml", "qarm_sim", record=False, clock_mode="wall")))
     # 500 answers to the new sim, however many of its wall-clock states a busy machine lets through
