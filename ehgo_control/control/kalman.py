@@ -26,8 +26,8 @@ z = (eta1, eta2, b, r1, r2, s_k, ...). omega is the frequency of control.tone's 
 shadow filter of the plain model (the same noise levels, no tone: its sigma_hat is not shaped by the
 omega it feeds), and the gains are those of the nearest point of tone_grid. With a detection gate
 (band.gate > 1, control.tone) the oscillator is switched in only while the shadow's periodogram shows a
-tone: until then the estimates are the shadow's, and the internal-model state is held at the shadow's
-(b = its sigma, r1 = r2 = 0), so that the hand-over is bumpless; when the tone is lost the shadow's
+tone: until then the estimates are the shadow's, and when it opens the internal-model state starts from
+the shadow's (b = its sigma, r1 = r2 = 0), so that the hand-over is bumpless; when the tone is lost the shadow's
 estimates take over again.
 """
 
@@ -185,7 +185,8 @@ class KalmanObserver:
 
     @property
     def x(self) -> Vec:
-        return self._z.copy()
+        """The filter's state; while the gate holds the tone out, the one the shadow's stands for."""
+        return self._z.copy() if self.tone_on or not self.tone else self._held(self._zs)
 
     @property
     def f_hz(self) -> float | None:
@@ -198,9 +199,11 @@ class KalmanObserver:
         return self._estimator is not None and self._estimator.present
 
     def estimates(self) -> tuple[float, float, float]:
-        z = self._z
-        sigma = z[2] + z[3] if self.tone else z[2]
-        return float(z[0]), float(z[1]), float(sigma)
+        if self.tone_on:
+            z = self._z
+            return float(z[0]), float(z[1]), float(z[2] + z[3])
+        z = self._zs if self.tone else self._z  # held out by the gate: the shadow's
+        return float(z[0]), float(z[1]), float(z[2])
 
     def set_gains(self, gains: JointGains) -> None:
         """A new mu (the model's input gain): the gains are recomputed (those of the tone's frequencies as the
@@ -268,7 +271,7 @@ class KalmanObserver:
             self._f_seen = f
             if (i := grid_index(self.grid, f)) != self._at:
                 self._at, self.model = i, self._tone_model(i)
-        if not (was_on and self._estimator.present):  # held, or just let in: from the shadow's state now
+        if self._estimator.present and not was_on:  # just let in: from the shadow's state now
             self._z = self._held(self._zs)
         return self.estimates()
 

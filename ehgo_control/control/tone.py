@@ -118,11 +118,11 @@ def peak_frequency(x: Vec, rate_hz: float, low_hz: float, high_hz: float) -> Pea
         den = lm - 2.0 * l0 + lp
         if den < 0.0:
             f += 0.5 * (lm - lp) / den * float(freqs[1] - freqs[0])
-    near = np.abs(freqs - freqs[i]) * n / rate_hz  # in natural resolutions (1 / the window's length)
+    res = rate_hz / n  # the natural resolution (1 / the window's length)
+    near = np.abs(freqs - freqs[i]) / res
     ring = (near >= RING[0]) & (near <= RING[1]) & (freqs > 0.0)
     floor = float(np.median(mag[ring])) if ring.any() else 0.0
     prominence = (float(mag[i]) / floor) ** 2 if floor > 0.0 else math.inf
-    res = rate_hz / n  # the natural resolution
     wide = np.flatnonzero((freqs >= low_hz - res) & (freqs <= high_hz + res) & (freqs > 0.0))
     f_wide = float(freqs[wide[np.argmax(mag[wide])]])
     if not low_hz - 0.25 * res <= f_wide <= high_hz + 0.25 * res:
