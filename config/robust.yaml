@@ -1,32 +1,32 @@
 # Gains tuned by ./scripts/tune (Optuna, experiment/tuning.py) for every training scenario at
 # once: objectives, the worst case over the scenarios of the max tool error and of the total
 # variation of u per second. Base: tuned; the wrist keeps the base's gains.
-# Written 2026-12-21T23:06:12+00:00.
-# kalman: study kalman_noisy, 100 trials, trial 83: worst tool error 3.82 mm, worst TV(u) 1015/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay, nominal-noise-0.5, nominal-noise-1, nominal-noise-3
-#   kalman params: base_joint.sigma_rate 25.36, shoulder_joint.sigma_rate 12.58, arm_joint.sigma_rate 55.71, angle_std 0.008076, speed_std 0.04509, alpha1 17.44, alpha2 21.81
-# pid: study pid_speed_noisy, 100 trials, trial 92: worst tool error 7.43 mm, worst TV(u) 1693/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay, nominal-noise-0.5, nominal-noise-1, nominal-noise-3
-#   pid params: base_joint.bandwidth 12.73, shoulder_joint.bandwidth 13.71, arm_joint.bandwidth 21.73, integral_ratio 0.3801, filter_rad_s 45.49
+# Written 2026-12-24T19:04:36+00:00.
+# tone: study tone_gated, 140 trials, trial 138: worst tool error 2.04 mm, worst TV(u) 1180/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay, nominal-noise-0.5, nominal-noise-1, nominal-noise-3, twin-7-0, twin-7-1, twin-7-2, twin-7-3, twin-7-4, twin-7-5
+#   tone params: base_joint.sigma_rate 2.892, shoulder_joint.sigma_rate 11.96, arm_joint.sigma_rate 31.33, angle_std 0.003326, speed_std 0.2416, alpha1 6.605, alpha2 31.64, tone_rate 23.07, tone_gate 40.53
+# pid: study pid_mixed, 140 trials, trial 130: worst tool error 5.38 mm, worst TV(u) 1976/s over nominal, disturbance, encoder-noise, payload, mass-minus-30, mass-plus-30, fast-disturbance, command-delay, nominal-noise-0.5, nominal-noise-1, nominal-noise-3, twin-7-0, twin-7-1, twin-7-2, twin-7-3, twin-7-4, twin-7-5
+#   pid params: base_joint.bandwidth 15.68, shoulder_joint.bandwidth 14.35, arm_joint.bandwidth 21.88, integral_ratio 0.4208, filter_rad_s 40.2
 /**/ehgo_controller:
   ros__parameters:
     observer_hold: foh
-    base_joint.alpha1: 17.4396675433
-    base_joint.alpha2: 21.8117627454
+    base_joint.alpha1: 6.6051187559
+    base_joint.alpha2: 31.6410425128
     base_joint.epsilon: 0.0066666667
     base_joint.gamma1: 3.0
     base_joint.gamma2: 3.0
     base_joint.gamma3: 1.0
     base_joint.mu: 0.3822
     base_joint.saturation: 15.0
-    shoulder_joint.alpha1: 17.4396675433
-    shoulder_joint.alpha2: 21.8117627454
+    shoulder_joint.alpha1: 6.6051187559
+    shoulder_joint.alpha2: 31.6410425128
     shoulder_joint.epsilon: 0.0066666667
     shoulder_joint.gamma1: 3.0
     shoulder_joint.gamma2: 3.0
     shoulder_joint.gamma3: 1.0
     shoulder_joint.mu: 0.4858
     shoulder_joint.saturation: 15.0
-    arm_joint.alpha1: 17.4396675433
-    arm_joint.alpha2: 21.8117627454
+    arm_joint.alpha1: 6.6051187559
+    arm_joint.alpha2: 31.6410425128
     arm_joint.epsilon: 0.0066666667
     arm_joint.gamma1: 3.0
     arm_joint.gamma2: 3.0
@@ -41,28 +41,37 @@
     wrist_joint.gamma3: 1.0
     wrist_joint.mu: 0.0504
     wrist_joint.saturation: 4.0
-    base_joint.pid_kp: 285.1287491873
-    base_joint.pid_ki: 783.6749788841
-    base_joint.pid_kd: 30.292252383
-    base_joint.pid_filter_rad_s: 45.4919925412
-    shoulder_joint.pid_kp: 330.7437453205
-    shoulder_joint.pid_ki: 979.0659062987
-    shoulder_joint.pid_kd: 32.6254779095
-    shoulder_joint.pid_filter_rad_s: 45.4919925412
-    arm_joint.pid_kp: 831.4369420785
-    arm_joint.pid_ki: 3902.280134193
-    arm_joint.pid_kd: 51.7280039683
-    arm_joint.pid_filter_rad_s: 45.4919925412
+    base_joint.pid_kp: 452.8730092058
+    base_joint.pid_ki: 1622.7306568422
+    base_joint.pid_kd: 37.9620492409
+    base_joint.pid_filter_rad_s: 40.2032791707
+    shoulder_joint.pid_kp: 379.1778337386
+    shoulder_joint.pid_ki: 1243.2148691343
+    shoulder_joint.pid_kd: 34.7362474388
+    shoulder_joint.pid_filter_rad_s: 40.2032791707
+    arm_joint.pid_kp: 881.4300007066
+    arm_joint.pid_ki: 4406.1931043363
+    arm_joint.pid_kd: 52.9608983637
+    arm_joint.pid_filter_rad_s: 40.2032791707
     wrist_joint.pid_kp: 1500.0
     wrist_joint.pid_ki: 9000.0
     wrist_joint.pid_kd: 70.0
     wrist_joint.pid_filter_rad_s: 150.0
     mode: kalman
     pid_use_speed: true
+    pid_nominal: true
+    kalman_nominal: true
+    nominal_model: nominal_friction.yaml
+    kalman_tone_rate:
+    - 23.065941832358536
+    - 23.065941832358536
+    - 23.065941832358536
+    - 0.0
+    kalman_tone_gate: 40.5322527292
     kalman_sigma_rate:
-    - 25.355290827446737
-    - 12.576434152536327
-    - 55.70983179231245
+    - 2.8916938762733766
+    - 11.964738617509331
+    - 31.328232462107774
     - 50.0
-    kalman_angle_std: 0.0080759857
-    kalman_speed_std: 0.0450879839
+    kalman_angle_std: 0.003326411
+    kalman_speed_std: 0.2415645502

@@ -50,9 +50,11 @@ def test_a_bad_line_up_is_refused_in_one_line():
 
 def test_a_small_study_writes_its_table_json_and_figure(tmp_path, capsys):
     rc = noise.main(["--controllers", "ehgo/tuned", "kalman=kalman/tuned", "--seeds", "2", "--duration", "2.5",
-                     "--levels", "1", "--delays", "1", "--scenarios", "nominal", "--out", str(tmp_path),
-                     "--no-progress"])
+                     "--levels", "0", "1", "--delays", "1", "--scenarios", "nominal", "--out", str(tmp_path)])
     assert rc == 0
+    printed = capsys.readouterr()
+    bar = printed.err.replace("\r", "\n")
+    assert "noise_study: 100%" in bar and "8/8" in bar and "robustness" not in bar  # one bar over every run
     data = json.loads((tmp_path / "noise.json").read_text())
     key = "nominal/noise 1/delay 1"
     assert list(data["results"][key]) == ["ehgo/tuned", "kalman"]
@@ -60,8 +62,9 @@ def test_a_small_study_writes_its_table_json_and_figure(tmp_path, capsys):
         assert r["ee_error_max_mm"]["n"] == 2 and r["ee_error_max_mm"]["mean"] > r["ee_error_rms_mm"]["mean"] > 0
         assert r["u_tv_per_s"]["mean"] > 0 and 0 <= r["u_power_above_20hz"]["mean"] <= 1
     assert (tmp_path / "noise.png").stat().st_size > 5_000
-    out = capsys.readouterr().out
-    assert "| nominal | 1 | 1 |" in out and out.count("**") == 2  # the best of the row in bold
+    rows = [line for line in printed.out.splitlines() if line.startswith("| nominal |")]
+    assert [r.split("|")[2].strip() for r in rows] == ["0", "1"]
+    assert all(r.count("**") == 2 for r in rows)  # the best of the row in bold
 
 
 def _cell(mm: float, tv: float) -> dict:

@@ -193,7 +193,7 @@ def test_update_docs_writes_the_table_the_figure_and_the_readme_line(tmp_path):
     assert (tmp_path / "docs" / "figures" / "robustness_cdf.png").is_file()
     readme = (tmp_path / "README.md").read_text()
     p95 = data["summary"]["ehgo/tuned"]["ee_error_max_mm"]["p95"]
-    assert "Over 3 uncertain twins" in readme and "tuned gains" in readme and f"p95 {p95:.1f} mm for the EHGO" in readme
+    assert "Over 3 uncertain twins" in readme and "tuned gains" in readme and f"p95 {p95:.2f} mm for the EHGO" in readme
 
 
 def test_the_command_runs_on_any_dask_scheduler_by_its_address(tmp_path):

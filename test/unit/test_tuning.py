@@ -324,7 +324,10 @@ def test_the_shipped_robust_gains_select_the_variant_beside_an_equally_informed_
     values = controller_values("robust")
     variant = selected_controller("robust")
     text = (REPO / "config" / "robust.yaml").read_text()
-    assert variant == values["mode"] == "kalman" and f"# {variant}: study" in text and "# pid: study" in text
+    spaces = [line.split(":")[0][2:] for line in text.splitlines() if line.startswith("# ") and ": study " in line]
+    assert spaces[-1] == "pid" and len(spaces) == 2  # the variant's study, then its PID's
+    assert variant == values["mode"] == tuning.MODES.get(spaces[0], spaces[0]) == "kalman"
+    assert max(values["kalman_tone_rate"]) > 0 and values["kalman_tone_gate"] > 1  # the gated internal model
     controller = make_controller(variant, values)
     pid = make_controller("pid", values)
     assert controller is not None and pid is not None

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from ehgo_control import scenarios
 from ehgo_control.control.controllers import MODES
@@ -47,8 +48,9 @@ SEED = 2612  # the twins' noise seeds come from (SEED, i)
 METRICS = ("ee_error_max_mm", "ee_error_rms_mm", "u_tv_per_s", "u_power_above_20hz")
 BEGIN, END = "<!-- noise:begin -->", "<!-- noise:end -->"
 # LABEL=MODE/GAINS: the tuner's picks (docs/tuning.md): the EHGO and the PID at matched effort
-# (ehgo_robust.yaml), the Kalman filter and the PID on the speed reading at matched effort (robust.yaml), the
-# same pair both knowing the identified friction (friction_robust.yaml), the cascade ESO and the model-assisted EHGO
+# (ehgo_robust.yaml), the Kalman filter with the gated internal model and its PID, both on the speed reading
+# and the identified friction (robust.yaml), the same pair without the tone (friction_robust.yaml), the cascade
+# ESO and the model-assisted EHGO
 DEFAULT_CONTROLLERS = ("ehgo=ehgo/ehgo_robust", "pid=pid/ehgo_robust", "kalman=kalman/robust",
                        "pid_speed=pid/robust", "kalman_friction=kalman/friction_robust.yaml",
                        "pid_friction=pid/friction_robust.yaml", "cascade=cascade/cascade_robust.yaml",
@@ -136,11 +138,14 @@ def summarise(scores: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 def run(entries: Sequence[Entry], dists: Sequence[mc.Distributions], seeds: int, client: Any = None,
         progress: bool = True) -> dict[str, dict[str, Any]]:
-    """point key (each distributions()'s source) -> label -> summarise() of its seeds."""
+    """point key (each distributions()'s source) -> label -> summarise() of its seeds; one progress bar over
+    every run of every point."""
     out: dict[str, dict[str, Any]] = {}
-    for dist in dists:
-        scores = evaluate(dist, seeds, [(e.mode, e.gains) for e in entries], client, progress=progress)
-        out[dist.source] = {e.label: summarise(scores[(e.mode, e.gains)]) for e in entries}
+    with tqdm(total=len(dists) * seeds * len(entries), unit="run", desc="noise_study", disable=not progress,
+              file=sys.stderr, dynamic_ncols=True) as bar:
+        for dist in dists:
+            scores = evaluate(dist, seeds, [(e.mode, e.gains) for e in entries], client, bar=bar)
+            out[dist.source] = {e.label: summarise(scores[(e.mode, e.gains)]) for e in entries}
     return out
 
 

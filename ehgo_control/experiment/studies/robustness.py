@@ -14,6 +14,7 @@ twins, which `run_experiment --scenario FILE` re-runs through ROS.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime as dt
 import json
 import sys
@@ -54,18 +55,20 @@ Scores = dict[tuple[str, str], list[dict[str, Any]]]
 
 
 def evaluate(dist: mc.Distributions, n: int, controllers: Sequence[tuple[str, str]], client: Any = None,
-             progress: bool = True, factories: dict[str, str] | None = None) -> Scores:
+             progress: bool = True, factories: dict[str, str] | None = None, bar: tqdm | None = None) -> Scores:
     """Scores per (controller, gains), twin 0 first; in this process, or on `client`'s Dask cluster.
 
     ("own", NAME) runs the user's controller made by factories[NAME] ("module:Name" or "file.py:Name").
+    `bar`: a progress bar of the caller's to advance (a study of many runs), left open; else one of its own.
     """
     factories = factories or {}
     work = jobs(dist, n, controllers)
     values = {(c, g): ({"factory": factories[g]} if c == "own" else controller_values(g)) for c, g in controllers}
     done: dict[int, list[dict[str, Any]]] = {}
-    bar = tqdm(total=n * len(controllers), unit="twin", desc="robustness", disable=not progress,
-               file=sys.stderr, dynamic_ncols=True)
-    with bar:
+    own = bar is None
+    bar = bar or tqdm(total=n * len(controllers), unit="twin", desc="robustness", disable=not progress,
+                      file=sys.stderr, dynamic_ncols=True)
+    with bar if own else contextlib.nullcontext(bar):
         for index, scores in _results(work, values, dist, client):
             done[index] = scores
             bar.update(len(scores))
@@ -84,7 +87,9 @@ def _results(work: list[Job], values: dict[tuple[str, str], dict[str, Any]], dis
         return
     from dask.distributed import as_completed
 
-    shared = client.scatter(reference, broadcast=True)
+    # A key of its own per call: with the content's hash, a study that calls this per point (noise_study) may
+    # scatter the same key while the last call's release is in flight and lose it (dask/distributed#4612).
+    shared = client.scatter(reference, broadcast=True, hash=False)
     futures = {client.submit(_run, job, values[job[:2]], dist, shared, pure=False): index
                for index, job in enumerate(work)}
     for future in as_completed(futures):
@@ -184,8 +189,8 @@ def update_docs(data: dict[str, Any], out: Path, docs: Path | None = None, optio
         main, pid = data["summary"][f"{c}/{gains}"], data["summary"][f"pid/{gains}"]
         name = display_name(c)
         line = (f"- Over {data['twins']} uncertain twins ([docs/robustness.md](docs/robustness.md)), {gains} gains: "
-                f"tool error p95 {main['ee_error_max_mm']['p95']:.1f} mm for the {name}, "
-                f"{pid['ee_error_max_mm']['p95']:.1f} mm for the PID, at a median TV(u) of "
+                f"tool error p95 {main['ee_error_max_mm']['p95']:.2f} mm for the {name}, "
+                f"{pid['ee_error_max_mm']['p95']:.2f} mm for the PID, at a median TV(u) of "
                 f"{main['u_tv_per_s']['p50']:.0f} and {pid['u_tv_per_s']['p50']:.0f} per s; "
                 f"{100 * main['meets_claims']:.0f} % and {100 * pid['meets_claims']:.0f} % of the twins meet the "
                 "paper's bounds.")
