@@ -186,7 +186,7 @@ class KalmanObserver:
     @property
     def x(self) -> Vec:
         """The filter's state; while the gate holds the tone out, the one the shadow's stands for."""
-        return self._z.copy() if self.tone_on or not self.tone else self._held(self._zs)
+        return self._held(self._zs) if self._held_out else self._z.copy()
 
     @property
     def f_hz(self) -> float | None:
@@ -198,11 +198,16 @@ class KalmanObserver:
         """Whether the internal model is in (a tone, not held out by the detection gate)."""
         return self._estimator is not None and self._estimator.present
 
+    @property
+    def _held_out(self) -> bool:
+        """A tone in the model that the gate holds out: the shadow's state stands for the filter's."""
+        return self.tone and not self.tone_on
+
     def estimates(self) -> tuple[float, float, float]:
         if self.tone_on:
             z = self._z
             return float(z[0]), float(z[1]), float(z[2] + z[3])
-        z = self._zs if self.tone else self._z  # held out by the gate: the shadow's
+        z = self._zs if self._held_out else self._z
         return float(z[0]), float(z[1]), float(z[2])
 
     def set_gains(self, gains: JointGains) -> None:

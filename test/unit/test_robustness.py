@@ -122,6 +122,20 @@ def test_a_local_cluster_gives_the_in_process_results_bit_for_bit():
     assert len(set(errors)) == 8  # eight different twins, not one twin eight times
 
 
+def test_a_study_s_points_submitted_at_once_give_each_point_s_own_results():
+    """evaluate_all (noise_study's points in one submission): each point as evaluate() gives it alone, also
+    with points of two durations and when the same client is asked again."""
+    base = mc.load(DEFAULT)
+    dists = [base.with_duration(1.0), base.with_duration(1.5).with_seed(5), base.with_duration(1.0).with_seed(9)]
+    which = [("ehgo", "tuned"), ("pid", "tuned")]
+    alone = [robustness.evaluate(d, 3, which, progress=False) for d in dists]
+    assert alone[0] != alone[2]  # other twins under another seed
+    with dask_client(2, None) as client:
+        for _ in range(2):
+            assert robustness.evaluate_all(dists, 3, which, client, progress=False) == alone
+    assert robustness.evaluate_all(dists, 3, which, progress=False) == alone
+
+
 def test_the_command_writes_its_results_and_the_worst_twins_scenarios(tmp_path, capsys):
     out = tmp_path / "mc"
     rc = robustness.main(["--twins", "5", "--duration", "1.0", "--controllers", "ehgo/tuned", "pid/tuned",

@@ -27,7 +27,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from ehgo_control import scenarios
 from ehgo_control.control.controllers import MODES
@@ -35,7 +34,7 @@ from ehgo_control.control.gain_files import controller_values
 from ehgo_control.experiment.reports.docs_blocks import replace_block
 from ehgo_control.experiment.studies import monte_carlo as mc
 from ehgo_control.experiment.studies.cluster import dask_client, layout
-from ehgo_control.experiment.studies.robustness import evaluate
+from ehgo_control.experiment.studies.robustness import evaluate_all
 from ehgo_control.experiment.studies.tuning import head_to_head
 from qarm_ros.provenance import docs_dir, generated_by, git_commit
 from qarm_sim.twin import TwinConfig
@@ -138,15 +137,12 @@ def summarise(scores: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 def run(entries: Sequence[Entry], dists: Sequence[mc.Distributions], seeds: int, client: Any = None,
         progress: bool = True) -> dict[str, dict[str, Any]]:
-    """point key (each distributions()'s source) -> label -> summarise() of its seeds; one progress bar over
-    every run of every point."""
-    out: dict[str, dict[str, Any]] = {}
-    with tqdm(total=len(dists) * seeds * len(entries), unit="run", desc="noise_study", disable=not progress,
-              file=sys.stderr, dynamic_ncols=True) as bar:
-        for dist in dists:
-            scores = evaluate(dist, seeds, [(e.mode, e.gains) for e in entries], client, bar=bar)
-            out[dist.source] = {e.label: summarise(scores[(e.mode, e.gains)]) for e in entries}
-    return out
+    """point key (each distributions()'s source) -> label -> summarise() of its seeds; every run of every point
+    submitted at once, under one progress bar."""
+    every = evaluate_all(dists, seeds, [(e.mode, e.gains) for e in entries], client, progress, desc="noise_study",
+                         unit="run")
+    return {dist.source: {e.label: summarise(scores[(e.mode, e.gains)]) for e in entries}
+            for dist, scores in zip(dists, every, strict=True)}
 
 
 def table(data: dict[str, Any]) -> str:

@@ -14,7 +14,6 @@ twins, which `run_experiment --scenario FILE` re-runs through ROS.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import datetime as dt
 import json
 import sys
@@ -55,43 +54,48 @@ Scores = dict[tuple[str, str], list[dict[str, Any]]]
 
 
 def evaluate(dist: mc.Distributions, n: int, controllers: Sequence[tuple[str, str]], client: Any = None,
-             progress: bool = True, factories: dict[str, str] | None = None, bar: tqdm | None = None) -> Scores:
+             progress: bool = True, factories: dict[str, str] | None = None) -> Scores:
     """Scores per (controller, gains), twin 0 first; in this process, or on `client`'s Dask cluster.
 
     ("own", NAME) runs the user's controller made by factories[NAME] ("module:Name" or "file.py:Name").
-    `bar`: a progress bar of the caller's to advance (a study of many runs), left open; else one of its own.
     """
+    return evaluate_all([dist], n, controllers, client, progress, factories)[0]
+
+
+def evaluate_all(dists: Sequence[mc.Distributions], n: int, controllers: Sequence[tuple[str, str]],
+                 client: Any = None, progress: bool = True, factories: dict[str, str] | None = None,
+                 desc: str = "robustness", unit: str = "twin") -> list[Scores]:
+    """evaluate() of each of `dists` (a study's points), all submitted at once: one progress bar, each
+    reference sampled and scattered once, no worker idle between the points."""
     factories = factories or {}
-    work = jobs(dist, n, controllers)
+    work = [(d, job) for d, dist in enumerate(dists) for job in jobs(dist, n, controllers)]
     values = {(c, g): ({"factory": factories[g]} if c == "own" else controller_values(g)) for c, g in controllers}
     done: dict[int, list[dict[str, Any]]] = {}
-    own = bar is None
-    bar = bar or tqdm(total=n * len(controllers), unit="twin", desc="robustness", disable=not progress,
-                      file=sys.stderr, dynamic_ncols=True)
-    with bar if own else contextlib.nullcontext(bar):
-        for index, scores in _results(work, values, dist, client):
+    with tqdm(total=len(dists) * n * len(controllers), unit=unit, desc=desc, disable=not progress,
+              file=sys.stderr, dynamic_ncols=True) as bar:
+        for index, scores in _results(work, values, dists, client):
             done[index] = scores
             bar.update(len(scores))
-    out: dict[tuple[str, str], list[dict[str, Any]]] = {c: [] for c in controllers}
-    for index, (c, g, _first, _sims) in enumerate(work):
-        out[(c, g)].extend(done[index])
+    out: list[Scores] = [{c: [] for c in controllers} for _ in dists]
+    for index, (d, (c, g, _first, _sims)) in enumerate(work):
+        out[d][(c, g)].extend(done[index])
     return out
 
 
-def _results(work: list[Job], values: dict[tuple[str, str], dict[str, Any]], dist: mc.Distributions,
-             client: Any) -> Iterator[tuple[int, list[dict[str, Any]]]]:
-    reference = mc.reference_for(dist.duration_s)  # sampled once here, shipped to every worker
+def _results(work: list[tuple[int, Job]], values: dict[tuple[str, str], dict[str, Any]],
+             dists: Sequence[mc.Distributions], client: Any) -> Iterator[tuple[int, list[dict[str, Any]]]]:
+    references = {s: mc.reference_for(s) for s in {d.duration_s for d in dists}}  # sampled once per duration
     if client is None:
-        for index, job in enumerate(work):
-            yield index, _run(job, values[job[:2]], dist, reference)[0]
+        for index, (d, job) in enumerate(work):
+            yield index, _run(job, values[job[:2]], dists[d], references[dists[d].duration_s])[0]
         return
     from dask.distributed import as_completed
 
-    # A key of its own per call: with the content's hash, a study that calls this per point (noise_study) may
-    # scatter the same key while the last call's release is in flight and lose it (dask/distributed#4612).
-    shared = client.scatter(reference, broadcast=True, hash=False)
-    futures = {client.submit(_run, job, values[job[:2]], dist, shared, pure=False): index
-               for index, job in enumerate(work)}
+    # Keys of their own: with the content's hash, a caller that scatters the same reference again while the
+    # last call's release is in flight loses it (dask/distributed#4612).
+    shared = {s: client.scatter(r, broadcast=True, hash=False) for s, r in references.items()}
+    futures = {client.submit(_run, job, values[job[:2]], dists[d], shared[dists[d].duration_s], pure=False): index
+               for index, (d, job) in enumerate(work)}
     for future in as_completed(futures):
         yield futures[future], future.result()[0]
 
