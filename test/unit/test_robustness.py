@@ -193,6 +193,25 @@ def test_bad_options_are_one_line_errors(tmp_path, capsys):
     assert robustness._controllers(["kalman/tuned", "pid"]) == [("kalman", "tuned"), ("pid", "tuned")]
 
 
+def test_the_table_gives_the_p95_s_interval_and_counts_every_twin_outside_the_bounds():
+    """One twin of 1000 outside the bounds is '999 of 1000' (not a rounded 100 %), and the p95's bootstrap
+    interval brackets it, about as wide as the spread of p95 over fresh draws of as many twins."""
+    rng = np.random.default_rng(3)
+    def draw() -> np.ndarray:
+        return rng.lognormal(0.5, 0.3, 1000)
+
+    mm = draw()
+    scores = [{"ee_error_max_m": e / 1000.0, "joint_error_max_rad": [0.001] * 3, "u_tv_per_s": 100.0,
+               "meets_claims": i != 7} for i, e in enumerate(mm)]
+    s = mc.summarise(scores)
+    low, high = s["ee_error_p95_interval_mm"]
+    assert low < s["ee_error_max_mm"]["p95"] < high and s["meets_claims_count"] == 999
+    others = [np.percentile(draw(), 95) for _ in range(200)]
+    assert 0.6 < (high - low) / (np.percentile(others, 97.5) - np.percentile(others, 2.5)) < 1.6
+    text = robustness.table({"summary": {"x/y": s}})
+    assert f"| {low:.2f}-{high:.2f} |" in text and "| 999 of 1000 |" in text
+
+
 def test_update_docs_writes_the_table_the_figure_and_the_readme_line(tmp_path):
     out = tmp_path / "mc"
     robustness.main(["--twins", "3", "--duration", "1.0", "--controllers", "ehgo/tuned", "pid/tuned",
@@ -207,7 +226,8 @@ def test_update_docs_writes_the_table_the_figure_and_the_readme_line(tmp_path):
     assert (tmp_path / "docs" / "figures" / "robustness_cdf.png").is_file()
     readme = (tmp_path / "README.md").read_text()
     p95 = data["summary"]["ehgo/tuned"]["ee_error_max_mm"]["p95"]
-    assert "Over 3 uncertain twins" in readme and "tuned gains" in readme and f"p95 {p95:.2f} mm for the EHGO" in readme
+    assert "Over 3 uncertain twins" in readme and "tuned gains" in readme
+    assert f"p95 {p95:.2f} mm for the EHGO (95 % interval" in readme
 
 
 def test_the_command_runs_on_any_dask_scheduler_by_its_address(tmp_path):

@@ -235,13 +235,30 @@ def percentiles(x: Sequence[float] | np.ndarray) -> dict[str, float]:
     return {"p50": float(np.percentile(a, 50)), "p95": float(np.percentile(a, 95)), "max": float(a.max())}
 
 
+def p95_interval(x: Sequence[float] | np.ndarray, resamples: int = 2000) -> list[float]:
+    """The 95 % interval of the 95th percentile of `x` (scipy's percentile bootstrap, a fixed seed): how far
+    another draw of as many twins may put it."""
+    from scipy import stats  # only where an interval is asked for
+
+    a = np.asarray(x, dtype=float)
+    if a.size < 2 or float(a.std()) == 0.0:
+        return [float(np.percentile(a, 95))] * 2
+    res = stats.bootstrap((a,), lambda s, axis: np.percentile(s, 95, axis=axis), n_resamples=resamples,
+                          method="percentile", random_state=np.random.default_rng(1))
+    return [float(res.confidence_interval.low), float(res.confidence_interval.high)]
+
+
 def summarise(scores: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """p50 / p95 / max of the tool error, each joint's error and the effort; the share meeting the claims."""
+    """p50 / p95 (with its bootstrap interval) / max of the tool error, each joint's error and the effort; the
+    share and the number of twins meeting the claims."""
     joints = np.array([s["joint_error_max_rad"] for s in scores])
     tv = [s["u_tv_per_s"] for s in scores if s["u_tv_per_s"] is not None]
+    tool_mm = [1000.0 * s["ee_error_max_m"] for s in scores]
     return {
         "twins": len(scores),
-        "ee_error_max_mm": percentiles([1000.0 * s["ee_error_max_m"] for s in scores]),
+        "ee_error_max_mm": percentiles(tool_mm),
+        "ee_error_p95_interval_mm": p95_interval(tool_mm),
+        "meets_claims_count": sum(bool(s["meets_claims"]) for s in scores),
         "joint_error_max_rad": {j: percentiles(joints[:, k]) for k, j in enumerate(ARM_JOINTS[:ARM])},
         "u_tv_per_s": percentiles(tv) if tv else None,
         "meets_claims": float(np.mean([bool(s["meets_claims"]) for s in scores])),

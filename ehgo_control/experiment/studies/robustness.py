@@ -134,15 +134,17 @@ def report(dist: mc.Distributions, n: int, results: dict[tuple[str, str], list[d
 
 def table(data: dict[str, Any]) -> str:
     """The Markdown table of a robustness.json."""
-    rows = ["| controller | tool error p50 / p95 / max (mm) | worst joint error p95 (mrad) | "
-            "TV(u) p50 / p95 (1/s) | meets the paper's claims |", "|---|---|---|---|---|"]
+    rows = ["| controller | tool error p50 / p95 / max (mm) | p95's 95 % interval (mm) | "
+            "worst joint error p95 (mrad) | TV(u) p50 / p95 (1/s) | twins meeting the paper's claims |",
+            "|---|---|---|---|---|---|"]
     for label, s in data["summary"].items():
         ee = s["ee_error_max_mm"]
+        low, high = s["ee_error_p95_interval_mm"]
         joint = max(v["p95"] for v in s["joint_error_max_rad"].values()) * 1000.0
         tv = s["u_tv_per_s"]
         tv_text = f"{tv['p50']:.0f} / {tv['p95']:.0f}" if tv else "- (servo's own loop)"
-        rows.append(f"| {label} | {ee['p50']:.2f} / {ee['p95']:.2f} / {ee['max']:.2f} | {joint:.1f} | {tv_text} | "
-                    f"{100.0 * s['meets_claims']:.0f} % |")
+        rows.append(f"| {label} | {ee['p50']:.2f} / {ee['p95']:.2f} / {ee['max']:.2f} | {low:.2f}-{high:.2f} | "
+                    f"{joint:.1f} | {tv_text} | {s['meets_claims_count']} of {s['twins']} |")
     return "\n".join(rows)
 
 
@@ -193,10 +195,11 @@ def update_docs(data: dict[str, Any], out: Path, docs: Path | None = None, optio
         main, pid = data["summary"][f"{c}/{gains}"], data["summary"][f"pid/{gains}"]
         name = display_name(c)
         line = (f"- Over {data['twins']} uncertain twins ([docs/robustness.md](docs/robustness.md)), {gains} gains: "
-                f"tool error p95 {main['ee_error_max_mm']['p95']:.2f} mm for the {name}, "
+                f"tool error p95 {main['ee_error_max_mm']['p95']:.2f} mm for the {name} (95 % interval "
+                f"{main['ee_error_p95_interval_mm'][0]:.2f}-{main['ee_error_p95_interval_mm'][1]:.2f}), "
                 f"{pid['ee_error_max_mm']['p95']:.2f} mm for the PID, at a median TV(u) of "
                 f"{main['u_tv_per_s']['p50']:.0f} and {pid['u_tv_per_s']['p50']:.0f} per s; "
-                f"{100 * main['meets_claims']:.0f} % and {100 * pid['meets_claims']:.0f} % of the twins meet the "
+                f"{main['meets_claims_count']} and {pid['meets_claims_count']} of the {data['twins']} twins meet the "
                 "paper's bounds.")
         replace_block(docs.parent / "README.md", BEGIN, END, line)
 
