@@ -67,7 +67,7 @@ KALMAN_DEFAULTS: dict[str, Any] = {
     "kalman_sigma_rate": [_K.sigma_rate] * N_ARM, "kalman_angle_std": _K.angle_std, "kalman_speed_std": _K.speed_std,
     "kalman_use_speed": _K.use_speed, "kalman_filter_hz": _K.filter_hz, "kalman_delay_steps": _K.delay_steps,
     "kalman_tone_rate": [_K.tone_rate] * N_ARM, "kalman_tone_band": [_K.band.low_hz, _K.band.high_hz],
-    "kalman_tone_gate": _K.band.gate}
+    "kalman_tone_gate": _K.band.gate, "kalman_tone_track": _K.band.track}
 # The oracle's knowledge of the twin: controller parameter -> sim parameter.
 ORACLE_KEYS = {"oracle_mass_scale": "mass_scale", "oracle_payload_mass": "payload_mass", "oracle_xi": "xi",
                "oracle_coulomb_scale": "coulomb_scale", "oracle_viscous_scale": "viscous_scale",
@@ -125,7 +125,8 @@ def kalman_tunings(values: Mapping[str, Any], n: int) -> list[KalmanTuning]:
             raise ValueError(f"{name} needs a value per joint ({n}), got {per_joint}")
     if len(band) != 2:
         raise ValueError(f"kalman_tone_band needs [low_hz, high_hz], got {band}")
-    tone_band = ToneBand(low_hz=float(band[0]), high_hz=float(band[1]), gate=float(v["kalman_tone_gate"]))
+    tone_band = ToneBand(low_hz=float(band[0]), high_hz=float(band[1]), gate=float(v["kalman_tone_gate"]),
+                         track=float(v["kalman_tone_track"]))
     return [KalmanTuning(sigma_rate=float(rates[k]), angle_std=float(v["kalman_angle_std"]),
                          speed_std=float(v["kalman_speed_std"]), use_speed=bool(v["kalman_use_speed"]),
                          filter_hz=float(v["kalman_filter_hz"]), delay_steps=int(v["kalman_delay_steps"]),

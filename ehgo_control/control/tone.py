@@ -20,6 +20,14 @@ quarter of one outside the band, the band holds the flank of something outside i
 trajectory's own fundamental), not a tone: its prominence is 0. The tone is declared present when the
 prominence reaches `gate`, and absent again when it falls below gate / 2 (the hysteresis keeps the
 filter from chattering at the threshold). A gate <= 1 leaves the tone always in.
+
+Once a gated tone is declared present, the estimator tracks it: each renewal looks for the peak only
+within `track` natural resolutions of the last estimate (the acquisition and tracking phases of a
+frequency estimator, as in a phase-locked loop's). A transient elsewhere in the band (the start-up
+blend's, whose broad low-frequency hump can outgrow the tone for a while) then neither moves the
+frequency nor counts in the detection test; only when the peak near the tone falls below gate / 2 is
+the tone lost, and the whole band searched again. Where the band's peak lies within the tracking
+window, the estimate is the one the whole band gives.
 """
 
 from __future__ import annotations
@@ -46,6 +54,7 @@ class ToneBand:
     decimate: int = 10  # samples averaged into one before the periodogram
     grid_ratio: float = 1.02  # neighbouring frequencies of the gain grid
     gate: float = 0.0  # peak-to-floor power ratio at which a tone is declared present (<= 1: always)
+    track: float = 3.0  # natural resolutions around a present gated tone searched at a renewal (0: the band)
 
     def __post_init__(self) -> None:
         for name in ("low_hz", "high_hz", "window_s", "first_s", "every_s"):
@@ -62,6 +71,8 @@ class ToneBand:
             raise ValueError(f"tone grid_ratio must be within (1, 1.5], got {self.grid_ratio}")
         if not (math.isfinite(self.gate) and 0.0 <= self.gate <= 1e6):
             raise ValueError(f"tone gate must be within 0..1e6, got {self.gate}")
+        if not (math.isfinite(self.track) and 0.0 <= self.track <= 100.0):
+            raise ValueError(f"tone track must be within 0..100 natural resolutions, got {self.track}")
 
     @property
     def gated(self) -> bool:
@@ -148,6 +159,14 @@ class ToneEstimator:
         self.prominence = 0.0  # the last estimate's (0 before the first)
         self.present = not self.band.gated  # the detection test's verdict, with its hysteresis
 
+    def _search(self) -> tuple[float, float]:
+        """Where the next peak is looked for: near a present gated tone (tracking), else the whole band."""
+        low, high = self.band.low_hz, self.band.high_hz
+        if self.band.gated and self.present and self.f_hz is not None and self.band.track > 0.0:
+            w = self.band.track * self.rate_hz / len(self._blocks)  # natural resolutions of the window
+            return max(low, self.f_hz - w), min(high, self.f_hz + w)
+        return low, high
+
     def push(self, sigma_hat: float) -> float | None:
         """Take one sample; the estimate in Hz (renewed every every_s), None before first_s of history.
         `present` and `prominence` are renewed with it."""
@@ -162,8 +181,7 @@ class ToneEstimator:
         self._since += 1
         if len(self._blocks) >= self._first and self._since >= self._every:
             self._since = 0
-            peak = peak_frequency(np.fromiter(self._blocks, float), self.rate_hz, self.band.low_hz,
-                                  self.band.high_hz)
+            peak = peak_frequency(np.fromiter(self._blocks, float), self.rate_hz, *self._search())
             if peak is not None:
                 self.f_hz, self.prominence = peak.f_hz, peak.prominence
                 if self.band.gated:

@@ -72,6 +72,9 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "kalman_tone_gate": (KALMAN_DEFAULTS["kalman_tone_gate"], "mode kalman: the tone's detection test, the "
                          "periodogram peak's power over the band's median at which the internal model is "
                          "switched in (out again below half of it), 0..1e6; <= 1: always in"),
+    "kalman_tone_track": (KALMAN_DEFAULTS["kalman_tone_track"], "mode kalman: while a gated tone is in, its "
+                          "frequency is looked for within this many natural resolutions (1 / the periodogram's "
+                          "window) of the last estimate, 0..100; 0: over the whole band"),
     "kalman_nominal": (False, "mode kalman: nominal_model in the filter's model and the law, as mode model (its "
                               "friction, where the file has it, at the reference's speed)"),
     "pid_use_speed": (False, "mode pid: the derivative term on the speed reading (through pid_filter_rad_s) "

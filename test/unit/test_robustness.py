@@ -245,3 +245,17 @@ def test_the_command_runs_on_any_dask_scheduler_by_its_address(tmp_path):
     far = json.loads((tmp_path / "far" / "robustness.json").read_text())
     here = json.loads((tmp_path / "here" / "robustness.json").read_text())
     assert far["scores"] == here["scores"] and far["layout"].startswith("Dask scheduler tcp://")
+
+
+def test_a_twin_s_score_says_when_its_tool_error_peaks_after_the_transient():
+    from ehgo_control.control.batch import BatchResult
+
+    t = np.arange(0.0, 3.0, 0.002)
+    n = t.size
+    tool = np.zeros((n, 3))
+    tool[:, 0] = 1e-3 * np.exp(-(((t - 2.3) / 0.05) ** 2))  # 1 mm at 2.3 s
+    tool[t < 1.0, 0] = 5e-3  # larger, but in the transient
+    zero = np.zeros((n, 4))
+    res = BatchResult(t, zero, zero, zero, zero, zero, zero, zero, zero, zero, zero, zero, zero, tool)
+    s = mc.score(res, "position", {}, [1.0] * 4, 1.0, {"ee_error_max_m": 0.01}, np.zeros((n, 3)))
+    assert s["ee_error_max_m"] == pytest.approx(1e-3) and s["ee_error_max_t_s"] == pytest.approx(2.3)

@@ -265,3 +265,46 @@ def test_the_gate_opens_at_its_value_and_closes_only_below_half_of_it(monkeypatc
         est.push(float(k))
         verdicts.append(est.present)
     assert verdicts == [False] * 7 + [True, True, False, False, True]  # held out until a tone is shown
+
+
+def _estimates(band: ToneBand, x: np.ndarray) -> list[tuple[float | None, float, bool]]:
+    """The estimator's (f_hz, prominence, present) after each 0.1 s of samples at 500 Hz."""
+    est = ToneEstimator(band, 0.002)
+    out = []
+    for k, xk in enumerate(x):
+        est.push(float(xk))
+        if k % 50 == 49:
+            out.append((est.f_hz, est.prominence, est.present))
+    return out
+
+
+T8 = np.arange(4000) * 0.002  # 8 s at 500 Hz
+
+
+def test_a_present_tone_is_tracked_a_transient_elsewhere_in_the_band_neither_moves_nor_closes_it():
+    rng = np.random.default_rng(0)
+    x = np.sin(2 * np.pi * 4.5 * T8) + rng.normal(0.0, 0.3, T8.size)
+    x += 8.0 * np.exp(-(((T8 - 2.6) / 0.3) ** 2))  # a broad low hump, as the start-up blend leaves in sigma_hat
+    tracked = _estimates(ToneBand(gate=40.0), x)[9:]  # from the first estimate (1 s) on
+    assert all(p and f is not None and abs(f - 4.5) < 0.05 for f, _, p in tracked)
+    searched = _estimates(ToneBand(gate=40.0, track=0.0), x)[9:]  # the whole band at every renewal
+    assert any(f is not None and f < 1.0 for f, _, _ in searched)  # the hump outgrew the tone
+
+
+def test_a_steady_tone_is_estimated_alike_tracked_or_not_and_a_new_one_is_found_once_the_old_one_is_lost():
+    rng = np.random.default_rng(1)
+    steady = np.sin(2 * np.pi * 2.3 * T8 + 0.4) + rng.normal(0.0, 0.3, T8.size)
+    assert _estimates(ToneBand(gate=40.0), steady) == _estimates(ToneBand(gate=40.0, track=0.0), steady)
+    t = np.arange(6000) * 0.002
+    x = np.where(t < 3.0, np.sin(2 * np.pi * 4.0 * t), np.sin(2 * np.pi * 1.2 * t)) + rng.normal(0.0, 0.3, t.size)
+    seen = _estimates(ToneBand(gate=40.0), x)
+    assert all(f is not None and abs(f - 4.0) < 0.05 for f, _, _ in seen[10:30])
+    assert all(p and f is not None and abs(f - 1.2) < 0.05 for f, _, p in seen[80:])  # 5 s after the change
+
+
+def test_bad_tracking_windows_are_refused_with_the_value_named():
+    for bad in (-1.0, 101.0, math.nan):
+        with pytest.raises(ValueError, match="track"):
+            ToneBand(track=bad)
+    with pytest.raises(ValueError, match="track"):
+        kalman_tunings({"kalman_tone_track": -3.0}, 4)

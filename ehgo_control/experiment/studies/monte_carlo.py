@@ -181,12 +181,14 @@ def twin_config(sim: Mapping[str, Any], mode: str) -> TwinConfig:
 
 def score(res: BatchResult, mode: str, values: Mapping[str, Any], xi: Sequence[float], transient_s: float,
           claims: Mapping[str, float], tool_ref: np.ndarray) -> dict[str, Any]:
-    """One twin's numbers: max errors after the transient, effort, and whether it meets `claims`."""
+    """One twin's numbers: max errors after the transient (and when the tool's falls), effort, and whether it
+    meets `claims`."""
     sel = res.t >= transient_s
     joint_err = np.max(np.abs(res.q[sel, :ARM] - res.r[sel, :ARM]), axis=0)
     ee_all = np.linalg.norm(res.tool[sel] - tool_ref[sel], axis=1)
     ee = float(np.max(ee_all))
-    out: dict[str, Any] = {"ee_error_max_m": ee, "ee_error_rms_m": float(np.sqrt(np.mean(ee_all ** 2))),
+    out: dict[str, Any] = {"ee_error_max_m": ee, "ee_error_max_t_s": float(res.t[sel][np.argmax(ee_all)]),
+                           "ee_error_rms_m": float(np.sqrt(np.mean(ee_all ** 2))),
                            "joint_error_max_rad": [float(v) for v in joint_err], "u_tv_per_s": None,
                            "u_power_above_20hz": None}
     if mode != "position":
