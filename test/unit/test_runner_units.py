@@ -90,18 +90,24 @@ class _Clock:
 
 class _Watcher:
     """What wait_end reads of the runner's node: the arm's diagnostics, as a lockstep sim whose controller
-    hangs would send them (sim time creeping one period per lockstep timeout, missed commands rising)."""
+    hangs would send them (sim time creeping one period per lockstep timeout, missed commands rising), and
+    the newest state the recorder holds (which, with `lost_link`, moves on while the diagnostics stop)."""
 
-    def __init__(self, clock: _Clock, hang_at: float, silent: bool = False) -> None:
-        self.clock, self.hang_at, self.silent = clock, hang_at, silent
+    def __init__(self, clock: _Clock, hang_at: float, silent: bool = False, lost_link: float = 0.0) -> None:
+        self.clock, self.hang_at, self.silent, self.lost_link = clock, hang_at, silent, lost_link
+        self.recorded = 0.0
         self.sim: dict[str, str] = {"sim_time": "0.0", "missed_commands": "0"}
         self.sim_seen = clock.now
         self.error = 0.0
         self.frozen = FrozenRecorders()
 
+    def recorded_s(self) -> float:
+        return self.recorded
+
     def spin(self, seconds: float) -> None:
         self.clock.now += seconds
         t, missed = float(self.sim["sim_time"]), int(self.sim["missed_commands"])
+        self.recorded = self.recorded + self.lost_link if self.lost_link and t >= self.hang_at else t
         if t < self.hang_at:
             t += 0.05  # 0.5x real time: a busy machine
         elif not self.silent:
@@ -133,6 +139,20 @@ def test_a_loop_that_stops_moving_is_a_fault_named_by_what_the_arm_says(monkeypa
     text = str(err.value)
     assert "the loop stopped moving" in text
     assert ("says nothing" in text) if silent else ("the controller does not answer" in text)
+
+
+@pytest.mark.parametrize("step", [0.05, 0.0002])
+def test_a_loop_the_recorder_sees_moving_is_no_stall_whatever_the_arm_s_diagnostics_say(monkeypatch, step):
+    """From 3 s on the arm's diagnostics stop (lost on their way, or not due: published in sim time, by a loop
+    held to the pace of a starved recorder), while the recorder takes new states, at 0.05 s or at one tenth
+    of a period per 0.1 s of wall time, with no command missed: the loop moves, and the run ends normally."""
+    from ehgo_control.experiment.run import graph
+
+    clock = _Clock()
+    monkeypatch.setattr(graph.time, "monotonic", clock)
+    watcher = _Watcher(clock, hang_at=3.0, silent=True, lost_link=step)
+    graph.wait_end(watcher, [], 3.5, False, 1e6)  # type: ignore[arg-type]
+    assert watcher.recorded >= 3.5 - 1e-9 and float(watcher.sim["sim_time"]) < 3.1
 
 
 def test_a_slow_loop_is_no_stall(monkeypatch):

@@ -77,6 +77,11 @@ class GraphWatcher:
                 self.recorder = {kv.key: kv.value for kv in st.values}
                 self.recorder["_message"] = st.message
 
+    def recorded_s(self) -> float:
+        """Sim time of the newest state the recorder holds (0 before its first): the loop's progress as the
+        recorder sees it, which does not hang on the arm's diagnostics reaching this node."""
+        return int(self.recorder.get(STAMP_KEY + full_name("joint_states", self.ns), "0")) * 1e-9
+
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while True:
@@ -176,7 +181,8 @@ STALL_SIM_S = 0.1
 def stall_cause(watcher: GraphWatcher, missed_before: int, silent_s: float) -> str:
     """Who holds the loop, from what the arm says (or that it says nothing)."""
     if silent_s > 5.0:
-        return f"the arm's node says nothing (no diagnostics for {silent_s:.0f} s)"
+        return (f"the arm's node says nothing (no diagnostics for {silent_s:.0f} s; the recorder's newest state is at "
+                f"{watcher.recorded_s():.3f} s)")
     missed = int(watcher.sim.get("missed_commands", "0")) - missed_before
     if missed > 0:
         return f"the controller does not answer ({missed} lockstep periods stepped torque-off without its command)"
@@ -185,15 +191,19 @@ def stall_cause(watcher: GraphWatcher, missed_before: int, silent_s: float) -> s
 
 def wait_end(watcher: GraphWatcher, procs: list[NodeProc], duration: float, progress: bool, timeout_s: float) -> None:
     """Until sim time reaches `duration`. RunFault when a node dies or freezes, or when the loop stops
-    moving (STALL_SIM_S of sim time in STALL_S of wall time: a node that hangs without being stopped)."""
+    moving: less than STALL_SIM_S of sim time in STALL_S of wall time (a node that hangs without being
+    stopped), unless the recorder took new states with no command missed (lockstep held to the pace of a
+    starved recorder: slow, not stuck). Sim time is the arm's diagnostics' or, where further on, that of the
+    newest state the recorder holds."""
     start = time.monotonic()
     last_print = 0.0
     mark = (start, 0.0, 0)  # wall, sim time and missed commands at the start of the stall window
     moved = (start, 0.0)  # when sim time last moved, and to what
+    last_recorded = 0.0  # the newest state the recorder held at the last look
     while True:
         check_alive(procs)
         watcher.spin(0.1)
-        t = float(watcher.sim.get("sim_time", 0.0))
+        t = max(float(watcher.sim.get("sim_time", 0.0)), watcher.recorded_s())
         now = time.monotonic()
         wall = now - start
         if progress and (now - last_print > 0.25):
@@ -212,12 +222,15 @@ def wait_end(watcher: GraphWatcher, procs: list[NodeProc], duration: float, prog
         if t > moved[1]:
             moved = (now, t)
         watcher.frozen.check(procs, waited_on=now - moved[0] >= FROZEN_S, now=now)  # lockstep held for it
-        if t - mark[1] >= STALL_SIM_S:
-            mark = (now, t, int(watcher.sim.get("missed_commands", "0")))
+        missed = int(watcher.sim.get("missed_commands", "0"))
+        recorded = watcher.recorded_s()
+        if t - mark[1] >= STALL_SIM_S or (recorded > last_recorded and missed == mark[2]):
+            mark = (now, t, missed)  # moved on, or stepping at the pace of a slow recorder (no command missed)
         elif now - mark[0] > STALL_S:
             cause = stall_cause(watcher, mark[2], now - watcher.sim_seen)
             raise RunFault(f"the loop stopped moving ({now - mark[0]:.0f} s of wall time for "
                            f"{1000 * (t - mark[1]):.0f} ms of sim time): {cause}")
+        last_recorded = max(last_recorded, recorded)
         if wall > timeout_s:
             raise ExperimentError(f"sim time stuck at {t:.3f} s after {wall:.0f} s of wall time")
 
