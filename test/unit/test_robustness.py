@@ -11,6 +11,7 @@ import pytest
 from conftest import REPO
 
 from ehgo_control import scenarios
+from ehgo_control.control.batch import BatchResult
 from ehgo_control.control.gain_files import controller_values
 from ehgo_control.experiment.studies import monte_carlo as mc
 from ehgo_control.experiment.studies import robustness
@@ -248,8 +249,6 @@ def test_the_command_runs_on_any_dask_scheduler_by_its_address(tmp_path):
 
 
 def test_a_twin_s_score_says_when_its_tool_error_peaks_after_the_transient():
-    from ehgo_control.control.batch import BatchResult
-
     t = np.arange(0.0, 3.0, 0.002)
     n = t.size
     tool = np.zeros((n, 3))

@@ -203,7 +203,8 @@ def wait_end(watcher: GraphWatcher, procs: list[NodeProc], duration: float, prog
     while True:
         check_alive(procs)
         watcher.spin(0.1)
-        t = max(float(watcher.sim.get("sim_time", 0.0)), watcher.recorded_s())
+        recorded = watcher.recorded_s()
+        t = max(float(watcher.sim.get("sim_time", 0.0)), recorded)
         now = time.monotonic()
         wall = now - start
         if progress and (now - last_print > 0.25):
@@ -223,7 +224,6 @@ def wait_end(watcher: GraphWatcher, procs: list[NodeProc], duration: float, prog
             moved = (now, t)
         watcher.frozen.check(procs, waited_on=now - moved[0] >= FROZEN_S, now=now)  # lockstep held for it
         missed = int(watcher.sim.get("missed_commands", "0"))
-        recorded = watcher.recorded_s()
         if t - mark[1] >= STALL_SIM_S or (recorded > last_recorded and missed == mark[2]):
             mark = (now, t, missed)  # moved on, or stepping at the pace of a slow recorder (no command missed)
         elif now - mark[0] > STALL_S:

@@ -256,14 +256,15 @@ def summarise(scores: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     joints = np.array([s["joint_error_max_rad"] for s in scores])
     tv = [s["u_tv_per_s"] for s in scores if s["u_tv_per_s"] is not None]
     tool_mm = [1000.0 * s["ee_error_max_m"] for s in scores]
+    meeting = sum(bool(s["meets_claims"]) for s in scores)
     return {
         "twins": len(scores),
         "ee_error_max_mm": percentiles(tool_mm),
         "ee_error_p95_interval_mm": p95_interval(tool_mm),
-        "meets_claims_count": sum(bool(s["meets_claims"]) for s in scores),
+        "meets_claims_count": meeting,
         "joint_error_max_rad": {j: percentiles(joints[:, k]) for k, j in enumerate(ARM_JOINTS[:ARM])},
         "u_tv_per_s": percentiles(tv) if tv else None,
-        "meets_claims": float(np.mean([bool(s["meets_claims"]) for s in scores])),
+        "meets_claims": meeting / len(scores),
     }
 
 

@@ -119,7 +119,7 @@ def report(dist: mc.Distributions, n: int, results: dict[tuple[str, str], list[d
             how = (f"--controller-exe '<the command that starts your {g} node>'" if c == "own" else
                    f"--controller {c} --gains {g}")
             entry["worst"].append({"twin": i, "ee_error_max_mm": 1000.0 * scores[i]["ee_error_max_m"],
-                                   "ee_error_max_t_s": scores[i].get("ee_error_max_t_s"),
+                                   "ee_error_max_t_s": scores[i]["ee_error_max_t_s"],
                                    "sim": sims[i], "scenario_file": str(path),
                                    "rerun": f"./scripts/run_experiment --scenario {path} {how}"})
         summary[label] = entry
@@ -182,9 +182,9 @@ def update_docs(data: dict[str, Any], out: Path, docs: Path | None = None, optio
     worst_lines = []
     for label, s in data["summary"].items():
         w = s["worst"][0]
-        when = f" at {w['ee_error_max_t_s']:.2f} s" if w.get("ee_error_max_t_s") is not None else ""
-        worst_lines.append(f"- {label}: twin {w['twin']}, {w['ee_error_max_mm']:.2f} mm{when}: " + ", ".join(
-            f"{k} {_short(v)}" for k, v in w["sim"].items()))
+        sim = ", ".join(f"{k} {_short(v)}" for k, v in w["sim"].items())
+        worst_lines.append(f"- {label}: twin {w['twin']}, {w['ee_error_max_mm']:.2f} mm at "
+                           f"{w['ee_error_max_t_s']:.2f} s: {sim}")
     block = "\n".join([
         "", f"{generated_by(command)} ({data['layout']}, {minutes:.1f} min of wall time on this machine); "
         f"{data['duration_s']:g} s per twin, scored after {data['transient_s']:g} s.", "", table(data), "",
