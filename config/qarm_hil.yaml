@@ -7,7 +7,8 @@
     board_identifier: "0"         # "0": the USB arm; "0@tcpip://localhost:18900?nagle='off'": QLabs' virtual QArm
     control_rate_hz: 500.0        # QArm control rate (application guide, table 1)
     clock_mode: wall              # a real arm runs on the wall clock only
-    command_timeout_s: 0.1        # watchdog: zero PWM after 0.1 s without a valid command
+    command_timeout_s: 0.1        # watchdog: the fault_action after 0.1 s without a valid command
+    fault_action: hold            # a fault or the end: hold (position mode at the present angles) | limp (zero PWM)
     xi: [0.085, 0.065, 0.075, 0.1]  # paper, III-A: duty v_k = xi_k u_k
     joint_modes: [pwm, pwm, pwm, pwm]
     max_duty: 0.3                 # |duty| bound on every joint; raise it once the arm is known

@@ -8,6 +8,7 @@
     real_time_factor: 1.0         # wall mode only
     lockstep_timeout_s: 10.0
     command_timeout_s: 0.1        # watchdog: torque off after 0.1 s of sim time without a command
+    fault_action: hold            # the watchdog's and estop's answer: hold (position mode here) | limp (zero duty)
     xi: [0.085, 0.065, 0.075, 0.1]  # paper, III-A (wrist not given: 0.1)
     coulomb_scale: [1.0, 1.0, 1.0, 1.0]  # x the model's Coulomb friction per joint
     viscous_scale: [1.0, 1.0, 1.0, 1.0]  # x the model's viscous friction per joint

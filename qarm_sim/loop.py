@@ -8,7 +8,9 @@ A command answers a state: a PWM command carries the stamp of the state it answe
 lockstep only an answer to the latest state counts (the clock steps on it); on the wall
 clock a late answer is applied, as the hardware would, unless it is older than the watchdog.
 The watchdog (`command_timeout_s` of the backend's time without a valid command) guards the
-PWM joints: their duty goes to zero, said once; joints in position mode hold their goal.
+PWM joints, said once. Its answer, and that of the estop and of the backend's own faults, is the
+settings' `fault_action`: hold (every joint in position mode at its present angle) or limp (zero
+duty on the PWM joints; joints in position mode hold their goal).
 """
 
 from __future__ import annotations
@@ -214,10 +216,11 @@ class ArmLoop:
         self.watchdog.tripped = True
         if arm.any_position:
             arm.pwm_off()
-            what = "PWM joints at zero duty; position-mode joints hold their goal"
+            what = (self.safe_state if self.settings.fault_action == "hold" else
+                    "PWM joints at zero duty; position-mode joints hold their goal")
         else:
             arm.torque_off()
-            what = "torque off (zero duty)"
+            what = self.safe_state
         self.counters.watchdog_trips += 1
         if not self.torque_off_reported:
             self.log("warning", f"no valid command for {self.settings.command_timeout_s} s of sim time: {what}")
@@ -243,12 +246,20 @@ class ArmLoop:
         self.problems("lockstep_timeout", "no command for the last state within lockstep_timeout_s")
         self.backend.torque_off()
 
+    @property
+    def safe_state(self) -> str:
+        """What the arm does on a fault (`fault_action`), in words."""
+        if self.settings.fault_action == "hold":
+            return "torque off: holding every joint in position mode at its present angle"
+        return "torque off (zero duty)"
+
     def estop(self, reason: str) -> None:
-        """Every PWM to zero now; commands are refused until `rearm` (libfranka's reflex, latched)."""
+        """The safe state now (`fault_action`: hold or limp); commands are refused until `rearm` (libfranka's
+        reflex, latched)."""
         self.backend.torque_off()
         if self.stopped is None:
             self.counters.estops += 1
-            self.log("error", f"arm stopped: {reason}; torque off until the rearm service is called")
+            self.log("error", f"arm stopped: {reason}; {self.safe_state} until the rearm service is called")
         self.stopped = reason
 
     def rearm(self) -> str:
@@ -261,7 +272,7 @@ class ArmLoop:
         return was or "nothing (the arm was running)"
 
     def finish(self) -> None:
-        """At the end of a run (max_sim_time): a real arm, whose time does not stop, goes torque off."""
+        """At the end of a run (max_sim_time): a real arm, whose time does not stop, takes its safe state."""
         if not self.backend.pausable:
             self.backend.torque_off()
 

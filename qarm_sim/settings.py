@@ -17,6 +17,7 @@ from qarm_sim.specs import N_ARM, PAPER_XI
 from qarm_sim.validation import finite_list
 
 CLOCK_MODES = ("lockstep", "wall")
+FAULT_ACTIONS = ("hold", "limp")  # the arm's answer to a fault (the watchdog, estop, a safety rule, the end)
 
 PARAMS: dict[str, tuple[Any, str]] = {
     "control_rate_hz": (500.0, "joint_states rate; one control period per step"),
@@ -27,6 +28,9 @@ PARAMS: dict[str, tuple[Any, str]] = {
     "lockstep_timeout_s": (10.0, "lockstep: wall seconds to wait for a command before stepping torque-off"),
     "command_timeout_s": (0.1, "sim seconds without a valid command before the torque goes off: until then the "
                                "last command is held (50 periods at 500 Hz; each held period is a late command)"),
+    "fault_action": ("hold", "the arm's answer to the watchdog, the estop, a safety stop and the end of the run: "
+                             "hold (every joint in position mode at its present angle, the servo holding it) or "
+                             "limp (zero PWM: an arm under gravity falls)"),
     "xi": (list(PAPER_XI), "PWM scaling v_k = xi_k u_k per joint"),
     "joint_modes": (["pwm"] * N_ARM, "per joint: pwm or position"),
     "mass_scale": (1.0, "scale of every link's mass and inertia (model mismatch)"),
@@ -81,6 +85,7 @@ class SimSettings:
     real_time_factor: float
     lockstep_timeout_s: float
     command_timeout_s: float
+    fault_action: str
     max_sim_time: float
     start_paused: bool
     diagnostics_rate_hz: float
@@ -154,6 +159,8 @@ def change_problem(p: Mapping[str, Any]) -> str | None:
     for name in ("real_time_factor", "lockstep_timeout_s", "command_timeout_s"):
         if name in p and not float(p[name]) > 0.0:
             return f"{name} must be > 0, got {p[name]}"
+    if "fault_action" in p and p["fault_action"] not in FAULT_ACTIONS:
+        return f"fault_action must be hold or limp, got {p['fault_action']!r}"
     if "disturbance_enabled" in p and len(p["disturbance_enabled"]) != N_ARM:
         return f"disturbance_enabled needs {N_ARM} values"
     if "step_count" in p and int(p["step_count"]) < 1:

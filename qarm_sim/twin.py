@@ -93,12 +93,11 @@ class TwinConfig:
             raise ValueError(f"modes must be one of {MODES}, got {bad}")
         if self.mass_scale <= 0.0 or self.payload_mass < 0.0 or self.encoder_noise_std < 0.0:
             raise ValueError("mass_scale must be > 0, payload_mass and encoder_noise_std >= 0")
-        if self.command_delay_steps < 0:
-            raise ValueError(f"command_delay_steps must be >= 0, got {self.command_delay_steps}")
         if not (math.isfinite(self.speed_filter_hz) and self.speed_filter_hz >= 0.0):
             raise ValueError(f"speed_filter_hz must be finite and >= 0, got {self.speed_filter_hz}")
-        if self.speed_delay_steps < 0:
-            raise ValueError(f"speed_delay_steps must be >= 0, got {self.speed_delay_steps}")
+        for name in ("command_delay_steps", "speed_delay_steps"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any]) -> TwinConfig:
@@ -185,7 +184,7 @@ class QArmTwin:
         self._pending: deque[Vec] = deque([np.zeros(N_ARM)] * self.config.command_delay_steps)
         self.servo.reset(self.q)
         self.speed.reset(self.q)
-        self.torque_enabled = True
+        self.torque_enabled, self.holding = True, False
 
     def set_state(self, q: Vec, qd: Vec) -> None:
         """Put the model in a given state (for model-based oracles; the sim never does this)."""
@@ -244,21 +243,30 @@ class QArmTwin:
     def set_u(self, u: Vec) -> None:
         """PWM-mode control signal u_k (the paper's units); the duty is v_k = xi_k u_k."""
         self.u = np.asarray(u, dtype=float).copy()
-        self.torque_enabled = True
+        self.torque_enabled, self.holding = True, False
 
     def set_position_goal(self, goal: Vec) -> None:
-        self.servo.set_goal(np.asarray(goal, dtype=float))
-        self.torque_enabled = True
+        """Goals of the position-mode joints; held PWM joints keep their held angles until an effort command."""
+        goal = np.asarray(goal, dtype=float)
+        keep = self.holding and not self.position_mask.all()
+        self.servo.set_goal(np.where(self.position_mask, goal, self.servo.goal) if keep else goal)
+        self.torque_enabled, self.holding = not keep, keep
 
     def torque_off(self) -> None:
-        """Safe state: zero duty on every joint until the next valid command."""
+        """The safe state until a valid command, by `fault_action`: hold (every joint in position mode at its
+        present angle, the servo holding it) or limp (zero duty)."""
         self.u = np.zeros(N_ARM)
-        self.torque_enabled = False
+        self.torque_enabled, self.holding = False, self.fault_action == "hold"
+        self.servo.reset(self.q)
 
     def pwm_off(self) -> None:
-        """Zero u on the PWM joints; joints in position mode keep holding their goal (a Dynamixel does)."""
+        """The watchdog's answer beside position-mode joints: hold as torque_off, or zero u on the PWM joints."""
+        if self.fault_action == "hold":
+            self.torque_off()
         self.u = np.zeros(N_ARM)
 
+    fault_action = "hold"  # qarm_sim.settings.FAULT_ACTIONS; the node sets it
+    holding = False  # after a fault with fault_action hold: every joint held in position mode
     _last_duty: Vec = np.zeros(N_ARM)
     _reading: Reading | None = None  # measure()'s, for the state now; None once the state changes
 
@@ -303,6 +311,8 @@ class QArmTwin:
                 servo = self.servo.duty(q0, qd0, period)
                 duty = np.where(self.position_mask, servo, duty)
             duty = duty + self.xi * delta
+        elif self.holding:
+            duty = self.servo.duty(q0, qd0, period)
         else:
             self.servo.reset(q0)
             duty = np.zeros(N_ARM)
@@ -311,17 +321,9 @@ class QArmTwin:
         mujoco.mj_step(self.model, data, cfg.substeps)
         self.end_period(duty)
         q1, qd1 = data.qpos[dofs], data.qvel[dofs]
-        return StepTruth(
-            stamp_ns=self.time_ns,
-            position=q1,
-            velocity=qd1,
-            acceleration=(qd1 - qd0) / period,
-            torque=torque - motors.back_emf * (q1 - q0) / period,
-            duty=duty,
-            duty_clipped=clipped,
-            disturbance=delta,
-            current=motors.current(duty, qd1),
-        )
+        return StepTruth(stamp_ns=self.time_ns, position=q1, velocity=qd1, acceleration=(qd1 - qd0) / period,
+                         torque=torque - motors.back_emf * (q1 - q0) / period, duty=duty, duty_clipped=clipped,
+                         disturbance=delta, current=motors.current(duty, qd1))
 
     # -- model facts for controller design -------------------------------------------------
     def input_gain(self, pose: Vec) -> Vec:

@@ -11,9 +11,12 @@ safety rules (qarm_sim.hil.safety) on the latest reading. Every write is the sam
 channels Quanser's QArm class writes: the joint angle goals, the gripper, the joint PWM, the LED.
 
 Start-up holds: the card opens with every joint in position mode at its present angle, and
-switches the PWM joints to PWM with the first effort command (no jump). Torque off (the watchdog,
-estop, a speed trip, the end of the run, close) writes zero PWM at once; joints in position mode
-hold their present angle. A board error latches a fault (torque off), said in one line.
+switches the PWM joints to PWM with the first effort command (no jump). A fault (the watchdog,
+estop, a speed trip, a board error) and every way out (the end of the run, close) answer by
+`fault_action`: hold (the default: every joint back in position mode at its present measured
+angle, the servos holding it, as at start-up, so that the next effort command after a re-arm takes
+over as the first one did) or limp (zero PWM; joints in position mode hold their goal). A board
+error latches a fault, said in one line.
 """
 
 from __future__ import annotations
@@ -47,8 +50,10 @@ class HILArm:
 
     def __init__(self, card: Any, error: type[Exception], options_length: int, board: str, modes: list[str],
                  xi: list[float], disturbance: Disturbance, limits: SafetyLimits, control_rate_hz: float,
-                 log: Callable[[str, str], None], now: Callable[[], float] = time.monotonic) -> None:
+                 log: Callable[[str, str], None], now: Callable[[], float] = time.monotonic,
+                 fault_action: str = "hold") -> None:
         self.card, self.error, self.options_length = card, error, options_length
+        self.fault_action = fault_action  # qarm_sim.settings.FAULT_ACTIONS
         self.kind = f"hil_{board}"
         self._modes = list(modes)
         self.xi = np.asarray(xi, dtype=float)
@@ -119,6 +124,16 @@ class HILArm:
             self._pwm_on = True
             self._call(self.card.set_card_specific_options, ch.card_options(self._modes), self.options_length)
 
+    def _hold(self) -> None:
+        """Every joint to position mode at its present measured angle: the goals first, then the mode, so that a
+        servo switched to position mode is already told to stay where it is."""
+        self.goal = self.reading.position.copy()
+        self._write(np.zeros(N_ARM))
+        if self._pwm_on:
+            self._pwm_on = False
+            self._call(self.card.set_card_specific_options, ch.card_options(["position"] * N_ARM),
+                       self.options_length)
+
     # -- what the loop asks of a backend ------------------------------------------------------------
     @property
     def modes(self) -> list[str]:
@@ -167,18 +182,28 @@ class HILArm:
         self._apply()
 
     def set_position_goal(self, goal: Vec) -> None:
+        """Goals of the joints in position mode; the PWM joints held after a fault keep their held angles."""
         self.goal = np.where(self.position_mask, np.asarray(goal, dtype=float), self.goal)
-        self.torque_enabled = True
+        self.torque_enabled = self.torque_enabled or self._pwm_on or bool(self.position_mask.all())
         self._write(self._duty())
 
     def torque_off(self) -> None:
-        """Zero PWM on every joint, now; joints in position mode hold where they are."""
+        """The safe state, now, by `fault_action`: hold every joint in position mode at its present angle, or
+        limp (zero PWM on every joint; joints in position mode hold where they are)."""
         self.u = np.zeros(N_ARM)
         self.torque_enabled = False
+        if self.fault_action == "hold":
+            self._hold()
+            return
         self.goal = np.where(self.position_mask, self.reading.position, self.goal)
         self._write(np.zeros(N_ARM))
 
     def pwm_off(self) -> None:
+        """The watchdog's answer beside position-mode joints: hold as torque_off, or limp (zero u on the PWM
+        joints)."""
+        if self.fault_action == "hold":
+            self.torque_off()
+            return
         self.u = np.zeros(N_ARM)
         self._apply()
 
@@ -223,8 +248,7 @@ class HILArm:
                          duty_clipped=self._guarded.cut | self._guarded.zoned, disturbance=delta, current=r.current)
 
     def close(self) -> None:
-        """Zero PWM on every joint, then close the card (every way out of the node comes here)."""
-        self.torque_enabled = False
-        self.goal = np.where(self.position_mask, self.reading.position, self.goal)
-        self._write(np.zeros(N_ARM))
+        """The safe state of `fault_action` (hold: every joint in position mode at its present angle), then close
+        the card (every way out of the node comes here)."""
+        self.torque_off()
         self._call(self.card.close)

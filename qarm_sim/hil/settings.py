@@ -16,10 +16,10 @@ from qarm_sim.settings import change_problem as sim_change_problem
 from qarm_sim.settings import start_problem as sim_start_problem
 
 # The twin's parameters that mean the same on a real arm (the rest are its physics, lockstep and reset).
-SHARED = ("control_rate_hz", "clock_mode", "real_time_factor", "command_timeout_s", "xi", "joint_modes",
-          "disturbance_amplitude", "disturbance_frequency", "disturbance_phase", "disturbance_enabled", "max_sim_time",
-          "start_paused", "diagnostics_rate_hz", "markers_rate_hz", "markers_trail_s", "publish_clock", "record",
-          "record_dir", "record_backpressure", "recorder_nice", "scenario", "realtime_priority", "loop_qos")
+SHARED = ("control_rate_hz", "clock_mode", "real_time_factor", "command_timeout_s", "fault_action", "xi",
+          "joint_modes", "disturbance_amplitude", "disturbance_frequency", "disturbance_phase", "disturbance_enabled",
+          "max_sim_time", "start_paused", "diagnostics_rate_hz", "markers_rate_hz", "markers_trail_s", "publish_clock",
+          "record", "record_dir", "record_backpressure", "recorder_nice", "scenario", "realtime_priority", "loop_qos")
 OWN: dict[str, tuple[Any, str]] = {
     "board": (ch.CARD, f"{ch.CARD} (Quanser's HIL SDK) or twin (the twin board: the MuJoCo twin behind the same "
                        "channels, no SDK)"),
@@ -35,7 +35,10 @@ OWN: dict[str, tuple[Any, str]] = {
     "start_on_loop": (False, "publish the first state once the loop is matched (run_experiment's start); the arm "
                              "holds its angles meanwhile"),
     "twin_params_file": ("", "board twin: a qarm_sim parameters YAML for the twin behind the board"),
-    "twin_board_log": ("", "board twin: a file where the board's last writes are kept at close (for tests)"),
+    "twin_board_log": ("", "board twin: a file where the board's last writes and modes, and how far each joint "
+                           "moves in the 2 s after close, are kept at close (for tests)"),
+    "twin_board_read_error_s": (0.0, "board twin: the first read at or after this board time fails, as an unplugged "
+                                     "cable would (for tests); 0: none"),
 }
 PARAMS: dict[str, tuple[Any, str]] = {**{n: SIM_PARAMS[n] for n in SHARED}, **OWN}
 SAFETY = frozenset({"max_duty", "speed_limit", "limit_margin_rad", "limit_zone_rad"})  # live, checked together
@@ -52,11 +55,12 @@ class BoardSettings:
     start_on_loop: bool
     twin_params_file: str
     twin_board_log: str
+    twin_board_read_error_s: float
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any]) -> BoardSettings:
         return cls(str(p["board"]), str(p["board_identifier"]), bool(p["start_on_loop"]), str(p["twin_params_file"]),
-                   str(p["twin_board_log"]))
+                   str(p["twin_board_log"]), float(p["twin_board_read_error_s"]))
 
 
 def limits_of(p: Mapping[str, Any]) -> SafetyLimits:
@@ -89,8 +93,8 @@ def start_problem(p: Mapping[str, Any], env: Mapping[str, str]) -> str | None:
         return "start_paused must be false: a real arm cannot be paused"
     if p["board"] not in BOARDS:
         return f"board must be one of {BOARDS}, got {p['board']!r}"
-    if p["board"] != "twin" and (p["twin_params_file"] or p["twin_board_log"]):
-        return "twin_params_file and twin_board_log are for board twin only"
+    if p["board"] != "twin" and (p["twin_params_file"] or p["twin_board_log"] or p["twin_board_read_error_s"]):
+        return "twin_params_file, twin_board_log and twin_board_read_error_s are for board twin only"
     if any(m not in ("pwm", "position") for m in p["joint_modes"]) or len(p["joint_modes"]) != 4:
         return f"joint_modes needs 4 of pwm or position, got {list(p['joint_modes'])}"
     problem = sim_start_problem({**NOT_APPLICABLE, **p}) or change_problem(p)

@@ -12,7 +12,10 @@ The board's clock is wall time since open (`clock`, injectable): every call firs
 over the control periods that have passed (zero-order hold of the last writes, as the servo bus
 holds them), so the arm moves on whether or not the program reads it. A duty written is the
 motor's duty (the twin's xi is 1 and its disturbance off: the program adds its own). `log`
-collects every read and write (card, channels, values) for tests.
+collects every read and write (card, channels, values) for tests; `read_error_at_s` makes the first
+read at or after that board time fail, as an unplugged cable would. After `close`, the arm stays
+powered with the board's last writes and modes (an assumption, docs/real_arm.md):
+`motion_after_close` says how far it moves then.
 """
 
 from __future__ import annotations
@@ -85,7 +88,7 @@ class HIL:
 
     def __init__(self, config: TwinConfig | dict[str, Any] | None = None,
                  clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
-                 log: list[tuple[str, list[int], list[float]]] | None = None) -> None:
+                 log: list[tuple[str, list[int], list[float]]] | None = None, read_error_at_s: float = 0.0) -> None:
         cfg = config if isinstance(config, TwinConfig) else TwinConfig.from_params(config or {})
         cfg.xi = [1.0] * N_ARM
         cfg.disturbance = Disturbance()
@@ -93,6 +96,8 @@ class HIL:
         self._config = cfg
         self.clock, self.sleep, self.log = clock, sleep, log
         self.twin: QArmTwin | None = None
+        self.closed_twin: QArmTwin | None = None
+        self.read_error_at_s = float(read_error_at_s)
         self._opened_at = 0.0
         self._tasks: dict[int, _Task] = {}
         self._pwm = np.zeros(N_ARM)
@@ -118,7 +123,26 @@ class HIL:
 
     def close(self) -> None:
         self._tasks.clear()
+        self.closed_twin, self.twin = self.twin or self.closed_twin, None
+
+    def modes(self) -> list[str]:
+        """Each joint's mode now (or at close)."""
+        arm = self.twin or self.closed_twin
+        return list(arm.config.modes) if arm is not None else []
+
+    def motion_after_close(self, seconds: float) -> list[float]:
+        """Per joint, how far the encoder angle moves in the `seconds` after close, the last writes held."""
+        arm = self.closed_twin
+        if arm is None:
+            raise HILError("the board was not closed")
+        self.twin, start, moved = arm, arm.read_encoders(arm.q), np.zeros(N_ARM)
+        for _ in range(round(seconds / arm.period_s)):
+            arm.set_u(self._pwm)
+            arm.set_position_goal(self._goal)
+            arm.step()
+            moved = np.maximum(moved, np.abs(arm.read_encoders(arm.q) - start))
         self.twin = None
+        return moved.tolist()
 
     def _arm(self) -> QArmTwin:
         if self.twin is None:
@@ -178,6 +202,9 @@ class HIL:
         if num_encoder_channels or num_digital_channels:
             raise HILError("the qarm_usb has no encoder or digital inputs; its angles are other channels 1000-1004")
         self._advance()
+        if 0.0 < self.read_error_at_s <= self.board_time():
+            self.read_error_at_s = 0.0
+            raise HILError("read failed (the twin board's injected read error)")
         self._fill(_channels(analog_channels, num_analog_channels), analog_buffer,
                    _channels(other_channels, num_other_channels), other_buffer)
 

@@ -5,7 +5,8 @@ Quanser's HIL board (qarm_sim.hil.backend.HILArm on card qarm_usb), or over the 
 The same topics, meanings, diagnostics and services as qarm_sim (qarm_ros.interface), but no
 ground truth; wall clock only; reset, pause and step refused; the safety rules of
 qarm_sim.hil.safety (max_duty, soft limit zones, speed limit), the watchdog, estop and rearm.
-Every way out (SIGINT, SIGTERM, an exception) writes zero PWM before the card closes.
+Every way out (SIGINT, SIGTERM, an exception) leaves the arm in its safe state (`fault_action`: by
+default every joint held in position mode at its present angle) before the card closes.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ SUMMARY = ("The real QArm over Quanser's HIL board (card qarm_usb; -p board:=twi
            "twin's topics, PWM and position modes, and a real arm's safety: max_duty, limit zones, speed limit, "
            "watchdog, estop/rearm.")
 KEEP_WRITES = 5
+AFTER_CLOSE_S = 2.0  # how long the twin board's arm is watched after close (twin_board_log)
 
 
 class QArmHILNode(ArmNode):
@@ -71,7 +73,7 @@ class QArmHILNode(ArmNode):
         try:
             self.arm = HILArm(card, error, length, b.board, [str(m) for m in values["joint_modes"]],
                               [float(v) for v in values["xi"]], Disturbance.from_params(values), limits_of(values),
-                              settings.control_rate_hz, say)
+                              settings.control_rate_hz, say, fault_action=settings.fault_action)
         except RuntimeError as exc:
             card.close()
             raise UserError(str(exc)) from None
@@ -83,7 +85,7 @@ class QArmHILNode(ArmNode):
             config = params_file_values(Path(path), "qarm_sim") if path else {}
         except (OSError, ValueError) as exc:
             raise BoardError(f"twin_params_file: {exc}") from None
-        return twin_board.HIL(config, log=self.board_log)
+        return twin_board.HIL(config, log=self.board_log, read_error_at_s=self.board.twin_board_read_error_s)
 
     def waits_for_loop(self) -> bool:
         return self.board.start_on_loop
@@ -106,15 +108,19 @@ class QArmHILNode(ArmNode):
             self.arm.xi = np.asarray(new["xi"], dtype=float)
         if SAFETY & set(new):
             self.arm.limits = limits_of(merged)
+        if "fault_action" in new:
+            self.arm.fault_action = str(new["fault_action"])
 
     def close(self) -> None:
         try:
             super().close()
         finally:
-            if self.board_log is not None:
+            if self.board_log is not None and hasattr(self, "arm"):
                 writes = [w for w in self.board_log if w[0] == "write"][-KEEP_WRITES:]
+                card = self.arm.card
                 Path(self.board.twin_board_log).write_text(json.dumps(
-                    [{"channels": c, "values": v} for _kind, c, v in writes]))
+                    {"writes": [{"channels": c, "values": v} for _kind, c, v in writes], "modes": card.modes(),
+                     "moved_after_close_rad": card.motion_after_close(AFTER_CLOSE_S)}))
 
 
 def main(argv: list[str] | None = None) -> int:

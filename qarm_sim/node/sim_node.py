@@ -32,7 +32,9 @@ class QArmSimNode(ArmNode):
     def make_backend(self, values: dict[str, Any], say: Any) -> tuple[SimSettings, ArmBackend]:
         try:
             self.twin = QArmTwin(TwinConfig.from_params(values))
-            return SimSettings.from_params(values), self.twin
+            settings = SimSettings.from_params(values)
+            self.twin.fault_action = settings.fault_action
+            return settings, self.twin
         except ValueError as exc:
             raise UserError(f"qarm_sim: {exc}") from None
 
@@ -44,6 +46,8 @@ class QArmSimNode(ArmNode):
             self.twin.config.disturbance = Disturbance.from_params(merged)
         if "xi" in new:
             self.twin.xi = np.asarray(new["xi"], dtype=float)
+        if "fault_action" in new:
+            self.twin.fault_action = str(new["fault_action"])
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -17,6 +17,7 @@ import pytest
 from conftest import RUN, RunWatch
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from qarm_ros import interface
 from qarm_ros.launch import package_executable
@@ -38,7 +39,7 @@ def start_hil(tmp_path: Path, *extra: str) -> tuple[subprocess.Popen[str], Path]
 
 
 def last_writes(log: Path) -> list[dict[int, float]]:
-    return [dict(zip(w["channels"], w["values"], strict=True)) for w in json.loads(log.read_text())]
+    return [dict(zip(w["channels"], w["values"], strict=True)) for w in json.loads(log.read_text())["writes"]]
 
 
 def drive(ros: Any) -> None:
@@ -54,7 +55,7 @@ def drive(ros: Any) -> None:
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_ends_with_zero_pwm_on_every_joint_before_the_card_closes(ros, tmp_path, sig):
-    proc, log = start_hil(tmp_path)
+    proc, log = start_hil(tmp_path, "-p", "fault_action:=limp")
     try:
         drive(ros)
     finally:
@@ -64,6 +65,8 @@ def test_a_signal_ends_with_zero_pwm_on_every_joint_before_the_card_closes(ros, 
     writes = last_writes(log)
     assert [writes[-1][c] for c in PWM] == [0.0] * 4, writes
     assert any(abs(w[c]) > 0.05 for w in writes[:-1] for c in PWM)  # it was driving until then
+    board = json.loads(log.read_text())
+    assert board["modes"] == ["pwm"] * 4 and max(board["moved_after_close_rad"]) > 0.1  # limp: it falls
 
 
 BUG = """
@@ -96,8 +99,8 @@ def test_an_exception_in_the_node_ends_with_zero_pwm_before_the_card_closes(ros,
     assert [writes[-1][c] for c in PWM] == [0.0] * 4, writes
 
 
-def test_the_controller_killed_leaves_zero_pwm_by_the_watchdog(ros, tmp_path):
-    proc, _log = start_hil(tmp_path)
+def test_the_controller_killed_leaves_zero_pwm_by_the_watchdog_when_limp(ros, tmp_path):
+    proc, _log = start_hil(tmp_path, "-p", "fault_action:=limp")
     ctl = subprocess.Popen([exe("ehgo_controller"), "--ros-args", "-p", "wait_for_reference:=false"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     watch = RunWatch(ros)
@@ -196,3 +199,114 @@ def test_duty_step_sets_the_arm_s_response_beside_the_twin_s(tmp_path):
     assert got["backend"] == "hil_twin" and got["moved_rad"] > 0.05
     assert abs(got["moved_rad"] - got["twin_moved_rad"]) < 0.1 * got["twin_moved_rad"]
     assert got["peak_speed"] < 0.35  # a 0.2 step bounded to max_duty 0.1: 0.27 rad/s, not twice that
+
+
+HOLD_RAD = 0.04  # a hold moves a joint by its position servo's sag under gravity (test_fault_hold), no more
+FALL_RAD = 0.1
+AFTER_S = 2.0
+
+
+class Joints:
+    """The arm's measured angles as a probe sees them, by board time."""
+
+    def __init__(self, ros: Any) -> None:
+        self.t: list[float] = []
+        self.q: list[list[float]] = []
+        probe = ros.add(Node("joints", namespace="/qarm"))
+        probe.create_subscription(JointState, "joint_states", self._take, 200)
+
+    def _take(self, m: JointState) -> None:
+        self.t.append(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)
+        self.q.append(list(m.position[:4]))
+
+    def moved_after(self, ros: Any, t0: float, seconds: float = AFTER_S) -> float:
+        """The largest excursion of a joint from its angle at board time t0, over the next `seconds`."""
+        ros.spin_until(lambda: bool(self.t) and self.t[-1] >= t0 + seconds, 60.0, f"{seconds} s after the fault")
+        i = next(k for k, t in enumerate(self.t) if t >= t0)
+        window = [q for t, q in zip(self.t[i:], self.q[i:], strict=True) if t <= t0 + seconds]
+        return max(abs(a - b) for q in window for a, b in zip(q, self.q[i], strict=True))
+
+
+def hold_u() -> list[float]:
+    """The u that holds the twin at home against gravity (the probe's stand-in for a controller)."""
+    import numpy as np
+
+    from qarm_sim.specs import PAPER_XI
+    from qarm_sim.twin import QArmTwin
+
+    twin = QArmTwin()
+    u = twin.gravity_torque(np.zeros(4)) / (twin.motors.torque_per_duty * np.asarray(PAPER_XI))
+    return [float(v) for v in u]
+
+
+FAULTS = ("estop", "speed limit", "board read error", "controller killed")
+
+
+@pytest.mark.parametrize(("fault", "action"), [*((f, "hold") for f in FAULTS), ("estop", "limp")])
+def test_a_fault_on_the_twin_board_holds_the_arm_and_limp_lets_it_fall(ros, tmp_path, fault, action):
+    """The arm's node as a user runs it, its joints driven against gravity, then each fault: with the default
+    fault_action (hold) the measured joints stay within their servo's sag for 2 s; limp (shown once here, for
+    every fault in test_fault_hold), they fall."""
+    extra = ["-p", f"fault_action:={action}"]
+    extra += {"speed limit": ["-p", "speed_limit:=0.3"], "board read error": ["-p", "twin_board_read_error_s:=3.0"]
+              }.get(fault, [])
+    u = hold_u()
+    push = 6.0 if fault == "speed limit" else 0.0  # the base spun past the speed limit
+    watch, joints = RunWatch(ros), Joints(ros)
+    proc, _log = start_hil(tmp_path, *extra)
+    driver = subprocess.Popen([sys.executable, "-c", DRIVER, json.dumps([push, *u[1:]])], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True)
+    try:
+        ros.spin_until(lambda: int(watch.sim.get("commands", 0)) > 200 or watch.sim.get("estops", "0") != "0",
+                       60.0, "the arm driven")
+        if fault == "estop":
+            probe = ros.add(Node("probe", namespace="/qarm"))
+            t0 = joints.t[-1]
+            assert ros.call(probe, Trigger, "estop", Trigger.Request()).success
+        elif fault == "controller killed":
+            t0 = joints.t[-1]
+            driver.send_signal(signal.SIGKILL)
+            ros.spin_until(lambda: int(watch.sim.get("watchdog_trips", 0)) >= 1, 30.0, "the watchdog")
+            t0 = joints.t[-1] - 0.02  # the trip, at most one diagnostics period ago
+        else:
+            ros.spin_until(lambda: int(watch.sim.get("estops", 0)) >= 1, 30.0, f"the {fault}")
+            t0 = joints.t[-1] - 0.02
+            assert int(watch.sim.get("speed_trips" if fault == "speed limit" else "board_errors", 0)) == 1
+        moved = joints.moved_after(ros, t0)
+    finally:
+        driver.kill()
+        proc.send_signal(signal.SIGINT)
+        _out, err = proc.communicate(timeout=30)
+    assert (moved < HOLD_RAD) if action == "hold" else (moved > FALL_RAD), (fault, action, moved)
+    if action == "hold" and fault != "controller killed":
+        assert "holding every joint in position mode" in err
+
+
+DRIVER = """
+import json, sys
+import rclpy
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from qarm_ros import interface
+u = json.loads(sys.argv[1])
+rclpy.init()
+node = Node("driver", namespace="/qarm")
+cmd = node.create_publisher(JointState, "joint_effort_cmd", 50)
+node.create_subscription(JointState, "joint_states", lambda m: cmd.publish(JointState(
+    header=m.header, name=list(interface.ARM_JOINTS), effort=u)), 50)
+rclpy.spin(node)
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_leaves_every_joint_held_and_the_arm_stays_after_the_card_closed(ros, tmp_path, sig):
+    proc, log = start_hil(tmp_path)
+    try:
+        drive(ros)
+    finally:
+        proc.send_signal(sig)
+        _out, err = proc.communicate(timeout=30)
+    assert proc.returncode in (0, -sig), err[-2000:]
+    board = json.loads(log.read_text())
+    assert board["modes"] == ["position"] * 4
+    assert max(board["moved_after_close_rad"]) < HOLD_RAD, board

@@ -59,7 +59,7 @@ def test_qarm_hil_offers_qarm_sim_s_names_and_types_but_the_ground_truth(ros):
 
 
 def test_pause_step_and_reset_are_refused_with_a_reason_and_estop_holds_until_rearm(ros):
-    arm = ros.add(hil("/h"))
+    arm = ros.add(hil("/h", fault_action="limp"))
     probe = ros.add(Node("probe", namespace="/h"))
     for name, srv, req in (("pause", SetBool, SetBool.Request(data=True)), ("step", Trigger, Trigger.Request()),
                            ("reset", Trigger, Trigger.Request())):

@@ -63,7 +63,8 @@ class Recorder:
 
 
 def make(modes: list[str] | None = None, limits: SafetyLimits | None = None, pose: list[float] | None = None,
-         xi: list[float] | None = None, timeout_s: float = 0.1) -> tuple[ArmLoop, HILArm, Recorder, ManualClock, list]:
+         xi: list[float] | None = None, timeout_s: float = 0.1,
+         fault_action: str = "limp") -> tuple[ArmLoop, HILArm, Recorder, ManualClock, list]:
     """The loop on the backend on a recording twin board at a manual clock; the loop's problems."""
     clock = ManualClock()
     board = twin_board.HIL({"initial_pose": pose or [0.0, 0.0, 0.0, 0.0]}, clock=clock, sleep=clock.sleep)
@@ -73,10 +74,11 @@ def make(modes: list[str] | None = None, limits: SafetyLimits | None = None, pos
     said.clear()
     arm = HILArm(card, twin_board.HILError, twin_board.MAX_STRING_LENGTH, "twin", modes or ["pwm"] * 4,
                  xi or [1.0] * 4, Disturbance(), limits or SafetyLimits(max_duty=1.0), 500.0,
-                 lambda level, text: said.append((level, text)), now=clock)
+                 lambda level, text: said.append((level, text)), now=clock, fault_action=fault_action)
     values = {k: v for k, (v, _d) in HIL_PARAMS.items()}
     settings = SimSettings.from_params({**values, "lockstep_timeout_s": 1.0, "step_count": 1,
-                                        "reset_pose": [0.0] * 4, "command_timeout_s": timeout_s})
+                                        "reset_pose": [0.0] * 4, "command_timeout_s": timeout_s,
+                                        "fault_action": fault_action})
     problems: list[tuple[str, str]] = []
     loop = ArmLoop(arm, settings, lambda kind, text: problems.append((kind, text)),
                    lambda level, text: said.append((level, text)))
@@ -245,7 +247,7 @@ def test_a_late_tick_is_stamped_with_the_real_time_and_the_skipped_periods_count
 
 
 def test_close_writes_zero_pwm_on_every_joint_before_the_card_closes():
-    loop, arm, card, clock, _ = make()
+    loop, arm, card, clock, _ = make(fault_action="limp")
     period(loop, clock, [0.5, 0.5, 0.5, 0.5])
     arm.close()
     names = [n for n, _ in card.calls]
