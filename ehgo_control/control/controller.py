@@ -25,6 +25,7 @@ MODES = ("ehgo", "no_sigma", "cascade", "model", "kalman")  # cascade: the law (
 NOMINAL_MODES = ("model", "kalman")  # kalman with a nominal model: the same phi0 and b in its extended model
 BANK_MODES = ("ehgo", "no_sigma")  # what EhgoBank steps, vectorised
 MAX_GAP_NS = 500_000_000  # a silence longer than this restarts the observer
+WARM_PERIOD_NS = 2_000_000  # the QArm's 500 Hz period: what warm() solves ahead for
 
 
 def bridged_states(h_ns: int, period_ns: int) -> int:
@@ -105,9 +106,11 @@ class EhgoController:
     def reset(self) -> None:
         self._last = None
 
-    def warm(self) -> int:
-        """Solve every internal-model filter's gains ahead (KalmanObserver.warm); how many were solved."""
-        return sum(o.warm() for o in self.observers if isinstance(o, KalmanObserver))
+    def warm(self, period_ns: int = WARM_PERIOD_NS) -> int:
+        """Solve ahead what a running loop would otherwise stop to solve: every internal-model filter's gains
+        (KalmanObserver.warm), every other observer's discretisations over skipped periods (GapCache.warm);
+        how many were solved."""
+        return sum(o.warm() if isinstance(o, KalmanObserver) else o.warm(period_ns) for o in self.observers)
 
     def tone_hz(self) -> list[float | None]:
         """Per joint, the disturbance frequency its internal-model filter is at (Hz); None without one."""

@@ -25,6 +25,7 @@ from ehgo_control.control.gains import JointGains
 
 Vec = NDArray[np.float64]
 HOLDS = ("zoh", "foh")
+WARM_GAPS = 10  # the sample gaps (in periods) a node solves before its loop starts (GapCache.warm)
 CASCADE_RATIO = 2.0  # the cascade ESO's level 2 bandwidth over level 1's (Łakomy & Madonski's default)
 
 
@@ -107,7 +108,34 @@ def cascade_discretise(gains: JointGains, ratio: float, h: float, hold: str = "z
     return exact_discretisation(f, np.concatenate([bu1, bu2]), np.concatenate([by1, np.zeros(3)]), scale, h, hold)
 
 
-class Ehgo:
+class GapCache:
+    """An observer's exact discretisations by sample gap (ns), each solved once (at most 64 kept)."""
+
+    _cache: dict[int, tuple[tuple[float, ...], ...]]
+
+    def _solve(self, h: float) -> Discretisation:
+        raise NotImplementedError
+
+    def _disc(self, h_ns: int) -> tuple[tuple[float, ...], ...]:
+        d = self._cache.get(h_ns)
+        if d is None:
+            if len(self._cache) > 64:
+                self._cache.clear()
+            m = self._solve(h_ns * 1e-9)
+            d = tuple(tuple(float(v) for v in row) for row in (*m.ad, m.gu, m.gy, m.g1))
+            self._cache[h_ns] = d
+        return d
+
+    def warm(self, period_ns: int, gaps: int = WARM_GAPS) -> int:
+        """Solve the gaps of 1..`gaps` periods now, before a wall-clock loop skips a period and needs one (the
+        first also imports scipy.linalg: 0.3 s or more, which a running loop cannot spare); how many were new."""
+        new = [k * period_ns for k in range(1, gaps + 1) if k * period_ns not in self._cache]
+        for h_ns in new:
+            self._disc(h_ns)
+        return len(new)
+
+
+class Ehgo(GapCache):
     """The EHGO of one joint: state (eta1_hat, eta2_hat, sigma_hat).
 
     The per-sample update runs on plain floats (a 3x3 product is cheaper than numpy's call
@@ -142,15 +170,8 @@ class Ehgo:
         self._x = (float(y), 0.0, 0.0)
         return self._x
 
-    def _disc(self, h_ns: int) -> tuple[tuple[float, ...], ...]:
-        d = self._cache.get(h_ns)
-        if d is None:
-            if len(self._cache) > 64:
-                self._cache.clear()
-            m = discretise(self.gains, h_ns * 1e-9, self.hold)
-            d = tuple(tuple(float(v) for v in row) for row in (*m.ad, m.gu, m.gy, m.g1))
-            self._cache[h_ns] = d
-        return d
+    def _solve(self, h: float) -> Discretisation:
+        return discretise(self.gains, h, self.hold)
 
     def propagate(self, h_ns: int, u: float, y0: float, y1: float) -> tuple[float, float, float]:
         """Advance the estimate over a gap of h_ns nanoseconds; u held, y from y0 to y1."""
@@ -165,7 +186,7 @@ class Ehgo:
         return self._x
 
 
-class CascadeEso:
+class CascadeEso(GapCache):
     """The cascade extended state observer of one joint, two levels (Łakomy & Madonski, "Cascade extended
     state observer for active disturbance rejection control applications under measurement noise", ISA
     Transactions 109, 2021; their code's default of level 2 at twice level 1's bandwidth).
@@ -205,15 +226,8 @@ class CascadeEso:
         self._x = [float(y), 0.0, 0.0, float(y), 0.0, 0.0]
         return self.estimates()
 
-    def _disc(self, h_ns: int) -> tuple[tuple[float, ...], ...]:
-        d = self._cache.get(h_ns)
-        if d is None:
-            if len(self._cache) > 64:
-                self._cache.clear()
-            m = cascade_discretise(self.gains, self.ratio, h_ns * 1e-9, self.hold)
-            d = tuple(tuple(float(v) for v in row) for row in (*m.ad, m.gu, m.gy, m.g1))
-            self._cache[h_ns] = d
-        return d
+    def _solve(self, h: float) -> Discretisation:
+        return cascade_discretise(self.gains, self.ratio, h, self.hold)
 
     def propagate(self, h_ns: int, u: float, y0: float, y1: float) -> tuple[float, float, float]:
         """Advance both levels over a gap of h_ns nanoseconds; u held, y from y0 to y1."""

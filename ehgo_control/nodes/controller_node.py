@@ -65,8 +65,8 @@ class EhgoControllerNode(Node):
         try:
             self.core = cast("Tunable | None", make_controller(self.mode, self.values))
             warm = getattr(self.core, "warm", None)
-            if callable(warm) and (solved := warm()):  # the internal model's gains, before the loop needs them
-                self.get_logger().info(f"internal model: the gains of {solved} frequencies solved ahead")
+            if callable(warm) and (solved := warm()):  # what the loop would stop to solve (skipped periods)
+                self.get_logger().info(f"{solved} observer gains and discretisations solved ahead of the loop")
             self.mu = mu_of(self.values)  # the input gains in effect (eq. 3), kept with the parameters
         except (GainError, ValueError) as exc:
             raise UserError(f"ehgo_controller: {exc}") from None

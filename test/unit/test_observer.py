@@ -196,3 +196,23 @@ def test_the_cascade_ratio_is_refused_where_it_is_not_positive():
     assert make_controller("cascade", {**values, "cascade_ratio": 3.0}) is not None
     with pytest.raises(ValueError, match="cascade_ratio"):
         make_controller("cascade", {**values, "cascade_ratio": 0.0})
+
+
+@pytest.mark.parametrize("mode", ["ehgo", "cascade"])
+def test_warm_solves_the_skipped_periods_ahead_so_a_running_loop_solves_none(mode, monkeypatch):
+    """A wall-clock loop that skips periods must not stop to solve (and, the first time, to import scipy.linalg:
+    0.3 s or more): warm() solves gaps of 1-10 periods before the loop, to the same numbers."""
+    from ehgo_control.control import observer as obs_mod
+    from ehgo_control.control.controller import WARM_PERIOD_NS
+
+    g = JointGains(1.0, 2.0, 0.075, 40.0, 20.0, 30.0, 1.0, 15.0)
+    warm = obs_mod.CascadeEso(g) if mode == "cascade" else Ehgo(g, "foh")
+    cold = obs_mod.CascadeEso(g) if mode == "cascade" else Ehgo(g, "foh")
+    assert warm.warm(WARM_PERIOD_NS) == obs_mod.WARM_GAPS and warm.warm(WARM_PERIOD_NS) == 0
+    outs = [cold.propagate(k * WARM_PERIOD_NS, 0.3, 0.0, 0.01) for k in range(1, 11)]
+
+    def refuse(*_a: object, **_k: object) -> None:
+        raise AssertionError("solved in the loop")
+
+    monkeypatch.setattr(obs_mod, "exact_discretisation", refuse)
+    assert [warm.propagate(k * WARM_PERIOD_NS, 0.3, 0.0, 0.01) for k in range(1, 11)] == outs
