@@ -278,7 +278,9 @@ class QArmTwin:
 
     def take_fault(self) -> str | None:
         """A twin has no faults of its own."""
-        return None
+
+    def idle(self) -> None:
+        """Sim time does not pass before the first state."""
 
     def close(self) -> None:
         """Nothing to release."""

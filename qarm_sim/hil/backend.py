@@ -223,6 +223,11 @@ class HILArm:
         fault, self._fault = self._fault, None
         return fault
 
+    def idle(self) -> None:
+        """Read the board while nothing steps yet (before the first state): its reading stays the present one,
+        and a board that steps its arm when called (the twin board) does not fall behind."""
+        self._read()
+
     def step(self) -> StepTruth:
         """One control period has passed: read the state at its end, then hold the command for the next."""
         applied = self._written if self._written is not None else np.zeros(N_ARM)

@@ -162,6 +162,8 @@ class SimClock:
             self.publish(True)
 
     def wall_tick(self) -> None:
+        if not self.loop.ready and not self.loop.paused:
+            self.loop.backend.idle()  # before the first state: a real arm's board is kept current
         if self._stopped():
             return
         now = self.now()
