@@ -228,6 +228,12 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             procs.append(NodeProc(exe, subprocess.Popen(cmd, stdout=handle, stderr=subprocess.STDOUT, env=env), log))
         from ehgo_control.experiment.run import graph  # rclpy only now, while the nodes import theirs
 
+        # The figures' workers import matplotlib, and the readers their modules, while the nodes start: a
+        # wall-clock loop (a real arm's) runs from its first state, and a second or more of CPU taken from
+        # its first seconds stalls the controller on 2 cores.
+        figure_pool.shared().warm()
+        from ehgo_control.analysis.analyze import analyze  # the readers, imported ahead (0.3 s not spent after)
+
         watcher = graph.GraphWatcher(spec.namespace, spec.publish_clock)
         try:
             graph.wait_graph(watcher, procs, spec.controller, spec.graph_timeout_s, own=spec.controller_exe is not None)
@@ -236,8 +242,6 @@ def run_one(spec: RunSpec) -> tuple[Path, dict[str, Any]]:
             graph.wait_first_answer(watcher, answer, procs)
             (folder / GRAPH_FILE).write_text(json.dumps({"subscriptions": watcher.subscriptions()}, indent=2))
             watcher.unpause()
-            figure_pool.shared().warm()  # its workers import matplotlib while the loop steps
-            from ehgo_control.analysis.analyze import analyze  # the readers' imports too (0.3 s not spent after)
         except ExperimentError as exc:  # a wait that failed is named by the node behind it, when one is
             fault = exc if isinstance(exc, RunFault) else fault_of(procs)
             if fault is None:
