@@ -54,6 +54,7 @@ class HILArm:
                  fault_action: str = "hold") -> None:
         self.card, self.error, self.options_length = card, error, options_length
         self.fault_action = fault_action  # qarm_sim.settings.FAULT_ACTIONS
+        self.heartbeat: Callable[[], None] | None = None  # after every good read (the node's dead man)
         self.kind = f"hil_{board}"
         self._modes = list(modes)
         self.xi = np.asarray(xi, dtype=float)
@@ -110,6 +111,8 @@ class HILArm:
             self.reading = Reading(o[0:N_ARM].copy(), o[N5:N5 + N_ARM].copy(), self._analog[:N_ARM].copy())
             self.temperature = o[2 * N5:2 * N5 + N_ARM].copy()
             self.pwm_read = o[3 * N5:3 * N5 + N_ARM].copy()
+            if self.heartbeat is not None:
+                self.heartbeat()
         elif not hasattr(self, "reading"):
             raise RuntimeError(f"cannot read the {ch.CARD}: {self._fault}")
 

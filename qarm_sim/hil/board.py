@@ -6,9 +6,11 @@ it the node says in one line what to install.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
 
+from qarm_ros.files import params_file_values
 from qarm_sim.hil import channels as ch
 
 BOARDS = (ch.CARD, "twin")
@@ -56,3 +58,19 @@ def open_board(board: str, identifier: str, twin: Callable[[], Any] | None = Non
 def message(exc: Exception) -> str:
     get = getattr(exc, "get_error_message", None)
     return str(get() if callable(get) else exc).splitlines()[0] if str(exc) or callable(get) else type(exc).__name__
+
+
+def twin_board_factory(cfg: Mapping[str, Any]) -> Callable[[], Any]:
+    """How to make the twin board of a node's parameters: `params_file` (a qarm_sim parameters YAML for the
+    twin behind it), `read_error_at_s` and `log` (keep the board's reads and writes)."""
+    def make() -> Any:
+        from qarm_sim.hil import twin_board  # MuJoCo behind the channels; not needed for the real arm
+
+        path = str(cfg.get("params_file", ""))
+        try:
+            config = params_file_values(Path(path), "qarm_sim") if path else {}
+        except (OSError, ValueError) as exc:
+            raise BoardError(f"twin_params_file: {exc}") from None
+        return twin_board.HIL(config, log=[] if cfg.get("log") else None,
+                              read_error_at_s=float(cfg.get("read_error_at_s", 0.0)))
+    return make

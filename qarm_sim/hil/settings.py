@@ -34,6 +34,10 @@ OWN: dict[str, tuple[Any, str]] = {
                                        "reaches the network (ROS_AUTOMATIC_DISCOVERY_RANGE other than LOCALHOST)"),
     "start_on_loop": (False, "publish the first state once the loop is matched (run_experiment's start); the arm "
                              "holds its angles meanwhile"),
+    "supervisor": (True, "a supervisor process holds the arm if this node dies (qarm_sim/hil/supervisor.py); "
+                         "false: none"),
+    "supervisor_log": ("", "the supervisor's log, kept when it held the arm; empty: a file in the temporary folder, "
+                           "named in this node's log"),
     "twin_params_file": ("", "board twin: a qarm_sim parameters YAML for the twin behind the board"),
     "twin_board_log": ("", "board twin: a file where the board's last writes and modes, and how far each joint "
                            "moves in the 2 s after close, are kept at close (for tests)"),
@@ -56,11 +60,19 @@ class BoardSettings:
     twin_params_file: str
     twin_board_log: str
     twin_board_read_error_s: float
+    supervisor: bool
+    supervisor_log: str
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any]) -> BoardSettings:
         return cls(str(p["board"]), str(p["board_identifier"]), bool(p["start_on_loop"]), str(p["twin_params_file"]),
-                   str(p["twin_board_log"]), float(p["twin_board_read_error_s"]))
+                   str(p["twin_board_log"]), float(p["twin_board_read_error_s"]), bool(p["supervisor"]),
+                   str(p["supervisor_log"]))
+
+    def twin(self) -> dict[str, Any]:
+        """The twin board's make-up (qarm_sim.hil.board.twin_board_factory)."""
+        return {"params_file": self.twin_params_file, "read_error_at_s": self.twin_board_read_error_s,
+                "log": bool(self.twin_board_log)}
 
 
 def limits_of(p: Mapping[str, Any]) -> SafetyLimits:

@@ -125,6 +125,11 @@ class HIL:
         self._tasks.clear()
         self.closed_twin, self.twin = self.twin or self.closed_twin, None
 
+    def last_writes(self, n: int) -> list[dict[str, list[Any]]]:
+        """The last n writes in `log` (channels and values), oldest first."""
+        writes = [(c, v) for kind, c, v in (self.log or []) if kind == "write"][-n:]
+        return [{"channels": c, "values": v} for c, v in writes]
+
     def modes(self) -> list[str]:
         """Each joint's mode now (or at close)."""
         arm = self.twin or self.closed_twin
@@ -176,7 +181,25 @@ class HIL:
         for p, v in zip(list(properties)[:num_properties], list(buffer)[:num_properties], strict=True):
             self.properties[int(p)] = float(v)
 
+    # -- the arm's physical state, for the supervisor that takes over a dead node's board ----
+    def state(self) -> np.ndarray:
+        """The time, MuJoCo's qpos and qvel, the position servos' profile (pos, vel, goal)."""
+        arm = self._arm()
+        return np.concatenate([[arm.time_ns * 1e-9], arm.data.qpos, arm.data.qvel, arm.servo.pos, arm.servo.vel,
+                               arm.servo.goal])
+
+    def restore(self, state: np.ndarray) -> None:
+        """Put the arm in a `state()` of another twin board of the same make-up; the clock runs on from there."""
+        arm = self._arm()
+        nq, nv = arm.model.nq, arm.model.nv
+        arm.data.qpos[:], arm.data.qvel[:] = state[1:1 + nq], state[1 + nq:1 + nq + nv]
+        arm.set_state(arm.q, arm.qd)  # and MuJoCo's forward pass over the whole state
+        arm.servo.pos, arm.servo.vel, arm.servo.goal = (v.copy() for v in state[1 + nq + nv:].reshape(3, N_ARM))
+        arm.time_ns = round(state[0] * 1e9 / arm.config.period_ns) * arm.config.period_ns
+        self._opened_at = self.clock() - arm.time_ns * 1e-9
+
     # -- the board's clock -----------------------------------------------------------------
+
     def board_time(self) -> float:
         """Seconds of board time the twin has stepped."""
         return self._arm().time_ns * 1e-9

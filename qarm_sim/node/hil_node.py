@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -20,13 +21,11 @@ import numpy as np
 from rclpy.parameter import Parameter
 
 from qarm_ros.errors import UserError
-from qarm_ros.files import params_file_values
 from qarm_ros.interface import HIL_ARM
 from qarm_ros.launch import DEFAULT_NAMESPACE, exit_process, run_node
 from qarm_sim.disturbance import Disturbance
-from qarm_sim.hil import twin_board
 from qarm_sim.hil.backend import HILArm
-from qarm_sim.hil.board import BoardError, open_board
+from qarm_sim.hil.board import BoardError, open_board, twin_board_factory
 from qarm_sim.hil.settings import (
     NOT_APPLICABLE,
     PARAMS,
@@ -37,6 +36,7 @@ from qarm_sim.hil.settings import (
     start_problem,
 )
 from qarm_sim.hil.settings import change_problem as hil_change_problem
+from qarm_sim.hil.supervisor import Supervised
 from qarm_sim.loop import ArmBackend
 from qarm_sim.node.arm_node import ArmNode
 from qarm_sim.settings import SimSettings
@@ -46,6 +46,7 @@ SUMMARY = ("The real QArm over Quanser's HIL board (card qarm_usb; -p board:=twi
            "watchdog, estop/rearm.")
 KEEP_WRITES = 5
 AFTER_CLOSE_S = 2.0  # how long the twin board's arm is watched after close (twin_board_log)
+TWIN_LINGER_S = 10.0  # a twin board's supervisor holds a dead node's arm this long, then ends
 
 
 class QArmHILNode(ArmNode):
@@ -64,9 +65,8 @@ class QArmHILNode(ArmNode):
         if problem:
             raise UserError(problem)
         self.board = b = BoardSettings.from_params(values)
-        self.board_log: list[tuple[str, list[int], list[float]]] | None = [] if b.twin_board_log else None
         try:
-            card, error, length = open_board(b.board, b.identifier, self._twin_board)
+            card, error, length = self._open(b)
         except (BoardError, ValueError) as exc:
             raise UserError(str(exc)) from None
         settings = SimSettings.from_params({**NOT_APPLICABLE, **values})
@@ -76,16 +76,29 @@ class QArmHILNode(ArmNode):
                               settings.control_rate_hz, say, fault_action=settings.fault_action)
         except RuntimeError as exc:
             card.close()
+            if self.supervised is not None:
+                self.supervised.closed()
             raise UserError(str(exc)) from None
+        if self.supervised is not None:
+            self.arm.heartbeat = partial(self.supervised.beat, card)
         return settings, self.arm
 
-    def _twin_board(self) -> twin_board.HIL:
-        path = self.board.twin_params_file
-        try:
-            config = params_file_values(Path(path), "qarm_sim") if path else {}
-        except (OSError, ValueError) as exc:
-            raise BoardError(f"twin_params_file: {exc}") from None
-        return twin_board.HIL(config, log=self.board_log, read_error_at_s=self.board.twin_board_read_error_s)
+    def _open(self, b: BoardSettings) -> tuple[Any, type[Exception], int]:
+        """The card, and the supervisor that holds the arm if this node dies (`supervisor`)."""
+        card, error, length = open_board(b.board, b.identifier, twin_board_factory(b.twin()))
+        self.supervised: Supervised | None = None
+        if b.supervisor:
+            try:
+                self.supervised = Supervised.start(b.board, b.identifier, b.twin(),
+                                                   len(card.state()) if b.board == "twin" else 0,
+                                                   Path(b.supervisor_log) if b.supervisor_log else None,
+                                                   TWIN_LINGER_S if b.board == "twin" else 0.0)
+            except BoardError:
+                card.close()
+                raise
+            self.get_logger().info(f"the board's supervisor (pid {self.supervised.proc.pid}) holds the arm if this "
+                                   f"node dies; its log: {self.supervised.log}")
+        return card, error, length
 
     def waits_for_loop(self) -> bool:
         return self.board.start_on_loop
@@ -115,12 +128,16 @@ class QArmHILNode(ArmNode):
         try:
             super().close()
         finally:
-            if self.board_log is not None and hasattr(self, "arm"):
-                writes = [w for w in self.board_log if w[0] == "write"][-KEEP_WRITES:]
-                card = self.arm.card
-                Path(self.board.twin_board_log).write_text(json.dumps(
-                    {"writes": [{"channels": c, "values": v} for _kind, c, v in writes], "modes": card.modes(),
-                     "moved_after_close_rad": card.motion_after_close(AFTER_CLOSE_S)}))
+            card = self.arm.card if hasattr(self, "arm") else None
+            try:
+                if card is not None and self.board.twin_board_log:
+                    Path(self.board.twin_board_log).write_text(json.dumps(
+                        {"writes": card.last_writes(KEEP_WRITES), "modes": card.modes(),
+                         "moved_after_close_rad": card.motion_after_close(AFTER_CLOSE_S)}))
+            finally:
+                supervised = getattr(self, "supervised", None)
+                if supervised is not None:
+                    supervised.closed()
 
 
 def main(argv: list[str] | None = None) -> int:

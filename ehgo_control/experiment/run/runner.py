@@ -154,7 +154,8 @@ def hil_twin_params(sim_over: dict[str, Any], twin_file: Path) -> dict[str, Any]
     (the board is the twin: the run compares the path through the HIL node, not the safety margins)."""
     shared = {k: v for k, v in sim_over.items() if k in HIL_PARAMS}
     return {**shared, "clock_mode": "wall", "start_paused": False, "real_time_factor": 1.0, "board": "twin",
-            "twin_params_file": str(twin_file), "start_on_loop": True, "max_duty": 1.0}
+            "twin_params_file": str(twin_file), "start_on_loop": True, "max_duty": 1.0,
+            "supervisor_log": str(twin_file.parent.parent / "logs" / "board_supervisor.log")}
 
 
 def twin_only(sim_over: dict[str, Any]) -> dict[str, Any]:
