@@ -37,6 +37,7 @@ from ehgo_control.recording.run_data import RefPoint, RunData, align_series
 from qarm_ros import interface
 from qarm_ros.files import config_file, params_file_values
 from qarm_ros.interface import ARM_JOINTS, CONTROLLER_STATUS, SIM_STATUS
+from qarm_ros.launch import close_nodes
 from qarm_ros.qos import reliable_qos
 from qarm_ros.services import set_paused
 from qarm_ros.stamps import stamp_to_ns
@@ -83,7 +84,7 @@ class Ros:
         """Every node added so far removed and destroyed (a fresh graph in the same process)."""
         for n in self.nodes:
             self.executor.remove_node(n)
-            n.destroy_node()
+        close_nodes(self.nodes)  # each node's own close() first: an arm's board is left held, its supervisor told
         self.nodes.clear()
 
 
