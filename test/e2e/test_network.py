@@ -65,15 +65,16 @@ def _bridged_states(folder: Path) -> int:
     return most
 
 
-def test_a_lossy_link_with_the_sensor_data_choice_holds_the_loop(tmp_path):
-    """1 % of the packets lost each way, the loop's streams BEST_EFFORT: a lost state or command is
+@pytest.mark.parametrize("loss_pct", [1.0, 5.0])
+def test_a_lossy_link_with_the_sensor_data_choice_holds_the_loop(tmp_path, loss_pct):
+    """1 % and 5 % of the packets lost each way, the loop's streams BEST_EFFORT: a lost state or command is
     one period on the last command (a late command), the observer bridges the states it never got,
     and nothing waits for repairs. With RELIABLE streams the same link held 90 % of the periods late
     and tripped the watchdog 13 times (docs/network.md, a quiet machine's figures: 8 % late, no trip with
     sensor_data). What is asserted holds on a busy machine too (where the late share reached 70 %):
     the loop runs to its end, losses are seen and bridged, every trip of the watchdog is ended."""
     _need(loss=True)
-    row = network.run(network.Setting(loss_pct=1.0), tmp_path / "loss", duration=5.0)
+    row = network.run(network.Setting(loss_pct=loss_pct), tmp_path / "loss", duration=5.0)
     assert row["published_joint_states"] == 2501
     assert row["unanswered_states"] > 0
     _torque_back_after_every_trip(tmp_path / "loss", row["watchdog_trips"])
