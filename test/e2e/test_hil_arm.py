@@ -1,6 +1,8 @@
-"""`ros2 run qarm_ehgo qarm_hil -p board:=twin` as a user runs it: zero PWM on every way out (SIGINT,
-SIGTERM, the controller killed), secure and clear refusals at start-up, and a run_experiment on the twin
-board that tracks as the sim's own wall-clock run does."""
+"""`ros2 run qarm_ehgo qarm_hil -p board:=twin` as a user runs it: the fault action (hold, or limp's zero
+PWM) on every way out and every fault (SIGINT, SIGTERM, an exception, the estop, the speed limit, a board
+read error, the controller killed), the supervisor's hold when qarm_hil itself is killed, secure and clear
+refusals at start-up, and a run_experiment on the twin board that tracks as the sim's own wall-clock run
+does."""
 
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ from qarm_ros import interface
 from qarm_ros.launch import package_executable
 
 PWM = [11000, 11001, 11002, 11003]
+HOLD_RAD = 0.04  # a hold moves a joint by its position servo's sag under gravity (test_fault_hold), no more
 
 
 def exe(name: str) -> str:
@@ -54,9 +57,13 @@ def drive(ros: Any) -> None:
     ros.spin_until(lambda: len(duty) > 20 and all(abs(d) > 0.05 for d in duty[-1]), 60.0, "the motors driven")
 
 
+@pytest.mark.parametrize("action", ["hold", "limp"])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_ends_with_zero_pwm_on_every_joint_before_the_card_closes(ros, tmp_path, sig):
-    proc, log = start_hil(tmp_path, "-p", "fault_action:=limp")
+def test_a_signal_leaves_the_fault_action_on_every_joint_before_the_card_closes(ros, tmp_path, sig, action):
+    """SIGINT or SIGTERM: zero PWM is written last; hold (the default) has switched every joint to position mode,
+    and the arm stays after the card closed (the twin board's assumption: the servos keep their last mode and
+    goal), limp leaves them in PWM and it falls."""
+    proc, log = start_hil(tmp_path, "-p", f"fault_action:={action}")
     try:
         drive(ros)
     finally:
@@ -67,7 +74,11 @@ def test_a_signal_ends_with_zero_pwm_on_every_joint_before_the_card_closes(ros, 
     assert [writes[-1][c] for c in PWM] == [0.0] * 4, writes
     assert any(abs(w[c]) > 0.05 for w in writes[:-1] for c in PWM)  # it was driving until then
     board = json.loads(log.read_text())
-    assert board["modes"] == ["pwm"] * 4 and max(board["moved_after_close_rad"]) > HOLD_RAD  # limp: it falls
+    moved = max(board["moved_after_close_rad"])
+    if action == "hold":
+        assert board["modes"] == ["position"] * 4 and moved < HOLD_RAD, board
+    else:
+        assert board["modes"] == ["pwm"] * 4 and moved > HOLD_RAD, board
 
 
 BUG = """
@@ -202,7 +213,6 @@ def test_duty_step_sets_the_arm_s_response_beside_the_twin_s(tmp_path):
     assert got["peak_speed"] < 0.35  # a 0.2 step bounded to max_duty 0.1: 0.27 rad/s, not twice that
 
 
-HOLD_RAD = 0.04  # a hold moves a joint by its position servo's sag under gravity (test_fault_hold), no more
 AFTER_S = 2.0
 
 
@@ -298,20 +308,6 @@ node.create_subscription(JointState, "joint_states", lambda m: cmd.publish(Joint
     header=m.header, name=list(interface.ARM_JOINTS), effort=u)), 50)
 rclpy.spin(node)
 """
-
-
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_leaves_every_joint_held_and_the_arm_stays_after_the_card_closed(ros, tmp_path, sig):
-    proc, log = start_hil(tmp_path)
-    try:
-        drive(ros)
-    finally:
-        proc.send_signal(sig)
-        _out, err = proc.communicate(timeout=30)
-    assert proc.returncode in (0, -sig), err[-2000:]
-    board = json.loads(log.read_text())
-    assert board["modes"] == ["position"] * 4
-    assert max(board["moved_after_close_rad"]) < HOLD_RAD, board
 
 
 def test_a_killed_arm_node_leaves_its_supervisor_holding_the_arm(ros, tmp_path):
