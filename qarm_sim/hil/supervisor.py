@@ -58,17 +58,16 @@ class Mirror:
         if create:
             np.zeros(MIRROR_SLOTS * (size + 2)).tofile(path)
         self.data = np.memmap(path, dtype=np.float64, mode="r+", shape=(MIRROR_SLOTS, size + 2))
-        self._next = 0
+        self._seq = 0.0  # the last whole heartbeat's number (the writer's own count)
 
     def beat(self, state: np.ndarray | None = None) -> None:
-        row = self.data[self._next]
-        seq = max(float(self.data[:, 0].max()), 0.0)
-        row[0] = seq + 1.0
+        row = self.data[int(self._seq / 2) % MIRROR_SLOTS]
+        row[0] = self._seq + 1.0
         row[1] = time.monotonic()
         if state is not None:
             row[2:2 + len(state)] = state
-        row[0] = seq + 2.0
-        self._next = (self._next + 1) % MIRROR_SLOTS
+        self._seq += 2.0
+        row[0] = self._seq
 
     def last(self) -> tuple[float, np.ndarray] | None:
         """The newest whole heartbeat: (its time, its state); None before the first."""

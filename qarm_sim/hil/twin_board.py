@@ -142,9 +142,7 @@ class HIL:
             raise HILError("the board was not closed")
         self.twin, start, moved = arm, arm.read_encoders(arm.q), np.zeros(N_ARM)
         for _ in range(round(seconds / arm.period_s)):
-            arm.set_u(self._pwm)
-            arm.set_position_goal(self._goal)
-            arm.step()
+            self._period(arm)
             moved = np.maximum(moved, np.abs(arm.read_encoders(arm.q) - start))
         self.twin = None
         return moved.tolist()
@@ -212,9 +210,13 @@ class HIL:
             self._opened_at += (behind - MAX_CATCH_UP) * arm.period_s
             behind = MAX_CATCH_UP
         for _ in range(max(0, behind)):
-            arm.set_u(self._pwm)
-            arm.set_position_goal(self._goal)
-            self._duty = arm.step().duty
+            self._period(arm)
+
+    def _period(self, arm: QArmTwin) -> None:
+        """One control period of the arm with the board's last writes held."""
+        arm.set_u(self._pwm)
+        arm.set_position_goal(self._goal)
+        self._duty = arm.step().duty
 
     # -- immediate I/O ---------------------------------------------------------------------
     def read(self, analog_channels: Any, num_analog_channels: int, encoder_channels: Any,

@@ -33,8 +33,9 @@ def test_the_mirror_gives_the_newest_whole_heartbeat(tmp_path):
     node.beat(np.array([4.0, 5.0, 6.0]))
     t, state = seen.last()  # type: ignore[misc]
     assert state.tolist() == [4.0, 5.0, 6.0] and t > 0
-    node.data[node._next, 0] += 1.0  # a heartbeat cut in the middle by a SIGKILL: odd, not whole
-    node.data[node._next, 2] = 99.0
+    older = int(np.argmin(node.data[:, 0]))  # the slot the next heartbeat goes to
+    node.data[older, 0] += 3.0  # a heartbeat cut in the middle by a SIGKILL: odd, not whole
+    node.data[older, 2] = 99.0
     assert seen.last()[1].tolist() == [4.0, 5.0, 6.0]  # type: ignore[index]
 
 
